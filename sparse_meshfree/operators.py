@@ -177,6 +177,7 @@ class Operators:
         self._cache: dict[str, sparse.csr_array] = {}
         self._served: set[str] = set()
         self._adopted_pattern: NeighbourPattern | None = None
+        self._row_bound: tuple | None = None  # (Laplacian, bound on its row abs-sums)
 
     def _check_scale(self) -> None:
         """Raise ``ValueError`` for length scales float64 cannot assemble (never Inf/NaN entries).
@@ -593,7 +594,10 @@ class Operators:
             data = out.data
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             dissipation_values(pat, lap.data, lam, data)
-        if not np.isfinite(data).all():
+        # |D_ij| <= max|lam| * (row nonzeros) * max|L|: below the dtype's range no entry
+        # can overflow, and the pass over the entries that would look for one is skipped.
+        bound = float(np.abs(lam).max(initial=0.0)) * self._laplacian_row_bound(lap, pat)
+        if not bound < 0.5 * float(np.finfo(data.dtype).max) and not np.isfinite(data).all():
             k = int(np.flatnonzero(~np.isfinite(data))[0])
             raise ValueError(f"lam: the dissipation overflows {data.dtype} (entry {k} is "
                              f"{float(data[k])!r}; lam up to {float(np.abs(lam).max()):.3g} times "
@@ -603,6 +607,15 @@ class Operators:
         out = sparse.csr_array((data, pat.indices, pat.indptr), shape=lap.shape, copy=False)
         out.has_canonical_format = True
         return out
+
+    def _laplacian_row_bound(self, lap, pat) -> float:
+        """``max_ij |L_ij|`` times the most nonzeros of a row: bounds every row's abs-sum."""
+        cached = self._row_bound
+        if cached is None or cached[0] is not lap:
+            amax = max(float(lap.data.max(initial=0.0)), -float(lap.data.min(initial=0.0)))
+            longest = int(np.diff(pat.indptr).max(initial=0))
+            cached = self._row_bound = (lap, amax * longest)
+        return cached[1]
 
     def _pattern_of(self, mat) -> NeighbourPattern:
         """The neighbour pattern of a pattern-shaped matrix, without a search if it was adopted."""

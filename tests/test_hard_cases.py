@@ -459,6 +459,18 @@ def test_dissipation_overflow_is_an_error():
         ops.dissipation(1e308)
 
 
+def test_dissipation_near_the_range_is_not_an_error():
+    """A lam whose a-priori bound exceeds the range but whose entries do not overflow."""
+    p = sm.lattice([0.0], [1.0], 0.1, ghost_layers=3)
+    ops = sm.Operators.from_particles(p, delta=1.0)
+    lap = ops.laplacian()
+    lam = 2e305
+    assert lam * np.abs(lap.data).max() * np.diff(lap.indptr).max() > 0.5 * np.finfo(float).max
+    d = ops.dissipation(lam)
+    assert np.isfinite(d.data).all()
+    np.testing.assert_allclose(d.toarray(), lam * lap.toarray(), rtol=1e-13)
+
+
 # -- solves ------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def dirichlet_2d():

@@ -52,9 +52,9 @@ def run(preset: str = "small", *, delta: float = 1.5, progress=None):
                     holder["ops"] = Operators.from_particles(p, delta=delta)
                     holder["d"] = holder["ops"].dissipation(lam1)
 
-                t_full = median_time(full, 1 if big else 3, setup=collect)
+                t_full = median_time(full, 3, setup=collect)
                 ops, d = holder["ops"], holder["d"]
-                reps = 3 if big else 7
+                reps = 5 if big else 7
                 t_new = median_time(lambda ops=ops, lam2=lam2: ops.dissipation(lam2), reps,
                                     setup=collect)
                 t_out = median_time(lambda ops=ops, d=d, lam2=lam2: ops.dissipation(lam2, out=d),
