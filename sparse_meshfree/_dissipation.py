@@ -49,16 +49,25 @@ def _pool(n: int) -> ThreadPoolExecutor:
 
 
 def _rows(pattern, start, stop, half, half_t, lap_data, out, block_pairs):
-    """The numpy pass over rows ``[start, stop)``, in blocks of about ``block_pairs`` pairs."""
+    """The numpy pass over rows ``[start, stop)``, in blocks of about ``block_pairs`` pairs.
+
+    The gather of ``half`` runs through two buffers allocated once per call
+    (``np.take`` with an ``intp`` index and ``mode="clip"`` is numpy's unbuffered
+    gather; the indices are in range by construction).
+    """
     ptr, idx, selfp = pattern.indptr, pattern.indices, pattern.self_positions
     rows_per_block = max(1, int(block_pairs * (stop - start)
                                 // max(int(ptr[stop]) - int(ptr[start]), 1)))
+    firsts = np.arange(start, stop, rows_per_block)
+    widest = int((ptr[np.minimum(firsts + rows_per_block, stop)] - ptr[firsts]).max(initial=0))
+    index_buf, value_buf = np.empty(widest, np.intp), np.empty(widest)
     for r0 in range(start, stop, rows_per_block):
         r1 = min(r0 + rows_per_block, stop)
         p0, p1 = int(ptr[r0]), int(ptr[r1])
-        counts = np.diff(ptr[r0:r1 + 1])
-        v = np.repeat(half_t[r0:r1], counts)
-        v += half[idx[p0:p1].astype(np.intp)]
+        j, v = index_buf[:p1 - p0], value_buf[:p1 - p0]
+        np.copyto(j, idx[p0:p1])
+        np.take(half, j, out=v, mode="clip")
+        v += np.repeat(half_t[r0:r1], np.diff(ptr[r0:r1 + 1]))
         o = out[p0:p1]
         np.multiply(v, lap_data[p0:p1], out=o)
         sp = selfp[r0:r1] - p0
