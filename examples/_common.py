@@ -12,10 +12,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 import sparse_meshfree as sm
 from sparse_meshfree.boundary import BoundaryConditions
+from sparse_meshfree.investigation import lattice_moments, moment_crossing
 from sparse_meshfree.solve import AMGSolver
 
 __all__ = ["Level", "Problem", "exact_moment_delta", "lattice_moment", "observed_orders",
@@ -28,19 +28,16 @@ def lattice_moment(dim: int, delta: float, kernel: str = "cubic_spline") -> floa
     ``<Lap f> / Lap f`` for ``f = xi_1^2 / 2`` at an in-domain particle with a
     full support (the same at every such particle and every ``h``): 1 where the
     operator is consistent on the lattice, otherwise the factor by which the
-    solution of ``<Lap u> = g`` is off, whatever the resolution.
+    solution of ``<Lap u> = g`` is off, whatever the resolution. On a lattice it
+    is the gradient moment ``m`` of :func:`sparse_meshfree.investigation.lattice_moments`.
     """
-    h = 1.0
-    layers = int(np.ceil(sm.get_kernel(kernel).radius * delta)) + 1
-    p = sm.lattice([0.0] * dim, [1.0] * dim, h, ghost_layers=layers)
-    lap = sm.Operators.from_particles(p, delta=delta, kernel=kernel).laplacian()
-    return float((lap @ (0.5 * p.points[:, 0] ** 2))[0])
+    return lattice_moments(dim, delta, kernel)["gradient"]
 
 
 @functools.cache
 def exact_moment_delta(dim: int, bracket: tuple[float, float]) -> float:
-    """The ``delta`` in ``bracket`` where :func:`lattice_moment` is exactly 1 (Brent's root)."""
-    return float(brentq(lambda d: lattice_moment(dim, d) - 1.0, *bracket, xtol=1e-14))
+    """The ``delta`` in ``bracket`` where :func:`lattice_moment` is exactly 1."""
+    return moment_crossing(dim, *bracket)
 
 
 def observed_orders(h, err) -> tuple[float, np.ndarray]:

@@ -60,31 +60,31 @@ if numba is not None:  # pragma: no cover - exercised only where numba is instal
             a[i] = b[i] + s * c[i]
 
     @numba.njit(cache=True, nogil=True)
-    def _candidate_pass(r, target_keys, target_x, offsets, start, sorted_x, cut_squared,
-                        order, out, pos):
-        """Visit the candidates of row ``r``; store kept columns at ``out[pos:]`` if given."""
+    def _cell_pass(r, cell, target_x, start, sorted_x, cut_squared, order, buf, n):
+        """Visit the particles of ``cell`` for row ``r``; kept columns go to ``buf[n:]``
+        unless ``buf`` is None (a branch numba removes at compile time). Returns the new
+        count ``n``."""
         d = sorted_x.shape[0]
-        key = target_keys[r]
-        for o in offsets:
-            for p in range(start[key + o], start[key + o + 1]):
-                d2 = 0.0
-                for a in range(d):
-                    s = target_x[a, r] - sorted_x[a, p]
-                    d2 += s * s
-                if d2 < cut_squared:
-                    if out.shape[0]:
-                        out[pos] = order[p]
-                    pos += 1
-        return pos
+        for p in range(start[cell], start[cell + 1]):
+            d2 = 0.0
+            for a in range(d):
+                s = target_x[a, r] - sorted_x[a, p]
+                d2 += s * s
+            if d2 < cut_squared:
+                if buf is not None:
+                    buf[n] = order[p]
+                n += 1
+        return n
 
     @numba.njit(cache=True, nogil=True)
     def cell_counts(target_keys, target_x, offsets, start, sorted_x, cut_squared, counts):
         """Neighbours of each row (the criterion and arithmetic of ``CellGrid.neighbours``)."""
-        empty = np.empty(0, dtype=np.int64)
-        dummy = np.empty(0, dtype=np.int32)
         for r in range(len(target_keys)):
-            counts[r] = _candidate_pass(r, target_keys, target_x, offsets, start, sorted_x,
-                                        cut_squared, dummy, empty, 0)
+            n = 0
+            for o in offsets:
+                n = _cell_pass(r, target_keys[r] + o, target_x, start, sorted_x, cut_squared,
+                               None, None, n)
+            counts[r] = n
 
     @numba.njit(cache=True, nogil=True)
     def _merge_runs(buf, tmp, bounds, n_runs):
@@ -134,21 +134,13 @@ if numba is not None:  # pragma: no cover - exercised only where numba is instal
         buf = np.empty(width, dtype=indices.dtype)
         tmp = np.empty(width, dtype=indices.dtype)
         bounds = np.empty(len(offsets) + 1, dtype=np.int64)
-        d = sorted_x.shape[0]
         for r in range(len(target_keys)):
-            key = target_keys[r]
             n = 0
             runs = 0
             for o in offsets:
                 first = n
-                for p in range(start[key + o], start[key + o + 1]):
-                    d2 = 0.0
-                    for a in range(d):
-                        s = target_x[a, r] - sorted_x[a, p]
-                        d2 += s * s
-                    if d2 < cut_squared:
-                        buf[n] = order[p]
-                        n += 1
+                n = _cell_pass(r, target_keys[r] + o, target_x, start, sorted_x, cut_squared,
+                               order, buf, n)
                 if n > first:
                     bounds[runs] = first
                     runs += 1

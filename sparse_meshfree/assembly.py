@@ -129,8 +129,7 @@ class Divergence(_Writer):
         if self.coords.is_radial:
             omega = self.coords.divergence_factor(blk.target_radius[blk.row],
                                                   blk.neighbour_radius, blk.smoothing_length)
-            omega_self = self.coords.self_divergence_factor(blk.target_radius,
-                                                            blk.smoothing_length)
+            omega_self = self.coords.axis_factor(blk.target_radius, blk.smoothing_length)
         for a in range(blk.dim):
             s = -blk.row_sum(g[a])
             if a == 0 and omega is not None:

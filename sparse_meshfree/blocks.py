@@ -55,25 +55,6 @@ class BlockLayout:
         """True for the single-block layout, whose index arrays are the pattern's."""
         return self.present.shape == (1, 1)
 
-    def positions(self, br: int, bc: int, start: int, stop: int):
-        """Where block ``(br, bc)``'s pairs of rows ``[start, stop)`` go in the data array.
-
-        Returns
-        -------
-        slice or (P,) int array
-            A slice when the block row has a single block (the pairs are contiguous).
-        """
-        if not self.present[br, bc]:
-            raise ValueError(f"block ({br}, {bc}) is not present")
-        ptr = self.pattern.indptr
-        p0, p1 = int(ptr[start]), int(ptr[stop])
-        nb, rank, base = int(self.per_row[br]), int(self.rank[br, bc]), int(self.base[br])
-        if nb == 1:
-            return slice(base + p0, base + p1)
-        counts = np.diff(ptr[start:stop + 1]).astype(np.int64)
-        shift = (nb - 1) * ptr[start:stop].astype(np.int64) + rank * counts
-        return base + np.arange(p0, p1, dtype=np.int64) + np.repeat(shift, counts)
-
     def put(self, out: np.ndarray, br: int, bc: int, start: int, stop: int, values,
             self_values=None, self_pairs=None) -> None:
         """Write block ``(br, bc)``'s entries for rows ``[start, stop)`` into ``out``.

@@ -95,10 +95,6 @@ class CoordinateSystem:
                 f"supported: {supported_pairs()}"
             )
 
-    def _paper_axis(self, ri: np.ndarray, length: float | None) -> np.ndarray:
-        """Targets of Eqs. 7-9 on the axis: ``xi_1 <= AXIS_TOLERANCE * length`` (0 if None)."""
-        return ri == 0.0 if length is None else ri <= AXIS_TOLERANCE * length
-
     def divergence_factor(self, ri: np.ndarray, rj: np.ndarray,
                           length: float | None = None) -> np.ndarray | None:
         """Weight of the radial component of ``V_j`` in Eq. 7: ``2Omega_ij,1``.
@@ -119,31 +115,11 @@ class CoordinateSystem:
         """
         if not self.is_radial:
             return None
-        on_axis = self._paper_axis(ri, length)
+        on_axis = self.on_axis(ri, length)
         rho = np.abs(rj) / np.where(on_axis, 1.0, ri)
         out = rho if self.metric_exponent == 1 else rho * rho
         out[on_axis] = 1.0 + self.metric_exponent
         return out
-
-    def self_divergence_factor(self, ri: np.ndarray,
-                               length: float | None = None) -> np.ndarray | None:
-        """Weight of the radial component of ``V_i`` in Eq. 7 (1, or ``1 + k`` on the axis).
-
-        Parameters
-        ----------
-        ri : (M,) float array
-            Radial coordinate of each target.
-        length : float, optional
-            Smoothing length (sets the axis tolerance, see :meth:`divergence_factor`).
-
-        Returns
-        -------
-        (M,) float array or None
-            ``None`` for Cartesian (all ones).
-        """
-        if not self.is_radial:
-            return None
-        return np.where(self._paper_axis(ri, length), 1.0 + self.metric_exponent, 1.0)
 
     def brookshaw_factor(
         self, ri: np.ndarray, rj: np.ndarray, e1_squared: np.ndarray, dim: int,
@@ -161,7 +137,7 @@ class CoordinateSystem:
         dim : int
             Number of coordinates.
         length : float, optional
-            Smoothing length (sets the axis tolerance, see :meth:`divergence_factor`).
+            Smoothing length (sets the axis tolerance, see :meth:`on_axis`).
 
         Returns
         -------
@@ -171,7 +147,7 @@ class CoordinateSystem:
         """
         if not self.is_radial:
             return None
-        on_axis = self._paper_axis(ri, length)
+        on_axis = self.on_axis(ri, length)
         rho = np.abs(rj) / np.where(on_axis, 1.0, ri)
         out = np.sqrt(rho) if self.metric_exponent == 1 else rho
         if on_axis.any():
@@ -199,15 +175,17 @@ class CoordinateSystem:
             return np.zeros(ri.shape, dtype=bool)
         return (ri > AXIS_TOLERANCE * length) & (ri < NEAR_AXIS * length)
 
-    # -- exact metric of correction=1 ---------------------------------------
-    def on_axis(self, ri: np.ndarray, length: float) -> np.ndarray:
-        """Targets treated as on the axis by ``correction=1``: ``xi_1 <= AXIS_TOLERANCE * length``.
+    def on_axis(self, ri: np.ndarray, length: float | None = None) -> np.ndarray:
+        """Targets on the axis: ``xi_1 <= AXIS_TOLERANCE * length`` (only ``xi_1 = 0`` if None).
+
+        Every operator and correction uses the limit forms there (the ratio
+        ``rho = xi_1j / xi_1i`` and ``k / xi_1i`` would grow without bound).
 
         Parameters
         ----------
         ri : (R,) float array
             Radial coordinate of each target.
-        length : float
+        length : float, optional
             Smoothing length ``l``.
 
         Returns
@@ -217,7 +195,8 @@ class CoordinateSystem:
         """
         if not self.is_radial:
             return np.zeros(np.shape(ri), dtype=bool)
-        return np.asarray(ri) <= AXIS_TOLERANCE * length
+        ri = np.asarray(ri)
+        return ri == 0.0 if length is None else ri <= AXIS_TOLERANCE * length
 
     def hoop_coefficient(self, ri: np.ndarray, length: float) -> np.ndarray | None:
         """Coefficient ``k / xi_1i`` of the metric terms (``correction=1``).
@@ -242,24 +221,25 @@ class CoordinateSystem:
         axis = self.on_axis(ri, length)
         return np.where(axis, 0.0, self.metric_exponent / np.where(axis, 1.0, ri))
 
-    def axis_factor(self, ri: np.ndarray, length: float) -> np.ndarray | None:
-        """Factor of the radial second moment on the axis (``correction=1``): ``1 + k`` or 1.
+    def axis_factor(self, ri: np.ndarray, length: float | None = None) -> np.ndarray | None:
+        """Factor of the radial derivative terms on the axis: ``1 + k`` there, 1 elsewhere.
 
         On the axis ``V_1 / xi_1 -> dV_1/dxi_1`` and ``(1 / xi_1) df/dxi_1 ->
         d2f/dxi_1^2`` for fields regular there, so the radial derivative terms
-        are multiplied by ``1 + k``.
+        are multiplied by ``1 + k``: the weight of ``V_1i`` in Eq. 7 and the
+        radial second moment of ``correction=1``.
 
         Parameters
         ----------
         ri : (R,) float array
             Radial coordinate of each target.
-        length : float
-            Smoothing length ``l``.
+        length : float, optional
+            Smoothing length ``l`` (sets the axis tolerance, see :meth:`on_axis`).
 
         Returns
         -------
         (R,) float array or None
-            ``None`` for Cartesian.
+            ``None`` for Cartesian (all ones).
         """
         if not self.is_radial:
             return None

@@ -84,6 +84,15 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> 
     return _save(fig, path)
 
 
+def _sampled_level(study, level: int):
+    """Level ``level`` of ``study``, which must have kept its samples."""
+    lv = study.levels[level]
+    if lv.samples is None:
+        raise ValueError(f"level {level} of the study kept no samples (run it with "
+                         f"keep_samples)")
+    return lv
+
+
 def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplacian",
                                                         "dissipation")) -> Path:
     """Numerical (markers) and exact (line) values along ``xi_1`` (1D problems).
@@ -100,10 +109,7 @@ def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplac
     -------
     Path
     """
-    lv = study.levels[level]
-    if lv.samples is None:
-        raise ValueError(f"level {level} of the study kept no samples (run it with "
-                         f"keep_samples)")
+    lv = _sampled_level(study, level)
     x = lv.samples["points"][:, 0]
     ops = [o for o in operators if o in lv.samples]
     fig = _figure(3.3 * len(ops), 3.2)
@@ -135,10 +141,7 @@ def plot_contours(study, path, *, level=0, problem=None) -> Path:
     -------
     Path
     """
-    lv = study.levels[level]
-    if lv.samples is None:
-        raise ValueError(f"level {level} of the study kept no samples (run it with "
-                         f"keep_samples)")
+    lv = _sampled_level(study, level)
     pts = lv.samples["points"]
     xs, ys = np.unique(pts[:, 0]), np.unique(pts[:, 1])
     shape = (len(xs), len(ys))

@@ -20,6 +20,10 @@ import numpy as np
 from scipy import sparse
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(1, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                "tests"))
+
+from test_hard_cases import _axis_cloud, _regular_fields  # the tests' axis cases (needs pytest)
 
 import sparse_meshfree as sm
 from sparse_meshfree import coordinates, pairs
@@ -79,21 +83,6 @@ def near_coincident():
                   f"{np.abs(x - u[t]).mean():.3e} |")
 
 
-def _axis_case(coords, dim, h, shift, mirrors):
-    r = shift + h * np.arange(round(0.6 / h))
-    if mirrors:
-        r = np.r_[-r[r > 1e-6 * 1.5 * h][:6][::-1], r]
-    if dim == 1:
-        pts = r[:, None]
-        inside = (r >= 0) & (r < 0.3)
-    else:
-        z = h * (np.arange(-5, round(0.5 / h) + 5) + 0.5)
-        rr, zz = np.meshgrid(r, z, indexing="ij")
-        pts = np.c_[rr.ravel(), zz.ravel()]
-        inside = (pts[:, 0] >= 0) & (pts[:, 0] < 0.3) & (pts[:, 1] > 0) & (pts[:, 1] < 0.5)
-    return pts, inside
-
-
 def axis():
     """Errors at the target nearest the axis, r = s h, for regular fields."""
     h = 0.05
@@ -110,20 +99,12 @@ def axis():
                 for corr, off in ((0, True), (0, False), (1, False)):
                     if off and s == 0.0:
                         continue
-                    pts, inside = _axis_case(coords, dim, h, s * h, mirrors)
+                    pts, inside = _axis_cloud(dim, h, s * h, mirrors, 1.5)
                     with guard(coordinates, "AXIS_TOLERANCE", off):
                         ops = sm.Operators(pts, h**dim, h=h, delta=1.5, coords=coords,
                                            targets=inside, correction=corr)
                         mats = ops.assemble("divergence", "laplacian")
-                    r = pts[:, 0]
-                    z = pts[:, 1] if dim > 1 else 0 * r
-                    sinc = 3 * np.sinc(3 * r / np.pi)
-                    f = np.cos(3 * r) * np.cos(2 * z)
-                    lap = (-9 * np.cos(3 * r) - 3 * k * sinc) * np.cos(2 * z) - \
-                        (4 * f if dim > 1 else 0)
-                    v = np.zeros_like(pts)
-                    v[:, 0] = np.sin(3 * r)
-                    div = 3 * np.cos(3 * r) + k * sinc
+                    f, lap, v, div = _regular_fields(pts, k)
                     t = ops.targets
                     near = pts[t, 0] == pts[t, 0].min()
                     ed = np.abs(mats["divergence"] @ v.T.ravel() - div[t])[near].max()
