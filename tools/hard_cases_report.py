@@ -5,7 +5,8 @@ behaviour before issue 8), by setting the module constant to a value that disabl
 ``pairs.COINCIDENCE_TOLERANCE = 1e-140`` (only exact coincidences are special) and
 ``coordinates.AXIS_TOLERANCE = 0`` (only ``r = 0`` is on the axis).
 
-Run:  python tools/hard_cases_report.py     (about 10 s, 0.2 GB)
+Run:  python tools/hard_cases_report.py     (about 10 s, 0.2 GB; needs the test extra: the
+      axis cases are the tests' own, imported from tests/test_hard_cases.py)
 """
 
 from __future__ import annotations
