@@ -1,0 +1,241 @@
+"""Assemble several operators in one compiled, multi-core pass over the neighbour pattern.
+
+:func:`assemble` allocates every requested matrix's final arrays once, then
+runs :func:`~sparse_meshfree._compiled.rows.assemble_chunks` over slabs of row
+chunks (``progress`` is called between slabs), and reports, for
+``correction=1``, the rows whose correction matrices were ill-conditioned
+(the fallback policy of :class:`~sparse_meshfree.correction.FirstOrder`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+
+from ..coordinates import AXIS_TOLERANCE
+from ..neighbours import index_dtype
+from ..pairs import COINCIDENCE_TOLERANCE
+from ._threads import using_threads
+from .corrections import CORRECTION_IDS
+from .kernels import kernel_id, kernel_scales
+from .laplacians import LAPLACIAN_IDS, least_squares_tables
+from .pairs import pack
+from .layout import block_index_arrays, row_chunks
+from .rows import FLOAT_PARAMS, INT_PARAMS, OPERATOR_SLOTS, assemble_chunks
+
+__all__ = ["SLAB_PAIRS", "RowSystems", "assemble", "block_present", "curl_components"]
+
+log = logging.getLogger(__name__)
+
+#: Pairs per parallel call (``progress`` is called after each).
+SLAB_PAIRS = 1 << 22
+
+#: The correction matrices of ``correction=1``, in the rows of ``RowSystems.condition``.
+SYSTEMS = ("interpolation", "gradient", "laplacian")
+
+
+def curl_components(dim: int) -> int:
+    """Number of curl components: 1 in 2D (the out-of-plane one), 3 in 3D."""
+    if dim == 2:
+        return 1
+    if dim == 3:
+        return 3
+    raise ValueError(f"the curl needs 2 or 3 coordinates, got points of dimension {dim}")
+
+
+def block_present(name: str, dim: int) -> np.ndarray:
+    """(R, C) bool array: the blocks of operator ``name`` (component-major layout)."""
+    if name in ("interpolation", "laplacian"):
+        return np.ones((1, 1), dtype=bool)
+    if name == "gradient":
+        return np.ones((dim, 1), dtype=bool)
+    if name == "divergence":
+        return np.ones((1, dim), dtype=bool)
+    if name == "curl":
+        c = curl_components(dim)
+        present = np.ones((c, dim), dtype=bool)
+        if dim == 3:
+            np.fill_diagonal(present, False)
+        return present
+    raise ValueError(f"unknown operator {name!r}")
+
+
+@dataclass(frozen=True)
+class RowSystems:
+    """Condition numbers and usable rows of the correction matrices of ``correction=1``.
+
+    Attributes
+    ----------
+    condition : dict of str to (M,) float array
+        Per system (``"interpolation"``: the moment matrix, ``"gradient"``: the
+        kernel-gradient matrix, ``"laplacian"``: the consistent Laplacian's
+        system); NaN where a row was certified usable by a bound without the
+        exact number (exact everywhere with ``exact=True``).
+    ok : dict of str to (M,) bool array
+        Rows that used the consistent scheme (the others fell back).
+    """
+
+    condition: dict
+    ok: dict
+
+
+def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None:
+    """Apply the singular-row policy of ``corr`` (raise or log) to the computed systems."""
+    if not check:
+        return
+    what = {"interpolation": ("linear RKPM moment matrix", "the Shepard (correction=0) kernel"),
+            "gradient": ("kernel-gradient matrix", "the Shepard (correction=0) kernel gradient"),
+            "laplacian": (f"{corr.laplacian} Laplacian system", "Eq. 8 (Shepard kernel)")}
+    bad = {}
+    for name in computed:
+        rows = ~systems.ok[name]
+        if name == "laplacian" and corr.laplacian == "renormalised" and "gradient" in computed:
+            rows &= systems.ok["gradient"]  # rows with a bad gradient matrix: reported there
+        if rows.any():
+            bad[name] = rows
+    if not bad:
+        return
+    counts = pattern.counts
+    m = len(counts)
+
+    def detail(name, r):
+        cond = systems.condition[name][r]
+        return (f"the {what[name][0]} of target {r} (particle {int(pattern.targets[r])}, "
+                f"{int(counts[r])} neighbours incl. itself) has condition number {cond:.3g} > "
+                f"max_condition={corr.max_condition:g}")
+
+    firsts = {name: int(np.flatnonzero(rows)[0]) for name, rows in bad.items()}
+    if corr.on_singular == "raise":
+        name = min(firsts, key=lambda s: (firsts[s], SYSTEMS.index(s)))
+        raise ValueError(f"correction=1: {detail(name, firsts[name])} (too few or degenerate "
+                         f"neighbours; increase delta, or use FirstOrder(on_singular='fallback'))")
+    for name, rows in bad.items():
+        log.warning("correction=1: %d of %d %srows fall back to %s; first: %s. See "
+                    "Operators.diagnostics()", int(rows.sum()), m,
+                    "Laplacian " if name == "laplacian" else "", what[name][1],
+                    detail(name, firsts[name]))
+
+
+def assemble(pattern, points, volumes, kernel, smoothing_length, correction, coords, names, *,
+             dtype=np.float64, max_block_pairs: int = 1 << 16, progress=None,
+             systems=(), exact: bool = False, check: bool = True):
+    """Assemble the operators ``names`` in one compiled pass over ``pattern``.
+
+    Parameters
+    ----------
+    pattern : NeighbourPattern
+        Target-neighbour pairs, ``(M, N)``.
+    points : (N, d) float array
+        Particle coordinates.
+    volumes : (N,) float array
+        Particle volumes.
+    kernel : Kernel
+    smoothing_length : float
+    correction : Correction
+    coords : CoordinateSystem
+    names : iterable of str
+        Any of ``"interpolation", "gradient", "curl", "divergence", "laplacian"``.
+    dtype : numpy dtype, optional
+        Entry dtype (values are computed in float64 and stored once).
+    max_block_pairs : int, optional
+        Pairs per chunk of rows (one chunk is one thread's unit of work).
+    progress : callable, optional
+        ``progress(rows_done, rows_total)``, called after each slab of chunks.
+    systems : iterable of str, optional
+        For ``correction=1``: also solve these correction systems
+        (``"interpolation"``, ``"gradient"``, ``"laplacian"``) when their operator is
+        not requested (for the diagnostics).
+    exact : bool, optional
+        Exact condition numbers in every row (the diagnostics; slower).
+    check : bool, optional
+        Apply the correction's ``on_singular`` policy (warn or raise).
+
+    Returns
+    -------
+    matrices : dict of str to csr_array
+    row_systems : RowSystems or None
+        For ``correction=1``.
+    """
+    t0 = time.perf_counter()
+    names = list(dict.fromkeys(names))
+    for name in names:
+        if name not in OPERATOR_SLOTS:
+            raise ValueError(f"unknown operator {name!r}; choose from {list(OPERATOR_SLOTS)}")
+    x = np.asarray(points, dtype=np.float64)
+    m, n = pattern.shape
+    dim = x.shape[1]
+    nnz = pattern.nnz
+    dtype = np.dtype(dtype)
+    xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
+    corr_id = CORRECTION_IDS[correction.order]
+    first_order = corr_id == 1
+    s0, s1 = kernel_scales(kernel, dim, smoothing_length)
+    cut = COINCIDENCE_TOLERANCE * smoothing_length
+    fparams = dict(smoothing_length=smoothing_length, value_scale=s0, gradient_scale=s1,
+                   coincidence_squared=cut * cut,
+                   max_condition=getattr(correction, "max_condition", np.inf),
+                   axis_cut=AXIS_TOLERANCE * smoothing_length)
+    counts = pattern.counts
+    want_systems = set(systems) if first_order else set()
+    iparams = dict(dim=dim, kernel=kernel_id(kernel), correction=corr_id,
+                   metric_exponent=coords.metric_exponent,
+                   laplacian_scheme=LAPLACIAN_IDS[getattr(correction, "laplacian",
+                                                          "least_squares")],
+                   exact=int(exact), max_count=int(counts.max(initial=1)),
+                   system_value=int("interpolation" in want_systems),
+                   system_gradient=int("gradient" in want_systems),
+                   system_laplacian=int("laplacian" in want_systems))
+    fp = np.array([fparams[k] for k in FLOAT_PARAMS], dtype=np.float64)
+    ip = np.array([iparams[k] for k in INT_PARAMS], dtype=np.int64)
+    mono, moment_of, first = least_squares_tables(dim)
+    blocks = {name: block_present(name, dim) for name in names}
+    outs = [np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
+            for s in OPERATOR_SLOTS]
+    rows_m = m if first_order else 0
+    cond = np.full((3, rows_m), np.nan)
+    ok = np.ones((3, rows_m), dtype=np.bool_)
+    bounds = row_chunks(pattern.indptr, max_block_pairs)
+    finite = np.ones((len(bounds) - 1, len(OPERATOR_SLOTS)), dtype=np.bool_)
+    per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
+    with using_threads():
+        for c0 in range(0, len(bounds) - 1, per_slab):
+            c1 = min(c0 + per_slab, len(bounds) - 1)
+            assemble_chunks(bounds[c0:c1 + 1], pattern.indptr, pattern.indices,
+                            pattern.self_positions, pattern.targets, xb, fp, ip, mono,
+                            moment_of, first, *outs, cond, ok, finite[c0:c1])
+            if progress is not None:
+                progress(int(bounds[c1]), m)
+    row_systems = None
+    if first_order:
+        row_systems = RowSystems({s: cond[i] for i, s in enumerate(SYSTEMS)},
+                                 {s: ok[i] for i, s in enumerate(SYSTEMS)})
+        computed = [s for s in SYSTEMS
+                    if s in want_systems or (s in names) or
+                    (s == "gradient" and ({"curl", "divergence"} & set(names) or (
+                        "laplacian" in names and correction.laplacian == "renormalised")))]
+        _messages(correction, pattern, row_systems, computed, check)
+    out = {}
+    for name in names:
+        slot = OPERATOR_SLOTS.index(name)
+        present = blocks[name]
+        shape = (present.shape[0] * m, present.shape[1] * n)
+        if present.size == 1:
+            indices, indptr = pattern.indices, pattern.indptr
+        else:
+            itype = index_dtype(len(outs[slot]), shape[1])
+            indices, indptr = block_index_arrays(pattern.indptr, pattern.indices, n, present,
+                                                 itype, max_block_pairs)
+        mat = sparse.csr_array((outs[slot], indices, indptr), shape=shape, copy=False)
+        mat.has_canonical_format = True
+        out[name] = mat
+        if not finite[:, slot].all():
+            from ..assembly import check_finite
+
+            check_finite(name, mat, pattern)
+    log.info("assembled %s (compiled): %d pairs in %.3f s", ", ".join(out), nnz,
+             time.perf_counter() - t0)
+    return out, row_systems

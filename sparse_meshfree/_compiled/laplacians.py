@@ -1,0 +1,190 @@
+"""Compiled Laplacian pair weights of one row: Eq. 8 and the consistent schemes.
+
+Every scheme gives the off-diagonal weights ``L_ij`` of the row (0 on the self
+pair); the writer puts ``-sum_j L_ij`` on the diagonal. The formulas are those
+of :mod:`sparse_meshfree.second_derivatives` (least squares, renormalised) and
+of the paper's Eq. 8 with the metric factor of Eq. 11.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numba
+import numpy as np
+
+from .linalg import solve_general, solve_symmetric
+from .metric import brookshaw_factor, ratio
+from .pairs import dot
+
+__all__ = ["LAPLACIAN_IDS", "least_squares", "least_squares_tables", "paper_weights",
+           "renormalised"]
+
+#: Id of each consistent Laplacian (``FirstOrder(laplacian=...)``) in the compiled loops.
+LAPLACIAN_IDS = {"least_squares": 0, "renormalised": 1}
+
+
+@cache
+def least_squares_tables(dim: int) -> tuple[np.ndarray, ...]:
+    """Index tables of the quadratic fit in ``dim`` coordinates.
+
+    Returns
+    -------
+    mono : (Q, 2) int64 array
+        ``(c, e)``, ``c <= e``, of the quadratic monomials (``Q = d (d + 1) / 2``).
+    moment_of : (n, n) int64 array
+        Which distinct moment ``sum_j kappa_ij d^alpha`` each entry of the ``n x n``
+        normal matrix is (``n = d + Q``; entries with equal powers ``alpha`` share one).
+    first : (K, 2) int64 array
+        For each distinct moment, the entry ``(u, v)`` that computes it (the first
+        in row-major order of the upper triangle).
+    """
+    mono = [(c, e) for c in range(dim) for e in range(c, dim)]
+    powers = [(a,) for a in range(dim)] + mono
+    n = len(powers)
+    moment_of = np.empty((n, n), dtype=np.int64)
+    first, seen = [], {}
+    for u in range(n):
+        for v in range(u, n):
+            alpha = tuple(sorted(powers[u] + powers[v]))
+            if alpha not in seen:
+                seen[alpha] = len(first)
+                first.append((u, v))
+            moment_of[u, v] = moment_of[v, u] = seen[alpha]
+    return (np.array(mono, dtype=np.int64).reshape(-1, 2), moment_of,
+            np.array(first, dtype=np.int64).reshape(-1, 2))
+
+
+@numba.njit(cache=True, nogil=True)
+def paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, brook, out):
+    """Eq. 8 off-diagonal entries ``-2 1Omega_ij K_ij`` from the Brookshaw weights ``brook``.
+
+    The neighbours' radii (radial systems) are read from ``xb[indices[p0 + p], 0]``.
+    """
+    if k == 0:
+        for p in range(cnt):
+            out[p] = -2.0 * brook[p]
+        return
+    for p in range(cnt):
+        e1 = sep[0, p] * sep[0, p] / r2[p] if r2[p] > 0.0 else 0.0
+        rho = ratio(ri, xb[indices[p0 + p], 0], axis)
+        out[p] = -2.0 * (brook[p] * brookshaw_factor(k, rho, e1, d, axis))
+
+
+@numba.njit(cache=True, nogil=True)
+def _second_targets(mono, axis_f, out, col):
+    """``2 (I_k)_ce`` of each quadratic monomial (``2 (1 + k)`` radially on the axis)."""
+    for u in range(mono.shape[0]):
+        c, e = mono[u, 0], mono[u, 1]
+        out[u, col] = 0.0 if c != e else (2.0 * axis_f if c == 0 else 2.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def least_squares(cnt, d, l, hoop_l, axis_f, radial, sep, r2, bv, f, cut2, mono, moment_of,
+                  first, max_condition, exact, basis, kbasis, kappa, moments, a, rhs, coef, c,
+                  wk, out):
+    """Weighted least-squares (GFD) Laplacian weights ``kappa p . A^-1 t / l^2``.
+
+    ``kappa_ij = 2 l^2 b_j (d_ij . grad_i W_ij) / max(|d_ij|^2, cut^2)``, ``p(d) =
+    [d / l, d_c d_e / l^2]``, ``A_i = sum_j kappa p p^T``, ``t_i = [l m_i, 2 (I_k)]``
+    (``hoop_l = l k / xi_1i``, ``axis_f`` the axis factor). ``basis`` and
+    ``kbasis`` are ``(>= n, >= cnt)`` scratch, ``moments`` ``(>= K,)``. Returns
+    ``(condition, ok)``; ``out`` (also scratch) holds the weights only where ok.
+    """
+    q = mono.shape[0]
+    n = d + q
+    for p in range(cnt):
+        out[p] = 0.0
+    for e in range(d):
+        for p in range(cnt):
+            out[p] += (-sep[e, p]) * (f[p] * sep[e, p])
+    for p in range(cnt):
+        kappa[p] = (2.0 * l * l) * bv[p] * (out[p] / max(r2[p], cut2))
+    inv_l = 1.0 / l
+    for e in range(d):
+        for p in range(cnt):
+            basis[e, p] = -sep[e, p] * inv_l
+    for u in range(q):
+        c0, e0 = mono[u, 0], mono[u, 1]
+        for p in range(cnt):
+            basis[d + u, p] = basis[c0, p] * basis[e0, p]
+    for u in range(n):
+        for p in range(cnt):
+            kbasis[u, p] = kappa[p] * basis[u, p]
+    for m in range(first.shape[0]):
+        moments[m] = dot(kbasis[first[m, 0]], basis[first[m, 1]], cnt)
+    for u in range(n):
+        for v in range(n):
+            a[u, v] = moments[moment_of[u, v]]
+        rhs[u, 0] = 0.0
+    if radial:
+        rhs[0, 0] = hoop_l
+    _second_targets(mono, axis_f, rhs[d:], 0)
+    cond, ok = solve_symmetric(a, n, rhs, coef, 1, max_condition, exact, c, wk)
+    if ok:
+        for p in range(cnt):
+            out[p] = 0.0
+        for u in range(n):
+            cu = coef[u, 0]
+            for p in range(cnt):
+                out[p] += cu * basis[u, p]
+        inv_ll = 1.0 / (l * l)
+        for p in range(cnt):
+            out[p] = kappa[p] * out[p] * inv_ll
+    return cond, ok
+
+
+@numba.njit(cache=True, nogil=True)
+def renormalised(cnt, d, hoop_i, axis_f, radial, sep, r2, bv, gt, grads, cut2, mono,
+                 max_condition, exact, basis, t, tmp, a, rhs, coef, eps, lu, wk, piv, out):
+    """Fatehi-Manzari renormalised Laplacian weights (see ``second_derivatives``).
+
+    ``gt`` is the row's corrected kernel gradient, ``grads = b_j gt``;
+    ``hoop_i = k / xi_1i`` (0 on the axis), ``axis_f`` the axis factor.
+    ``basis`` holds the coefficients ``F_u`` of ``B^`` per pair, ``t``, ``tmp``
+    and ``eps`` are scratch. Returns ``(condition, ok)`` of the system for
+    ``B^``; ``out`` is written only where ok.
+    """
+    q = mono.shape[0]
+    for p in range(cnt):
+        tmp[p] = 2.0 * bv[p] / max(r2[p], cut2)
+    for u in range(q):
+        c0, e0 = mono[u, 0], mono[u, 1]
+        for p in range(cnt):
+            if c0 == e0:
+                basis[u, p] = tmp[p] * ((-sep[c0, p]) * gt[c0, p])
+            else:
+                basis[u, p] = tmp[p] * ((-sep[c0, p]) * gt[e0, p] + (-sep[e0, p]) * gt[c0, p])
+    _second_targets(mono, axis_f, rhs, 0)
+    for v in range(q):
+        c0, e0 = mono[v, 0], mono[v, 1]
+        for p in range(cnt):
+            tmp[p] = (-sep[c0, p]) * (-sep[e0, p])
+            t[p] = tmp[p]
+        for e in range(d):
+            eps[e] = dot(grads[e], tmp, cnt)
+            for p in range(cnt):
+                t[p] -= (-sep[e, p]) * eps[e]
+        for u in range(q):
+            a[v, u] = dot(basis[u], t, cnt)
+        if radial:
+            rhs[v, 0] -= hoop_i * eps[0]
+    cond, ok = solve_general(a, q, rhs[:, 0], coef[:, 0], max_condition, exact, lu, wk, piv)
+    if not ok:
+        return cond, ok
+    for p in range(cnt):
+        t[p] = 0.0
+    for u in range(q):
+        cu = coef[u, 0]
+        for p in range(cnt):
+            t[p] += cu * basis[u, p]
+    for e in range(d):
+        eps[e] = -dot(t, sep[e], cnt)
+    if radial:
+        eps[0] -= hoop_i
+    for p in range(cnt):
+        out[p] = t[p]
+    for e in range(d):
+        for p in range(cnt):
+            out[p] -= eps[e] * grads[e, p]
+    return cond, ok

@@ -1,0 +1,91 @@
+"""Compiled index arrays of block operators (the layout of :mod:`sparse_meshfree.blocks`).
+
+A block operator is an ``R x C`` grid of blocks with the neighbour pattern's
+sparsity; block row ``br`` with ``nb`` blocks stores row ``i`` at
+``base_br + nb * indptr[i]``, its blocks side by side in column order. The
+index arrays are written chunk by chunk of rows on every thread.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["block_index_arrays", "row_chunks"]
+
+
+def row_chunks(indptr: np.ndarray, pairs: int) -> np.ndarray:
+    """Bounds ``(C + 1,)`` of contiguous row chunks of about ``pairs`` pairs (at least one row).
+
+    Parameters
+    ----------
+    indptr : (M + 1,) int array
+    pairs : int
+
+    Returns
+    -------
+    (C + 1,) int64 array
+        Starts with 0, ends with ``M``; empty chunks are dropped.
+    """
+    m = len(indptr) - 1
+    nnz = int(indptr[-1])
+    cuts = np.searchsorted(indptr, np.arange(0, nnz, max(int(pairs), 1), dtype=np.int64),
+                           side="right") - 1
+    return np.unique(np.concatenate([[0], cuts, [m]]).astype(np.int64))
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _fill(bounds, indptr, indices, n, present, base, out):
+    nnz = indices.shape[0]
+    for ch in numba.prange(bounds.shape[0] - 1):
+        for i in range(bounds[ch], bounds[ch + 1]):
+            p0 = indptr[i]
+            cnt = indptr[i + 1] - p0
+            for br in range(present.shape[0]):
+                nb = 0
+                for bc in range(present.shape[1]):
+                    nb += present[br, bc]
+                start = base[br] * nnz + nb * p0
+                for bc in range(present.shape[1]):
+                    if present[br, bc]:
+                        shift = bc * n
+                        for p in range(cnt):
+                            out[start + p] = indices[p0 + p] + shift
+                        start += cnt
+
+
+def block_index_arrays(indptr, indices, n: int, present, itype, pairs: int = 1 << 16):
+    """Column indices and row pointers of a block operator (read-only).
+
+    Parameters
+    ----------
+    indptr : (M + 1,) int array
+        The neighbour pattern's row pointers.
+    indices : (nnz,) int array
+        Its columns.
+    n : int
+        Columns N of one block.
+    present : (R, C) bool array
+        Which blocks are nonzero.
+    itype : numpy dtype
+        Index dtype of the operator.
+    pairs : int, optional
+        Pairs per chunk of rows.
+
+    Returns
+    -------
+    indices : (nb_total * nnz,) int array
+    indptr : (R * M + 1,) int array
+    """
+    present = np.asarray(present, dtype=np.int64)
+    per_row = present.sum(axis=1)
+    base = np.concatenate([[0], np.cumsum(per_row)[:-1]]).astype(np.int64)
+    nnz = int(indptr[-1])
+    out = np.empty(int(per_row.sum()) * nnz, dtype=itype)
+    _fill(row_chunks(indptr, pairs), indptr, indices, itype(n), present, base, out)
+    starts = [base[br] * nnz + per_row[br] * indptr[:-1].astype(np.int64)
+              for br in range(present.shape[0])]
+    ptr = np.concatenate([*starts, [len(out)]]).astype(itype)
+    out.flags.writeable = False
+    ptr.flags.writeable = False
+    return out, ptr

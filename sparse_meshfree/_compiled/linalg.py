@@ -1,0 +1,307 @@
+"""Compiled small dense systems of one row (``n <= 9``): solves and condition numbers.
+
+The rule is that of :func:`sparse_meshfree._small_linalg.condition_numbers`:
+the condition number of a correction matrix is ``max(s_max, 1) / s_min``
+(eigenvalues for the symmetric positive semi-definite ones, where a
+non-positive smallest eigenvalue means singular; singular values otherwise),
+``inf`` where the matrix is singular or not finite, and a row is usable when it
+is at most ``max_condition``.
+
+Computing it exactly (cyclic Jacobi, accurate for small eigenvalues) costs
+more than the rest of a row, so a solve first certifies the row with a cheap
+upper bound from its factorisation (``max(tr A, 1) tr A^-1`` for a symmetric
+positive definite ``A``, ``max(|A|_F, 1) |A^-1|_F`` otherwise: at most ``n^2``,
+resp. ``n`` times the condition number); only rows the bound cannot certify
+get the exact number, so the decision is the exact rule's in every row.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["general_condition", "lu_factor", "lu_solve", "solve_general", "solve_symmetric",
+           "symmetric_condition"]
+
+_EPS = np.finfo(np.float64).eps
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_finite(a, n):
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(a[i, j]):
+                return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def symmetric_condition(a, n, w):
+    """Condition number ``max(max|lam|, 1) / lam_min`` of a symmetric ``a[:n, :n]``.
+
+    Cyclic Jacobi rotations on the scratch ``w`` (at least ``(n, n)``); ``inf``
+    where ``lam_min <= 0`` or an entry is not finite.
+    """
+    if not _all_finite(a, n):
+        return np.inf
+    for i in range(n):
+        for j in range(n):
+            w[i, j] = a[i, j]
+    for _ in range(60):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = w[p, q]
+                app, aqq = w[p, p], w[q, q]
+                if apq == 0.0 or abs(apq) <= 0.5 * _EPS * math.sqrt(abs(app * aqq)):
+                    continue
+                rotated = True
+                theta = (aqq - app) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for r in range(n):
+                    if r != p and r != q:
+                        arp, arq = w[r, p], w[r, q]
+                        w[r, p] = w[p, r] = c * arp - s * arq
+                        w[r, q] = w[q, r] = s * arp + c * arq
+                w[p, p] = app - t * apq
+                w[q, q] = aqq + t * apq
+                w[p, q] = w[q, p] = 0.0
+        if not rotated:
+            break
+    lo, hi = np.inf, 0.0
+    for i in range(n):
+        lo = min(lo, w[i, i])
+        hi = max(hi, abs(w[i, i]))
+    if not lo > 0.0:
+        return np.inf
+    return max(hi, 1.0) / lo
+
+
+@numba.njit(cache=True, nogil=True)
+def general_condition(a, n, w):
+    """Condition number ``max(s_max, 1) / s_min`` of ``a[:n, :n]`` (one-sided Jacobi SVD)."""
+    if not _all_finite(a, n):
+        return np.inf
+    for i in range(n):
+        for j in range(n):
+            w[i, j] = a[i, j]
+    for _ in range(60):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = beta = gamma = 0.0
+                for r in range(n):
+                    alpha += w[r, p] * w[r, p]
+                    beta += w[r, q] * w[r, q]
+                    gamma += w[r, p] * w[r, q]
+                if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                if zeta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for r in range(n):
+                    up, uq = w[r, p], w[r, q]
+                    w[r, p] = c * up - s * uq
+                    w[r, q] = s * up + c * uq
+        if not rotated:
+            break
+    lo, hi = np.inf, 0.0
+    for j in range(n):
+        s = 0.0
+        for r in range(n):
+            s += w[r, j] * w[r, j]
+        s = math.sqrt(s)
+        lo = min(lo, s)
+        hi = max(hi, s)
+    if not lo > 0.0:
+        return np.inf
+    return max(hi, 1.0) / lo
+
+
+@numba.njit(cache=True, nogil=True)
+def _cholesky(a, n, c):
+    """Lower Cholesky factor of ``a[:n, :n]`` into ``c``; False unless positive definite."""
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= c[j, k] * c[j, k]
+        if not s > 0.0 or not math.isfinite(s):
+            return False
+        d = math.sqrt(s)
+        c[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= c[i, k] * c[j, k]
+            c[i, j] = s / d
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _cholesky_bound(a, n, c, y):
+    """``max(tr A, 1) tr A^-1`` (``tr A^-1 = |C^-1|_F^2``) from the Cholesky factor ``c``."""
+    trace = 0.0
+    for i in range(n):
+        trace += a[i, i]
+    inv_trace = 0.0
+    for k in range(n):
+        for i in range(k, n):
+            s = 1.0 if i == k else 0.0
+            for m in range(k, i):
+                s -= c[i, m] * y[m]
+            y[i] = s / c[i, i]
+            inv_trace += y[i] * y[i]
+    return max(trace, 1.0) * inv_trace
+
+
+@numba.njit(cache=True, nogil=True)
+def _cholesky_solve(c, n, b, x, m):
+    for r in range(m):
+        for i in range(n):
+            s = b[i, r]
+            for k in range(i):
+                s -= c[i, k] * x[k, r]
+            x[i, r] = s / c[i, i]
+        for i in range(n - 1, -1, -1):
+            s = x[i, r]
+            for k in range(i + 1, n):
+                s -= c[k, i] * x[k, r]
+            x[i, r] = s / c[i, i]
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_symmetric(a, n, b, x, m, max_condition, exact, c, w):
+    """Solve a symmetric positive semi-definite ``a[:n, :n] x = b`` if it is usable.
+
+    Parameters
+    ----------
+    a : (>= n, >= n) float array
+    n : int
+    b : (>= n, >= m) float array
+        ``m`` right-hand sides.
+    x : (>= n, >= m) float array
+        Solutions (untouched when the row is not usable).
+    m : int
+    max_condition : float
+    exact : bool
+        Compute the exact condition number even where the bound certifies the row.
+    c, w : (>= n, >= n) float arrays
+        Scratch (factor and Jacobi copy); ``w[0]`` also serves as a vector.
+
+    Returns
+    -------
+    condition : float
+        The condition number (NaN where the row was certified by the bound only).
+    ok : bool
+    """
+    factored = _cholesky(a, n, c)
+    if factored and not exact:
+        if _cholesky_bound(a, n, c, w[0]) <= max_condition:
+            _cholesky_solve(c, n, b, x, m)
+            return np.nan, True
+    cond = symmetric_condition(a, n, w)
+    if not factored:  # not positive definite in floating point: singular in practice
+        return (cond if cond > max_condition else np.inf), False
+    if cond <= max_condition:
+        _cholesky_solve(c, n, b, x, m)
+        return cond, True
+    return cond, False
+
+
+@numba.njit(cache=True, nogil=True)
+def lu_factor(a, n, lu, piv):
+    """LU factors with partial pivoting of ``a[:n, :n]`` into ``lu``; False if singular."""
+    for i in range(n):
+        for j in range(n):
+            lu[i, j] = a[i, j]
+    for k in range(n):
+        p = k
+        big = abs(lu[k, k])
+        for i in range(k + 1, n):
+            if abs(lu[i, k]) > big:
+                big = abs(lu[i, k])
+                p = i
+        piv[k] = p
+        if not big > 0.0 or not math.isfinite(big):
+            return False
+        if p != k:
+            for j in range(n):
+                lu[k, j], lu[p, j] = lu[p, j], lu[k, j]
+        for i in range(k + 1, n):
+            lu[i, k] /= lu[k, k]
+            f = lu[i, k]
+            for j in range(k + 1, n):
+                lu[i, j] -= f * lu[k, j]
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def lu_solve(lu, piv, n, b, x):
+    """Solve for one right-hand side ``b`` (``(>= n,)``) with the factors of :func:`lu_factor`."""
+    for i in range(n):
+        x[i] = b[i]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= lu[i, k] * x[k]
+        x[i] = s
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= lu[i, k] * x[k]
+        x[i] = s / lu[i, i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _lu_bound(a, n, lu, piv, e, y):
+    """``max(|A|_F, 1) |A^-1|_F`` from the LU factors."""
+    fro = 0.0
+    for i in range(n):
+        for j in range(n):
+            fro += a[i, j] * a[i, j]
+    inv = 0.0
+    for k in range(n):
+        for i in range(n):
+            e[i] = 0.0
+        e[k] = 1.0
+        lu_solve(lu, piv, n, e, y)
+        for i in range(n):
+            inv += y[i] * y[i]
+    return max(math.sqrt(fro), 1.0) * math.sqrt(inv)
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_general(a, n, b, x, max_condition, exact, lu, w, piv):
+    """Solve a general ``a[:n, :n] x = b`` (one right-hand side) if it is usable.
+
+    As :func:`solve_symmetric`, with vectors ``b`` and ``x``.
+
+    ``lu`` and ``w`` are ``(>= n, >= n)`` scratch, ``piv`` an ``(>= n,)`` int scratch;
+    ``w[0]`` and ``w[1]`` also serve as vectors.
+    """
+    factored = lu_factor(a, n, lu, piv)
+    if factored and not exact:
+        if _lu_bound(a, n, lu, piv, w[0], w[1]) <= max_condition:
+            lu_solve(lu, piv, n, b, x)
+            return np.nan, True
+    cond = general_condition(a, n, w)
+    if not factored:
+        return (cond if cond > max_condition else np.inf), False
+    if cond <= max_condition:
+        lu_solve(lu, piv, n, b, x)
+        return cond, True
+    return cond, False

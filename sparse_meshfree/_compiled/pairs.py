@@ -1,0 +1,117 @@
+"""Compiled per-row pair data: separations, volumes and raw kernel values of one row.
+
+The compiled counterpart of :class:`~sparse_meshfree.pairs.PairBlock` for a
+single target row: the row's pairs are gathered into scratch arrays (one
+column per pair, ``P`` the row's neighbour count) that every correction and
+writer of the row reads. Particles are read from one ``(N, 4)`` array
+``[xi_1, xi_2, xi_3, b]`` (coordinates padded with zeros to three axes, so
+that a neighbour is one cache line and the loops have a fixed trip count;
+the padded axes add exact zeros). Loops run over the pairs innermost, and
+row sums are :func:`dot` products with four partial sums, so that they
+vectorise; their order depends only on the row, never on the thread.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["dot", "gather", "pack", "shepard_sums", "total"]
+
+
+def pack(points: np.ndarray, volumes: np.ndarray) -> np.ndarray:
+    """``(N, 4)`` float64 array ``[xi_1, xi_2, xi_3, b_j]``, zeros for the missing axes.
+
+    Parameters
+    ----------
+    points : (N, d) float array
+    volumes : (N,) float array
+
+    Returns
+    -------
+    (N, 4) float array
+    """
+    n, d = points.shape
+    out = np.zeros((n, 4))
+    out[:, :d] = points
+    out[:, 3] = volumes
+    return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def dot(a, b, cnt):
+    """``sum_p a[p] b[p]`` over ``p < cnt`` with four partial sums (vectorises)."""
+    s0 = s1 = s2 = s3 = 0.0
+    p = 0
+    while p + 4 <= cnt:
+        s0 += a[p] * b[p]
+        s1 += a[p + 1] * b[p + 1]
+        s2 += a[p + 2] * b[p + 2]
+        s3 += a[p + 3] * b[p + 3]
+        p += 4
+    while p < cnt:
+        s0 += a[p] * b[p]
+        p += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def total(a, cnt):
+    """``sum_p a[p]`` over ``p < cnt`` with four partial sums (as :func:`dot`)."""
+    s0 = s1 = s2 = s3 = 0.0
+    p = 0
+    while p + 4 <= cnt:
+        s0 += a[p]
+        s1 += a[p + 1]
+        s2 += a[p + 2]
+        s3 += a[p + 3]
+        p += 4
+    while p < cnt:
+        s0 += a[p]
+        p += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@numba.njit(cache=True, nogil=True)
+def gather(p0, cnt, indices, t, xb, sep, r2, bv):
+    """Pairs of the row with neighbours ``indices[p0:p0 + cnt]`` and target ``t``.
+
+    Parameters
+    ----------
+    p0, cnt : int
+        First pair and neighbour count of the row.
+    indices : (nnz,) int array
+        Neighbour pattern columns.
+    t : int
+        Target particle.
+    xb : (N, 4) float array
+        Particles (:func:`pack`).
+    sep : (3, >= cnt) float array
+        Out: ``r_ij = x_i - x_j`` (zero rows for the padded axes).
+    r2, bv : (>= cnt,) float arrays
+        Out: ``|r_ij|^2`` (summed axis by axis) and ``b_j``.
+    """
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    for p in range(cnt):
+        j = indices[p0 + p]
+        v0 = t0 - xb[j, 0]
+        v1 = t1 - xb[j, 1]
+        v2 = t2 - xb[j, 2]
+        sep[0, p] = v0
+        sep[1, p] = v1
+        sep[2, p] = v2
+        r2[p] = v0 * v0 + v1 * v1 + v2 * v2
+        bv[p] = xb[j, 3]
+
+
+@numba.njit(cache=True, nogil=True)
+def shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp):
+    """``S_i = sum_j b_j W_ij`` (returned) and ``grad_i S_i = sum_j b_j F_ij r_ij``.
+
+    ``grad_s`` receives the ``d`` components; ``tmp`` is ``(>= cnt,)`` scratch.
+    """
+    for p in range(cnt):
+        tmp[p] = bv[p] * f[p]
+    for a in range(d):
+        grad_s[a] = dot(tmp, sep[a], cnt)
+    return dot(bv, w, cnt)

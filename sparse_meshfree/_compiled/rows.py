@@ -1,0 +1,161 @@
+"""The compiled row pass: every requested operator of a range of rows, row by row.
+
+For each target row (sequentially, in one thread) :func:`assemble_rows`
+gathers the pairs, applies the correction (solving its small systems), and
+calls the writer of every requested operator, which stores the row's entries
+straight into the final CSR data arrays. :func:`assemble_chunks` runs
+contiguous chunks of rows on numba's threads; a row's entries depend only on
+the row, so the result does not depend on the thread count or the chunking.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .corrections import (
+    brookshaw_weights,
+    first_order_gradients,
+    first_order_values,
+    raw_gradients,
+    raw_values,
+    shepard_gradients,
+    shepard_values,
+)
+from .laplacians import least_squares, paper_weights, renormalised
+from .metric import axis_factor, hoop, on_axis
+from .kernels import kernel_values
+from .pairs import gather, shepard_sums
+from .writers import write_curl, write_divergence, write_gradient, write_pattern
+
+__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "assemble_chunks", "assemble_rows"]
+
+#: Order of the float parameters of :func:`assemble_rows`.
+FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
+                "max_condition", "axis_cut")
+#: Order of the integer parameters (flags are 0/1).
+INT_PARAMS = ("dim", "kernel", "correction", "metric_exponent", "laplacian_scheme", "exact",
+              "max_count", "system_value", "system_gradient", "system_laplacian")
+#: Order of the operator outputs (and of the columns of the ``finite`` flags).
+OPERATOR_SLOTS = ("interpolation", "gradient", "curl", "divergence", "laplacian")
+
+#: Largest small system: the 3D least-squares Laplacian (3 + 6 unknowns).
+_N = 9
+
+
+@numba.njit(cache=True, nogil=True)
+def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, moment_of, first,
+                  out_i, out_g, out_c, out_d, out_l, cond, ok, finite):
+    """Rows ``[r0, r1)`` of the requested operators (an output of size 0 is not requested).
+
+    ``xb`` is the ``(N, 4)`` particle array of :func:`~sparse_meshfree._compiled.pairs.pack`.
+    ``finite[s]`` is cleared when a stored entry of operator slot ``s`` is not
+    finite (or their sum overflowed). ``cond`` and ``ok`` (``(3, M)``: value,
+    gradient and Laplacian systems) are written for ``correction=1`` only.
+    """
+    nnz = indices.shape[0]
+    l, s0, s1, cut2, max_cond, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
+    d, kid, corr, k, scheme, exact, maxc = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5] != 0, ip[6]
+    want_i, want_g, want_c = out_i.shape[0] > 0, out_g.shape[0] > 0, out_c.shape[0] > 0
+    want_d, want_l = out_d.shape[0] > 0, out_l.shape[0] > 0
+    values = want_i or ip[7] != 0
+    laplacian = want_l or ip[9] != 0
+    renorm = corr == 1 and scheme == 1 and laplacian
+    gradients = want_g or want_c or want_d or ip[8] != 0 or renorm
+    sep = np.zeros((3, maxc))
+    r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    vals, lap, tmp, kappa = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    grads, gt = np.empty((d, maxc)), np.empty((d, maxc))
+    basis, kbasis = np.empty((_N, maxc)), np.empty((_N, maxc))
+    a, c, wk, lu = np.empty((_N, _N)), np.empty((_N, _N)), np.empty((_N, _N)), np.empty((_N, _N))
+    rhs, coef = np.zeros((_N, d)), np.zeros((_N, d))
+    moments = np.empty(first.shape[0])
+    piv = np.empty(_N, dtype=np.int64)
+    grad_s, eps = np.empty(d), np.empty(d)
+    eye = np.eye(d)
+    for r in range(r0, r1):
+        p0 = indptr[r]
+        cnt = indptr[r + 1] - p0
+        sp = self_pos[r] - p0
+        t = targets[r]
+        ri = xb[t, 0]
+        axis = on_axis(k, ri, axis_cut)
+        gather(p0, cnt, indices, t, xb, sep, r2, bv)
+        kernel_values(kid, cnt, r2, l, s0, s1, w, f)
+        inv_s = 0.0
+        if corr == 0:
+            inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
+        if values:
+            if corr < 0:
+                raw_values(cnt, bv, w, vals)
+            elif corr == 0:
+                shepard_values(cnt, bv, w, inv_s, vals)
+            else:
+                cv, good = first_order_values(cnt, d, sep, bv, w, l, max_cond, exact, basis,
+                                              tmp, a, rhs, coef, c, wk, vals)
+                cond[0, r], ok[0, r] = cv, good
+                if not good:
+                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
+                    shepard_values(cnt, bv, w, inv_s, vals)
+        grad_ok = True
+        if gradients:
+            if corr < 0:
+                raw_gradients(cnt, d, sep, bv, f, grads)
+            elif corr == 0:
+                shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
+            else:
+                cg, grad_ok = first_order_gradients(cnt, d, sp, sep, bv, f, max_cond, exact,
+                                                    tmp, a, eye, coef, c, wk, gt, grads)
+                cond[1, r], ok[1, r] = cg, grad_ok
+                if not grad_ok:
+                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
+                    shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
+                    shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, False, gt)
+        if laplacian:
+            good = False
+            if corr == 1:
+                if scheme == 0:
+                    cl, good = least_squares(
+                        cnt, d, l, l * hoop(k, ri, axis), axis_factor(k, axis), k > 0, sep, r2,
+                        bv, f, cut2, mono, moment_of, first, max_cond, exact, basis, kbasis,
+                        kappa, moments, a, rhs, coef, c, wk, lap)
+                else:
+                    cl, good = renormalised(
+                        cnt, d, hoop(k, ri, axis), axis_factor(k, axis), k > 0, sep, r2, bv, gt,
+                        grads, cut2, mono, max_cond, exact, basis, kappa, tmp, a, rhs, coef, eps,
+                        lu, wk, piv, lap)
+                    good = good and grad_ok
+                cond[2, r], ok[2, r] = cl, good
+                if not good:
+                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
+            if not good:  # Eq. 8 (the paper's; correction=1's fallback rows)
+                brookshaw_weights(min(corr, 0), cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2,
+                                  tmp)
+                paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
+            lap[sp] = 0.0
+        if want_i and not math.isfinite(write_pattern(out_i, p0, vals, cnt, sp, False)):
+            finite[0] = False
+        if want_g and not math.isfinite(write_gradient(out_g, nnz, p0, d, grads, cnt, sp)):
+            finite[1] = False
+        if want_c and not math.isfinite(write_curl(out_c, nnz, p0, d, grads, cnt, sp)):
+            finite[2] = False
+        if want_d and not math.isfinite(write_divergence(out_d, p0, d, grads, cnt, sp, k,
+                                                         corr == 1, ri, axis, xb, indices, tmp)):
+            finite[3] = False
+        if want_l and not math.isfinite(write_pattern(out_l, p0, lap, cnt, sp, True)):
+            finite[4] = False
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def assemble_chunks(bounds, indptr, indices, self_pos, targets, xb, fp, ip, mono, moment_of,
+                    first, out_i, out_g, out_c, out_d, out_l, cond, ok, finite):
+    """:func:`assemble_rows` on the chunks ``[bounds[c], bounds[c + 1])``, over threads.
+
+    ``finite`` is ``(chunks, 5)``.
+    """
+    for ch in numba.prange(bounds.shape[0] - 1):
+        assemble_rows(bounds[ch], bounds[ch + 1], indptr, indices, self_pos, targets, xb, fp, ip,
+                      mono, moment_of, first, out_i, out_g, out_c, out_d, out_l, cond, ok,
+                      finite[ch])

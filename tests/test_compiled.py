@@ -1,0 +1,182 @@
+"""The compiled (numba) pipeline: reference agreement, thread independence, small systems."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _reference import evaluate, evaluate_first_order
+from conftest import CASES
+
+import sparse_meshfree as sm
+from sparse_meshfree._compiled import linalg
+from sparse_meshfree._compiled.assembly import assemble
+from sparse_meshfree._compiled.search import cell_search, lattice_search, sort_row
+from sparse_meshfree._small_linalg import condition_numbers
+from sparse_meshfree._stencil import detect_lattice
+from sparse_meshfree.neighbours import _cut_squared, find_neighbours
+
+NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
+
+
+def _assemble(ops, names=NAMES, **kw):
+    names = [n for n in names if n != "curl" or ops.dim > 1]
+    return assemble(ops.pattern, ops.particles.points, ops.particles.volumes, ops.kernel,
+                    ops.smoothing_length, ops.correction, ops.coords, names, **kw)
+
+
+def _fields(case, seed=0):
+    rng = np.random.default_rng(seed)
+    n, d = case.points.shape
+    return {"f": rng.normal(size=n), "V": rng.normal(size=(n, d)),
+            "lam": rng.uniform(0.5, 2.0, size=n), "phi": rng.normal(size=n)}
+
+
+def _applied(mats, ops, fl):
+    d, m = ops.dim, ops.n_targets
+    v = sm.stack_components(fl["V"])
+    lap = mats["laplacian"]
+    lam, phi = fl["lam"], fl["phi"]
+    # D(lam) phi = [lam_t L phi + L (lam phi) - phi_t L lam] / 2 for any L with zero row sums
+    t = ops.targets
+    out = {"interpolation": mats["interpolation"] @ fl["f"],
+           "gradient": sm.split_components(mats["gradient"] @ fl["f"], d),
+           "divergence": mats["divergence"] @ v, "laplacian": lap @ fl["f"],
+           "dissipation": 0.5 * (lam[t] * (lap @ phi) + lap @ (lam * phi) - phi[t] * (lap @ lam))}
+    if d > 1:
+        out["curl"] = sm.split_components(mats["curl"] @ v, 1 if d == 2 else 3)
+    assert all(len(val) == m for val in out.values())
+    return out
+
+
+@pytest.mark.parametrize("kernel", ["cubic_spline", "quintic_spline", "wendland_c2"])
+@pytest.mark.parametrize("correction", [None, 0, 1, "renormalised"])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_matches_reference(name, correction, kernel):
+    """Every operator of every case, kernel and correction against the pair-by-pair oracle."""
+    case = CASES[name]()
+    corr = sm.FirstOrder(laplacian="renormalised") if correction == "renormalised" else correction
+    ops = case.operators(kernel=kernel, correction=corr)
+    mats, _ = _assemble(ops)
+    fl = _fields(case)
+    args = (case.points, case.volumes, case.h, case.delta, case.coords, kernel)
+    if correction in (None, 0):
+        ref = evaluate(*args, correction, case.targets, fl["f"], fl["V"], fl["lam"], fl["phi"])
+        rtol = 1e-12
+    else:
+        ref = evaluate_first_order(*args, case.targets, fl["f"], fl["V"], fl["lam"], fl["phi"],
+                                   laplacian=corr.laplacian if correction != 1 else
+                                   "least_squares")
+        rtol = 1e-11  # the oracle solves the same small systems another way
+    for op, value in _applied(mats, ops, fl).items():
+        want = ref[op].reshape(value.shape)
+        err = np.abs(value - want).max() / np.abs(want).max()
+        assert err <= rtol, f"{name} {kernel} c={correction} {op}: relative error {err:.2e}"
+
+
+@pytest.mark.parametrize("correction", [None, 0, 1, "renormalised"])
+def test_independent_of_threads(monkeypatch, correction):
+    """1, 2 and 3 threads, chunks of 1 to 4096 pairs: the same bits."""
+    corr = sm.FirstOrder(laplacian="renormalised") if correction == "renormalised" else correction
+    p = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 12, 0.3, seed=1)
+    ops = sm.Operators(p.points, p.volumes, h=1 / 12, delta=1.5, correction=corr)
+    runs = []
+    for threads, pairs in (("1", 1 << 16), ("2", 1 << 16), ("3", 97), ("2", 4096)):
+        monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+        runs.append(_assemble(ops, max_block_pairs=pairs)[0])
+    for other in runs[1:]:
+        for name, mat in runs[0].items():
+            assert np.array_equal(mat.data, other[name].data), name
+            assert np.array_equal(mat.indices, other[name].indices), name
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_search_independent_of_threads(monkeypatch, threads):
+    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+    pts = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 14, 0.3, seed=2).points
+    tg = np.arange(len(pts))
+    ref = find_neighbours(pts, tg, 3 / 14, method="kdtree")
+    for spacing in (None, 1 / 14):
+        ptr, idx, selfp = cell_search(pts, tg, _cut_squared(3 / 14), spacing)
+        assert np.array_equal(ptr, ref.indptr) and np.array_equal(idx, ref.indices)
+        assert np.array_equal(selfp, ref.self_positions)
+
+
+@pytest.mark.parametrize("order", ["C", "permuted"])
+def test_lattice_search_matches_kdtree(order):
+    p = sm.lattice([0.0] * 3, [1.0] * 3, 0.125, ghost_layers=3)
+    pts = np.array(p.points)
+    if order == "permuted":
+        pts = pts[np.random.default_rng(0).permutation(len(pts))]
+    tg = np.flatnonzero(np.all((pts > 0) & (pts < 1), axis=1))
+    cut2 = _cut_squared(3 * 0.125)
+    ref = find_neighbours(pts, tg, 3 * 0.125, method="kdtree")
+    ptr, idx, selfp = lattice_search(detect_lattice(pts, 0.125, cut2), pts, tg, cut2)
+    assert np.array_equal(ptr, ref.indptr) and np.array_equal(idx, ref.indices)
+    assert np.array_equal(selfp, ref.self_positions)
+
+
+@pytest.mark.parametrize("kind", ["sorted", "nearly", "reversed", "random"])
+def test_sort_row(kind):
+    rng = np.random.default_rng(4)
+    a = np.arange(200, dtype=np.int32) * 3
+    if kind == "nearly":
+        a[::7], a[1::7] = a[1::7].copy(), a[::7][: len(a[1::7])].copy()
+    elif kind == "reversed":
+        a = a[::-1].copy()
+    elif kind == "random":
+        rng.shuffle(a)
+    b = a.copy()
+    sort_row(b, 150)
+    assert np.array_equal(b[:150], np.sort(a[:150])) and np.array_equal(b[150:], a[150:])
+
+
+def _spd(n, rng, spread):
+    q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return (q * 10.0 ** rng.uniform(-spread, 0, n)) @ q.T
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 6, 9])
+def test_condition_numbers_match_numpy(n):
+    """Jacobi eigenvalues / singular values give the condition numbers of numpy's rule."""
+    rng = np.random.default_rng(n)
+    w = np.empty((9, 9))
+    for _ in range(50):
+        a = _spd(n, rng, 7)
+        a = 0.5 * (a + a.T)
+        want = condition_numbers(a[None], symmetric=True)[0]
+        assert linalg.symmetric_condition(a, n, w) == pytest.approx(want, rel=1e-6)
+        g = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-7, 0, n)
+        assert linalg.general_condition(g, n, w) == pytest.approx(
+            condition_numbers(g[None])[0], rel=1e-6)
+    for bad in (np.zeros((n, n)), np.full((n, n), np.nan)):
+        assert linalg.symmetric_condition(bad, n, w) == np.inf
+        assert linalg.general_condition(bad, n, w) == np.inf
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_solve_decides_as_the_exact_rule(exact):
+    """The certified bound never changes a decision: usable iff condition <= max_condition."""
+    rng = np.random.default_rng(9)
+    c, w, lu = np.empty((9, 9)), np.empty((9, 9)), np.empty((9, 9))
+    piv = np.empty(9, dtype=np.int64)
+    x = np.zeros((9, 1))
+    for n in (3, 6, 9):
+        for _ in range(100):
+            a = _spd(n, rng, 10)
+            a = 0.5 * (a + a.T)
+            b = rng.normal(size=(n, 1))
+            want = condition_numbers(a[None], symmetric=True)[0]
+            cond, ok = linalg.solve_symmetric(a, n, b, x, 1, 1e8, exact, c, w)
+            if abs(np.log10(want / 1e8)) > 1e-6:  # not on the threshold itself
+                assert ok == (want <= 1e8), (want, cond)
+            if ok:
+                np.testing.assert_allclose(a @ x[:n], b, atol=1e-6 * np.abs(b).max())
+            if exact or not ok:
+                assert cond == pytest.approx(want, rel=1e-5)
+            g = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-10, 0, n)
+            want = condition_numbers(g[None])[0]
+            cond, ok = linalg.solve_general(g, n, b[:, 0], x[:, 0], 1e8, exact, lu, w, piv)
+            if abs(np.log10(want / 1e8)) > 1e-6:
+                assert ok == (want <= 1e8), (want, cond)
+            if ok:
+                np.testing.assert_allclose(g @ x[:n, 0], b[:, 0], atol=1e-6 * np.abs(b).max())
