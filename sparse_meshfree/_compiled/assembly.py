@@ -23,8 +23,8 @@ from ._threads import using_threads
 from .corrections import CORRECTION_IDS
 from .kernels import kernel_id, kernel_scales
 from .laplacians import LAPLACIAN_IDS, least_squares_tables
-from .pairs import pack
 from .layout import block_index_arrays, row_chunks
+from .pairs import pack
 from .rows import FLOAT_PARAMS, INT_PARAMS, OPERATOR_SLOTS, assemble_chunks
 
 __all__ = ["SLAB_PAIRS", "RowSystems", "assemble", "block_present", "curl_components"]

@@ -24,9 +24,9 @@ from .corrections import (
     shepard_gradients,
     shepard_values,
 )
+from .kernels import kernel_values
 from .laplacians import least_squares, paper_weights, renormalised
 from .metric import axis_factor, hoop, on_axis
-from .kernels import kernel_values
 from .pairs import gather, shepard_sums
 from .writers import write_curl, write_divergence, write_gradient, write_pattern
 

@@ -290,7 +290,7 @@ class CellList:
         # at most 2^(60/d) cells per axis, so that the linear keys fit int64 (a cut tiny
         # against the cloud's extent would overflow them); larger cells are still exact
         size = max(size, span / 2.0 ** (60 // d))
-        reach = int(math.ceil(cut / size)) + 1  # trimmed below to the cells within reach
+        reach = math.ceil(cut / size) + 1  # trimmed below to the cells within reach
         axes = _slowest_first(x)
         cell = np.floor((x[:, axes] - origin[axes]) / size).astype(np.int64)
         shape = cell.max(axis=0) + 1 + 2 * reach if n else np.ones(d, dtype=np.int64)
