@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import sparse_meshfree as sm
-from sparse_meshfree.boundary import BoundaryConditions
-from sparse_meshfree.investigation import lattice_moments, moment_crossing
-from sparse_meshfree.solve import AMGSolver
+from sparse_meshfree.paper.investigation import lattice_moments, moment_crossing
+from sparse_meshfree.solvers import AMGSolver
+from sparse_meshfree.solvers.boundary import BoundaryConditions
 
 __all__ = ["Level", "Problem", "exact_moment_delta", "lattice_moment", "observed_orders",
            "plot_levels", "print_levels", "run"]
@@ -29,7 +29,7 @@ def lattice_moment(dim: int, delta: float, kernel: str = "cubic_spline") -> floa
     full support (the same at every such particle and every ``h``): 1 where the
     operator is consistent on the lattice, otherwise the factor by which the
     solution of ``<Lap u> = g`` is off, whatever the resolution. On a lattice it
-    is the gradient moment ``m`` of :func:`sparse_meshfree.investigation.lattice_moments`.
+    is the gradient moment ``m`` of :func:`sparse_meshfree.moments.lattice_moments`.
     """
     return lattice_moments(dim, delta, kernel)["gradient"]
 

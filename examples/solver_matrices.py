@@ -29,7 +29,7 @@ from _common import Problem, exact_moment_delta, lattice_moment, observed_orders
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree.solve import STRENGTH, matrix_properties
+from sparse_meshfree.solvers import STRENGTH, matrix_properties
 
 #: Brackets of the 2D exact-moment deltas (from the moment table).
 ROOT_BRACKETS = ((1.0, 1.1), (1.2, 1.3), (1.5, 1.6), (2.1, 2.25))

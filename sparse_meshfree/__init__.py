@@ -4,13 +4,29 @@ The kernel estimates of Ma & Zhao (J. Appl. Comput. Mech. 4(3), 2018) for the
 function (Eq. 4), gradient (5), curl (6), divergence (7), Laplacian (8) and
 dissipation ``div(lambda grad phi)`` (9), in Cartesian (1D/2D/3D),
 cylindrical (1D r, 2D r-z) and spherical (1D r) coordinates, assembled once
-into CSR so that evaluating one is a matrix-vector product; boundary
-conditions by ghost particles on the assembled matrices (``boundary``) and
-AMG-preconditioned Krylov solves (``solve``; its ``solve`` function is not
-re-exported here, so that ``sparse_meshfree.solve`` stays the module).
+into CSR so that evaluating one is a matrix-vector product.
+
+The package is layered; imports point one way only (core <- solvers <-
+paper, scenes <- cli, bench):
+
+* the core, the modules of this package: particles -> neighbours -> kernel
+  values per pair and their corrections -> operator matrices
+  (:class:`Operators`, each operator declared once in ``registry``);
+* :mod:`sparse_meshfree.solvers`: boundary conditions on the assembled
+  matrices and the solver seam (:func:`solve`, :func:`make_solver`; pyamg and
+  SuperLU backends);
+* :mod:`sparse_meshfree.paper`: the paper's tables reproduced;
+* :mod:`sparse_meshfree.scenes`: TOML scene files;
+* ``sparse_meshfree.cli`` (the ``sparse-meshfree`` command) and
+  ``sparse_meshfree.bench`` (the benchmarks).
+
+The module paths of 0.1.0 that moved (``sparse_meshfree.boundary``,
+``sparse_meshfree.solve``, ``sparse_meshfree.scene``, ...) still import, with a
+``DeprecationWarning`` naming the new home; ``sparse_meshfree.solve`` is now
+the one-call solve function.
 """
 
-from .boundary import BoundaryConditions, ColumnMap, mirror_images
+from . import _moved
 from .clouds import jittered_lattice
 from .convergence import (
     convergence_slope,
@@ -25,25 +41,38 @@ from .diagnostics import Diagnostics
 from .fields import split_components, stack_components
 from .kernels import CubicSpline, Kernel, QuinticSpline, WendlandC2, get_kernel
 from .memory import MemoryBudgetError, MemoryEstimate
+from .moments import lattice_moments, moment_crossing
 from .neighbours import NeighbourPattern, find_neighbours
 from .operators import Operators
 from .particles import Particles, lattice
+from .registry import OPERATOR_NAMES, OPERATORS, OperatorSpec
 from .second_derivatives import LAPLACIAN_SCHEMES
-from .solve import (
+from .solvers import (
     AMGSolver,
+    BoundaryConditions,
+    ColumnMap,
     ConvergenceError,
     ConvergenceWarning,
+    DirectSolver,
     MatrixProperties,
+    Solver,
     SolveReport,
     direct_solve,
+    make_solver,
     matrix_properties,
+    mirror_images,
+    solve,
 )
 from .volumes import estimate_volumes
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
+
+_moved.install(__name__)
 
 __all__ = [
     "LAPLACIAN_SCHEMES",
+    "OPERATORS",
+    "OPERATOR_NAMES",
     "AMGSolver",
     "BoundaryConditions",
     "ColumnMap",
@@ -53,6 +82,7 @@ __all__ = [
     "Correction",
     "CubicSpline",
     "Diagnostics",
+    "DirectSolver",
     "FirstOrder",
     "Kernel",
     "MatrixProperties",
@@ -60,11 +90,13 @@ __all__ = [
     "MemoryEstimate",
     "NeighbourPattern",
     "NoCorrection",
+    "OperatorSpec",
     "Operators",
     "Particles",
     "QuinticSpline",
     "Shepard",
     "SolveReport",
+    "Solver",
     "WendlandC2",
     "convergence_slope",
     "direct_solve",
@@ -76,11 +108,24 @@ __all__ = [
     "get_kernel",
     "jittered_lattice",
     "lattice",
+    "lattice_moments",
+    "make_solver",
     "matrix_properties",
     "max_magnitude",
     "mirror_images",
+    "moment_crossing",
     "observed_orders",
     "relative_error",
+    "solve",
     "split_components",
     "stack_components",
 ]
+
+
+def __getattr__(name: str):
+    """``sparse_meshfree.<moved module>`` (0.1.0 paths): the deprecated stand-in."""
+    if name in _moved.MOVED:
+        import sys
+
+        return sys.modules[f"{__name__}.{name}"]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -38,9 +38,14 @@ class Correction:
     order : int or None
         Degree of the polynomials the corrected interpolation reproduces exactly
         (``None``: the raw kernel reproduces nothing exactly on a general cloud).
+    scheme : str
+        The writers it needs (:mod:`~sparse_meshfree.registry`): ``"paper"``
+        (Eqs. 4-9 with the metric factors of Eq. 11) or ``"consistent"`` (the
+        exact metric and a Laplacian exact for quadratics).
     """
 
     order: int | None = None
+    scheme: str = "paper"
 
     def prepare(self, block: PairBlock):
         """Per-row data the correction shares between operators (``None`` if it needs none).
@@ -67,6 +72,20 @@ class Correction:
         """
         raise NotImplementedError
 
+    def brookshaw_weight(self, block: PairBlock) -> np.ndarray:
+        """Brookshaw pair weight ``b_j (r_ij . grad_i W^R_ij) / r_ij^2`` of Eqs. 8-9 (13-14).
+
+        With the denominator ``block.brookshaw_denominator`` (0 at coincident
+        pairs, fading to it at near-coincident ones; see
+        :data:`~sparse_meshfree.pairs.COINCIDENCE_TOLERANCE`).
+
+        Returns
+        -------
+        (P,) float array
+        """
+        dot = np.einsum("ap,ap->p", block.separation, block.corrected_gradient)
+        return block.volume * (dot / block.brookshaw_denominator)
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
 
@@ -81,6 +100,13 @@ class NoCorrection(Correction):
 
     def gradient(self, block):
         return block.kernel_gradient
+
+    def brookshaw_weight(self, block):
+        """``b_j (r . grad W) / r^2 = b_j factor`` (``grad W = factor r``), 0 at ``r = 0``.
+
+        Computed from the kernel's gradient factor, without the ``(d, P)`` gradient.
+        """
+        return block.fade_near_coincident(block.volume * block.kernel_gradient_factor)
 
 
 class Shepard(Correction):
@@ -101,6 +127,34 @@ class Shepard(Correction):
 
     def gradient(self, block):
         return shepard_gradient(block, block.corrected_value)
+
+    def brookshaw_weight(self, block):
+        """``r . grad W^R = (factor r^2 - W^R r . grad S_i) / S_i``, without the gradient.
+
+        ``grad S_i = sum_k b_k factor_ik r_ik`` (the gradient of the Shepard sum), so
+        the weight is ``b_j / S_i (factor - W^R_ij (r_ij . grad S_i) / r_ij^2)``: the
+        value of the generic formula to rounding, without the ``(d, P)`` corrected
+        gradient.
+        """
+        sep = block.separation
+        bf = block.volume * block.kernel_gradient_factor
+        r_dot_grad_s = np.zeros(sep.shape[1])
+        term = np.empty(sep.shape[1])
+        for a in range(block.dim):
+            np.multiply(bf, sep[a], out=term)
+            grad_s = block.row_sum(term)
+            np.multiply(sep[a], block.per_row(grad_s), out=term)
+            r_dot_grad_s += term
+        np.divide(r_dot_grad_s, block.brookshaw_denominator, out=r_dot_grad_s)
+        r_dot_grad_s *= block.corrected_value
+        out = block.kernel_gradient_factor - r_dot_grad_s
+        if block.has_near_coincident:  # the factor term as x r^2 / max(r^2, cut^2) too
+            near = block.near_coincident
+            out[near] = block.fade_near_coincident(block.kernel_gradient_factor[near].copy(),
+                                                   near) - r_dot_grad_s[near]
+        out *= block.per_row(1.0 / block.shepard_sum)
+        out *= block.volume
+        return out
 
 
 def shepard_value(block: PairBlock) -> np.ndarray:
@@ -178,6 +232,7 @@ class FirstOrder(Correction):
     """
 
     order = 1
+    scheme = "consistent"
 
     def __init__(self, *, laplacian: str = "least_squares", max_condition: float = 1e8,
                  on_singular: str = "fallback"):

@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import DEFAULT_BLOCK_PAIRS, curl_components
+from .assembly import DEFAULT_BLOCK_PAIRS
 from .neighbours import index_dtype
+from .registry import get_operator
 
 __all__ = ["WORKSPACE_BYTES_PER_PAIR", "MemoryBudgetError", "MemoryEstimate", "OperatorMemory",
            "estimate_memory", "format_bytes", "operator_blocks", "parse_bytes"]
@@ -47,6 +48,8 @@ class MemoryBudgetError(MemoryError):
 def operator_blocks(name: str, dim: int) -> tuple[int, int, int]:
     """Block structure of an operator: ``(block rows, block columns, blocks present)``.
 
+    From the operator's declaration (:mod:`~sparse_meshfree.registry`).
+
     Parameters
     ----------
     name : str
@@ -63,16 +66,7 @@ def operator_blocks(name: str, dim: int) -> tuple[int, int, int]:
     >>> operator_blocks("curl", 3), operator_blocks("divergence", 2)
     ((3, 3, 6), (1, 2, 2))
     """
-    if name in ("interpolation", "laplacian", "dissipation"):
-        return 1, 1, 1
-    if name == "gradient":
-        return dim, 1, dim
-    if name == "divergence":
-        return 1, dim, dim
-    if name == "curl":
-        c = curl_components(dim)
-        return c, dim, 2 * c
-    raise ValueError(f"unknown operator {name!r}")
+    return get_operator(name).blocks(dim)
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from ._validation import as_float_array, index_array, positive_scalar
 from .coordinates import NEAR_AXIS
 from .correction import get_correction
 from .diagnostics import Diagnostics, diagnose
+from .fields import split_components, stack_components
 from .kernels import get_kernel
 from .memory import MemoryBudgetError, MemoryEstimate, estimate_memory, format_bytes, parse_bytes
 from .neighbours import (
@@ -24,6 +25,7 @@ from .neighbours import (
     search_workspace_bytes,
 )
 from .particles import Particles
+from .registry import OPERATOR_NAMES, get_operator
 from .volumes import VOLUME_METHODS, estimate_volumes
 
 __all__ = ["Operators"]
@@ -40,11 +42,6 @@ _MAX_COORDINATE = 1e150
 #: Largest accepted ``|log10(b_j / h^d)|``: kernel sums ``sum_j b_j W_ij`` stay far
 #: from over/underflow (a silent zero row after ``1 / S`` overflowed, or NaN).
 _MAX_VOLUME_RATIO = 30
-
-#: Operators assembled as another's matrix: the dissipation's lambda-independent
-#: piece is the Laplacian's off-diagonal part.
-_PIECE = {"dissipation": "laplacian"}
-
 
 def _same_buffer(a: np.ndarray, b: np.ndarray) -> bool:
     """True when ``a`` and ``b`` are the same memory (views of one array)."""
@@ -349,9 +346,7 @@ class Operators:
         (93000, True, [93000, 558000])
         """
         for name in names:
-            if not isinstance(name, str) or name not in assembly.OPERATOR_NAMES:
-                raise ValueError(f"unknown operator {name!r}; choose from "
-                                 f"{list(assembly.OPERATOR_NAMES)}")
+            get_operator(name)
         m, n = self.n_targets, self.n_particles
         search_bytes = 0
         if self._pattern is not None:
@@ -401,7 +396,7 @@ class Operators:
     @property
     def assembled(self) -> tuple[str, ...]:
         """Names of the operators assembled so far."""
-        return tuple(name for name in assembly.OPERATOR_NAMES if name in self._served)
+        return tuple(name for name in OPERATOR_NAMES if name in self._served)
 
     # -- assembly -----------------------------------------------------------
     def assemble(self, *names: str, progress=None) -> dict[str, sparse.csr_array]:
@@ -424,12 +419,9 @@ class Operators:
         """
         keys = []
         for name in names:
-            if not isinstance(name, str) or name not in assembly.OPERATOR_NAMES:
-                raise ValueError(f"unknown operator {name!r}; choose from "
-                                 f"{list(assembly.OPERATOR_NAMES)}")
-            if name == "curl":
-                assembly.curl_components(self.dim)
-            keys.append(_PIECE.get(name, name))
+            spec = get_operator(name)
+            spec.check_dim(self.dim)
+            keys.append(spec.piece or name)
         wanted = [k for k in dict.fromkeys(keys) if k not in self._cache]
         if wanted and self.memory_budget is not None:
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
@@ -448,16 +440,60 @@ class Operators:
         Returns
         -------
         tuple of int
+            ``(R*M, C*N)`` for its ``R x C`` blocks (:mod:`~sparse_meshfree.registry`).
         """
-        m, n, d = self.n_targets, self.n_particles, self.dim
-        if name == "curl":
-            return (assembly.curl_components(d) * m, d * n)
-        shapes = {"interpolation": (m, n), "gradient": (d * m, n), "divergence": (m, d * n),
-                  "laplacian": (m, n), "dissipation": (m, n)}
-        if name not in shapes:
-            raise ValueError(f"unknown operator {name!r}; choose from "
-                             f"{list(assembly.OPERATOR_NAMES)}")
-        return shapes[name]
+        return get_operator(name).shape(self.dim, self.n_targets, self.n_particles)
+
+    def apply(self, name: str, field, lam=None) -> np.ndarray:
+        """Apply operator ``name`` to a field: its matrix times the stacked field, reshaped.
+
+        Assembles the operator on first use (as its method would).
+
+        Parameters
+        ----------
+        name : str
+            An operator name (``"interpolation"``, ``"gradient"``, ``"curl"``,
+            ``"divergence"``, ``"laplacian"``, ``"dissipation"``).
+        field : (N,) or (N, d) float array
+            A scalar field (``(N,)``) for the interpolation, gradient, Laplacian
+            and dissipation; a vector field (``(N, d)``, one row per particle)
+            for the curl and divergence. Ghost particles included.
+        lam : (N,) float array or float, optional
+            The conductivity of the dissipation (required for it, refused for
+            the others).
+
+        Returns
+        -------
+        (M,) or (M, c) float array
+            ``(M,)`` for a scalar result; ``(M, d)`` for the gradient, ``(M, c)``
+            for the curl (``c = 1`` in 2D, 3 in 3D).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from sparse_meshfree import Operators, lattice
+        >>> p = lattice([0.0, 0.0], [1.0, 1.0], 0.1, ghost_layers=3)
+        >>> ops = Operators.from_particles(p, delta=1.2, correction=1)
+        >>> x, y = p.points.T
+        >>> g = ops.apply("gradient", 2 * x + 3 * y)
+        >>> g.shape, bool(np.allclose(g, [2.0, 3.0]))
+        ((100, 2), True)
+        >>> ops.apply("divergence", p.points).shape
+        (100,)
+        """
+        spec = get_operator(name)
+        spec.check_dim(self.dim)
+        n, d = self.n_particles, self.dim
+        if spec.parameter is None and lam is not None:
+            raise ValueError(f"lam is only taken by the dissipation, not the {name}")
+        if spec.parameter is not None and lam is None:
+            raise ValueError(f"the {name} needs lam (the conductivity at every particle)")
+        shape = (n,) if spec.input_rank == 0 else (n, d)
+        values = as_float_array("field", field, ndim=len(shape), shape=shape)
+        mat = self.dissipation(lam) if spec.parameter is not None else \
+            self.assemble(name)[name]
+        out = mat @ (stack_components(values) if spec.input_rank else values)
+        return split_components(out, spec.components(d)) if spec.output_rank else out
 
     def adopt(self, matrices: dict) -> None:
         """Use matrices assembled elsewhere (e.g. loaded from a file) as this object's cache.
@@ -472,7 +508,7 @@ class Operators:
             if not isinstance(mat, sparse.csr_array) or mat.shape != want:
                 raise ValueError(f"matrices[{name!r}] must be a csr_array of shape {want}, got "
                                  f"{type(mat).__name__} of shape {getattr(mat, 'shape', None)}")
-            self._cache[_PIECE.get(name, name)] = mat
+            self._cache[get_operator(name).piece or name] = mat
             self._served.add(name)
 
     def interpolation(self) -> sparse.csr_array:

@@ -2,9 +2,11 @@
 
 A :class:`PairBlock` holds, for the pairs of rows ``[start, stop)`` of a
 :class:`~sparse_meshfree.neighbours.NeighbourPattern`, the separations
-``r_ij = x_i - x_j``, the neighbour volumes ``b_j``, the raw kernel values and
-(through the correction) the corrected ones. Quantities are computed on first
-use, so a pass that needs only ``W^R`` never evaluates a gradient.
+``r_ij = x_i - x_j``, the neighbour volumes ``b_j`` and the raw kernel values;
+the corrected ones it asks of its correction
+(:mod:`~sparse_meshfree.correction`), which knows nothing of this module but
+the block's attributes. Quantities are computed on first use, so a pass that
+needs only ``W^R`` never evaluates a gradient.
 """
 
 from __future__ import annotations
@@ -12,8 +14,6 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
-
-from .correction import NoCorrection, Shepard
 
 __all__ = ["COINCIDENCE_TOLERANCE", "PairBlock"]
 
@@ -234,47 +234,7 @@ class PairBlock:
         coincident pairs carry no difference information and get weight 0, and
         near-coincident ones (closer than ``COINCIDENCE_TOLERANCE * l``) fade to
         it continuously instead of growing like ``1 / |r_ij|`` (the Shepard
-        term). For the raw kernel and the Shepard correction it is computed from
-        ``r_ij . grad W^R`` directly, without the ``(d, P)`` corrected gradient
-        (the same value to rounding).
+        term). Computed by the correction
+        (:meth:`~sparse_meshfree.correction.Correction.brookshaw_weight`).
         """
-        shortcut = _BROOKSHAW.get(type(self.correction))
-        if shortcut is not None:
-            return shortcut(self)
-        dot = np.einsum("ap,ap->p", self.separation, self.corrected_gradient)
-        return self.volume * (dot / self.brookshaw_denominator)
-
-
-def _raw_brookshaw(blk: PairBlock) -> np.ndarray:
-    """``b_j (r . grad W) / r^2 = b_j factor`` (``grad W = factor r``), 0 at ``r = 0``."""
-    return blk.fade_near_coincident(blk.volume * blk.kernel_gradient_factor)
-
-
-def _shepard_brookshaw(blk: PairBlock) -> np.ndarray:
-    """Shepard: ``r . grad W^R = (factor r^2 - W^R r . grad S_i) / S_i``.
-
-    ``grad S_i = sum_k b_k factor_ik r_ik`` (the gradient of the Shepard sum), so the
-    weight is ``b_j / S_i (factor - W^R_ij (r_ij . grad S_i) / r_ij^2)``.
-    """
-    sep = blk.separation
-    bf = blk.volume * blk.kernel_gradient_factor
-    r_dot_grad_s = np.zeros(sep.shape[1])
-    term = np.empty(sep.shape[1])
-    for a in range(blk.dim):
-        np.multiply(bf, sep[a], out=term)
-        grad_s = blk.row_sum(term)
-        np.multiply(sep[a], blk.per_row(grad_s), out=term)
-        r_dot_grad_s += term
-    np.divide(r_dot_grad_s, blk.brookshaw_denominator, out=r_dot_grad_s)
-    r_dot_grad_s *= blk.corrected_value
-    out = blk.kernel_gradient_factor - r_dot_grad_s
-    if blk.has_near_coincident:  # the factor term as x r^2 / max(r^2, cut^2) too (0 at r = 0)
-        near = blk.near_coincident
-        out[near] = blk.fade_near_coincident(blk.kernel_gradient_factor[near].copy(), near) \
-            - r_dot_grad_s[near]
-    out *= blk.per_row(1.0 / blk.shepard_sum)
-    out *= blk.volume
-    return out
-
-
-_BROOKSHAW = {NoCorrection: _raw_brookshaw, Shepard: _shepard_brookshaw}
+        return self.correction.brookshaw_weight(self)

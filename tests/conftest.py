@@ -100,7 +100,7 @@ class BoundarySystem:
 
 
 def _boundary_system(coords, upper, h, delta, rules):
-    from sparse_meshfree.boundary import BoundaryConditions
+    from sparse_meshfree.solvers.boundary import BoundaryConditions
 
     p = sm.lattice([0.0] * len(upper), upper, h, ghost_layers=int(np.ceil(2 * delta)),
                    coords=coords)

@@ -7,7 +7,7 @@ import pytest
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree.boundary import BoundaryConditions, ColumnMap, mirror_images
+from sparse_meshfree.solvers.boundary import BoundaryConditions, ColumnMap, mirror_images
 
 
 def _box(coords="cartesian", upper=(1.0, 0.5), h=0.125, layers=3):

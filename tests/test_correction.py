@@ -9,7 +9,7 @@ from conftest import CASES
 from test_operators import _apply_all, _fields
 
 import sparse_meshfree as sm
-from sparse_meshfree._study import EXACTNESS_CLOUDS, exactness
+from sparse_meshfree.paper.correction_study import EXACTNESS_CLOUDS, exactness
 
 RTOL = 1e-11  # the reference solves the same small systems another way (conditions <= ~1e5)
 EXACT = 1e-10  # "exact" for linear fields: relative to the largest exact value (issue #5)

@@ -11,8 +11,8 @@ import logging
 import numpy as np
 import pytest
 
-from sparse_meshfree._study import SETUPS, run
 from sparse_meshfree.convergence import observed_orders
+from sparse_meshfree.paper.correction_study import SETUPS, run
 
 DERIVATIVES = ("gradient", "divergence", "curl", "laplacian", "dissipation")
 
@@ -80,8 +80,8 @@ def test_max_norm_convergence_next_to_the_axis(name):
 def test_operators_finite_on_the_axis(caplog):
     """Targets exactly at r = 0 get finite limit-form rows, without any warning."""
     setup = SETUPS["axis-vertex"]
-    from sparse_meshfree._study import particles
     from sparse_meshfree.operators import Operators
+    from sparse_meshfree.paper.correction_study import particles
     pts, vol, targets, measured = particles(setup, 1 / 20)
     assert (pts[targets[measured], 0] == 0).all() and measured.sum() == 10
     ops = Operators(pts, vol, h=1 / 20, delta=1.5, coords="cylindrical", correction=1,

@@ -23,11 +23,11 @@ from scipy import sparse
 
 import sparse_meshfree as sm
 from sparse_meshfree.cli import main
-from sparse_meshfree.expressions import Expression, ExpressionError
 from sparse_meshfree.memory import MemoryBudgetError
-from sparse_meshfree.scene import SceneError, load_scene, parse_scene
-from sparse_meshfree.scene_run import run_scene
-from sparse_meshfree.solve import AMGSolver, direct_solve, matrix_properties, solve
+from sparse_meshfree.scenes.expressions import Expression, ExpressionError
+from sparse_meshfree.scenes.runner import run_scene
+from sparse_meshfree.scenes.schema import SceneError, load_scene, parse_scene
+from sparse_meshfree.solvers import AMGSolver, direct_solve, matrix_properties, solve
 
 FUZZ = settings(derandomize=True, max_examples=300, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow])

@@ -22,7 +22,7 @@ import sparse_meshfree as sm
 from sparse_meshfree.coordinates import AXIS_TOLERANCE, NEAR_AXIS
 from sparse_meshfree.correction import FirstOrder
 from sparse_meshfree.pairs import COINCIDENCE_TOLERANCE
-from sparse_meshfree.solve import AMGSolver, ConvergenceError, ConvergenceWarning, direct_solve
+from sparse_meshfree.solvers import AMGSolver, ConvergenceError, ConvergenceWarning, direct_solve
 
 CORRECTIONS = {"raw": None, "paper": 0, "first": 1,
                "first-FM": FirstOrder(laplacian="renormalised")}
@@ -498,7 +498,7 @@ def test_mildly_indefinite_switches_to_gmres(dirichlet_2d, caplog):
     """
     a, b = dirichlet_2d
     m = sparse.csr_array(a - 25.0 * sparse.eye_array(a.shape[0]))
-    with caplog.at_level(logging.WARNING, logger="sparse_meshfree.solve"):
+    with caplog.at_level(logging.WARNING, logger="sparse_meshfree.solvers.amg"):
         x, rep = AMGSolver(m).solve(b, tol=1e-10)
     assert rep.converged and rep.method == "fgmres+sa"
     assert "not positive definite, continued with flexible GMRES" in rep.message

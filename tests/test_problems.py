@@ -11,7 +11,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sparse_meshfree.problems import PAPER_PROBLEMS, Cos, Polynomial, Product, Sin, paper_problem
+from sparse_meshfree.paper.problems import (
+    PAPER_PROBLEMS,
+    Cos,
+    Polynomial,
+    Product,
+    Sin,
+    paper_problem,
+)
 
 SYSTEMS = {1: ["cartesian", "cylindrical", "spherical"], 2: ["cartesian", "cylindrical"],
            3: ["cartesian"]}

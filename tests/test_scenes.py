@@ -10,9 +10,10 @@ import pytest
 
 import sparse_meshfree as sm
 from sparse_meshfree.cli import main as cli_main
-from sparse_meshfree.expressions import Expression, ExpressionError
-from sparse_meshfree.scene import SceneError, load_scene, parse_scene
-from sparse_meshfree.scene_run import run_scene
+from sparse_meshfree.scenes import storage
+from sparse_meshfree.scenes.expressions import Expression, ExpressionError
+from sparse_meshfree.scenes.runner import run_scene
+from sparse_meshfree.scenes.schema import SceneError, load_scene, parse_scene
 
 SCENES = Path(__file__).resolve().parent.parent / "examples" / "scenes"
 
@@ -162,16 +163,16 @@ def test_storage_roundtrip_and_dissipation_without_search(tmp_path):
     ops = sm.Operators.from_particles(p, delta=1.5)
     lam = np.linspace(1.0, 2.0, p.n)
     ref = ops.dissipation(lam).toarray()
-    sm.storage.save_operators(ops, tmp_path / "o.npz", names=["dissipation", "gradient"])
+    storage.save_operators(ops, tmp_path / "o.npz", names=["dissipation", "gradient"])
     fresh = sm.Operators.from_particles(p, delta=1.5)
-    assert set(sm.storage.load_operators(fresh, tmp_path / "o.npz")) == {"dissipation",
+    assert set(storage.load_operators(fresh, tmp_path / "o.npz")) == {"dissipation",
                                                                         "gradient"}
     np.testing.assert_array_equal(fresh.dissipation(lam).toarray(), ref)
     assert fresh._pattern is None  # no neighbour search was needed
     moved = sm.Operators(p.points + 1e-9, p.volumes, h=0.1, delta=1.5, targets=p.interior)
-    assert sm.storage.load_operators(moved, tmp_path / "o.npz") == ()
+    assert storage.load_operators(moved, tmp_path / "o.npz") == ()
     other = sm.Operators.from_particles(p, delta=1.5, correction=1)
-    assert sm.storage.load_operators(other, tmp_path / "o.npz") == ()
+    assert storage.load_operators(other, tmp_path / "o.npz") == ()
 
 
 # -- bad scenes ---------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import sparse
 
-from sparse_meshfree.solve import (
+from sparse_meshfree.solvers import (
     AMGSolver,
     ConvergenceError,
     ConvergenceWarning,

@@ -16,16 +16,16 @@ import pytest
 
 import sparse_meshfree as sm
 from sparse_meshfree.cli import main
-from sparse_meshfree.comparison import compare, text_table
-from sparse_meshfree.investigation import (
+from sparse_meshfree.paper.comparison import compare, text_table
+from sparse_meshfree.paper.investigation import (
     axis_ghost_excess,
     implied_orders,
     lattice_moments,
     plane_wave_ratio,
 )
-from sparse_meshfree.paper import TABLES, get_table
-from sparse_meshfree.problems import paper_problem
-from sparse_meshfree.verification import run_level, run_study
+from sparse_meshfree.paper.problems import paper_problem
+from sparse_meshfree.paper.tables import TABLES, get_table
+from sparse_meshfree.paper.verification import run_level, run_study
 
 T2, T4, T6 = TABLES[1], TABLES[2], TABLES[3]
 
@@ -319,8 +319,8 @@ def test_full_reproduction(tmp_path):
     """The full reproduction (``sparse-meshfree reproduce --full``, about 30 min on 2 cores):
     every check passes, no level is skipped, and Table 6 at delta = 2.0 is reproduced to 1 %
     at its three coarse levels."""
-    from sparse_meshfree.report import checks, write_report
-    from sparse_meshfree.reproduction import reproduce
+    from sparse_meshfree.paper.report import checks, write_report
+    from sparse_meshfree.paper.reproduction import reproduce
 
     rep = reproduce(full=True)
     assert not rep.skipped

@@ -28,7 +28,7 @@ from test_hard_cases import _axis_cloud, _regular_fields  # the tests' axis case
 
 import sparse_meshfree as sm
 from sparse_meshfree import coordinates, pairs
-from sparse_meshfree.solve import AMGSolver, direct_solve
+from sparse_meshfree.solvers import AMGSolver, direct_solve
 
 logging.disable(logging.WARNING)
 

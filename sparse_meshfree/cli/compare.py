@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._study import EXACTNESS_CLOUDS, SETUPS, exactness, run_many
 from ..convergence import convergence_slope, observed_orders
 from ..correction import FirstOrder
+from ..paper.correction_study import EXACTNESS_CLOUDS, SETUPS, exactness, run_many
 
 #: The schemes compared: label -> correction.
 SCHEMES = {

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import Operators, lattice
-from ..assembly import OPERATOR_NAMES
 from ..kernels import get_kernel
+from ..registry import OPERATOR_NAMES
 
 
 def register(sub) -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
-from ..comparison import compare, text_table
-from ..paper import TABLES
-from ..report import checks, write_report
-from ..reproduction import reproduce
+from ..paper.comparison import compare, text_table
+from ..paper.report import checks, write_report
+from ..paper.reproduction import reproduce
+from ..paper.tables import TABLES
 from ._progress import ProgressBar
 
 

@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..scene import load_scene
-from ..scene_run import run_scene
+from ..scenes.runner import run_scene
+from ..scenes.schema import load_scene
 
 
 def register(sub) -> None:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..comparison import compare, text_table
-from ..figures import plot_contours, plot_convergence, plot_profiles
-from ..paper import get_table
-from ..problems import paper_problem
-from ..verification import run_study
+from ..paper.comparison import compare, text_table
+from ..paper.figures import plot_contours, plot_convergence, plot_profiles
+from ..paper.problems import paper_problem
+from ..paper.tables import get_table
+from ..paper.verification import run_study
 from ._progress import ProgressBar
 
 GHOSTS = ("paper", "exact", "mirror")

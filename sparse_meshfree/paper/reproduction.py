@@ -4,7 +4,7 @@ that explain where our figures differ.
 :func:`plan` lists the studies (:class:`Run`) of a reproduction: the main ones
 (the paper's set-up) and the variants of the investigation (other ghost values,
 no correction). :func:`reproduce` runs them and returns a
-:class:`Reproduction`, which :mod:`sparse_meshfree.report` turns into
+:class:`Reproduction`, which :mod:`sparse_meshfree.paper.report` turns into
 ``docs/verification.md``. The default plan runs every 1D and 2D level and the
 two coarse 3D levels (``h = 0.02, 0.0125``) of both deltas; ``full=True`` adds
 ``h = 0.01`` and ``h = 0.008``. Skipped levels are listed with their size and
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .investigation import delta_scan
-from .paper import TABLES, PaperTable
 from .problems import paper_problem
+from .tables import TABLES, PaperTable
 from .verification import Study, run_study
 
 __all__ = ["DEFAULT_3D_LEVELS", "SCAN_DELTAS", "Reproduction", "Run", "Skipped", "plan",

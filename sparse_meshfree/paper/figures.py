@@ -191,7 +191,7 @@ def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5) -> Pa
     labels : sequence of str
         Level labels (one per column of the scan).
     scan : dict of str to (D, L) float array
-        From :func:`sparse_meshfree.investigation.delta_scan`.
+        From :func:`sparse_meshfree.paper.investigation.delta_scan`.
     path : str or Path
     paper : dict of str to sequence of float, optional
         Printed errors per operator and level.

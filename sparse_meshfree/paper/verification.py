@@ -3,7 +3,7 @@
 :func:`run_level` builds the paper's lattice (cell-centred, volumes ``h^d``,
 ghost layers carrying boundary values), assembles the operators with the
 public :class:`~sparse_meshfree.operators.Operators` and measures the error of
-each against the exact values of a :class:`~sparse_meshfree.problems.Problem`
+each against the exact values of a :class:`~sparse_meshfree.paper.problems.Problem`
 over the in-domain particles (Eq. 36). Memory is bounded: the target rows are
 split into blocks of at most ``max_pairs`` neighbour pairs; each block gets its
 own operators (rows: the block's targets, columns: the particles within the
@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import positive_scalar
-from .convergence import convergence_slope, observed_orders
-from .fields import split_components, stack_components
-from .kernels import get_kernel
-from .operators import Operators
-from .particles import lattice
+from .._validation import positive_scalar
+from ..convergence import convergence_slope, observed_orders
+from ..fields import split_components, stack_components
+from ..kernels import get_kernel
+from ..operators import Operators
+from ..particles import lattice
 from .problems import Problem
 
 __all__ = ["MATRICES", "Level", "Study", "ghost_layers", "run_level", "run_study"]

@@ -2,12 +2,12 @@
 
 A scene names the coordinate system and domain, the resolution, kernel and
 correction, the particle set, the fields (safe expressions, see
-:mod:`~sparse_meshfree.expressions`, or arrays from a ``.npz``), and what is
+:mod:`~sparse_meshfree.scenes.expressions`, or arrays from a ``.npz``), and what is
 wanted: operator outputs and/or a problem to solve. :func:`load_scene` checks
 every key against :data:`SCHEMA` and reports errors by key path with the
 allowed values, e.g. ``discretisation.kernel: 'gauss' is not allowed; allowed:
 cubic_spline, quintic_spline, wendland_c2``. Running a scene is
-:func:`sparse_meshfree.scene_run.run_scene`.
+:func:`sparse_meshfree.scenes.runner.run_scene`.
 
 A minimal scene::
 
@@ -36,11 +36,12 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .assembly import OPERATOR_NAMES
-from .coordinates import COORDINATE_SYSTEMS, get_coordinate_system
-from .correction import CORRECTIONS
+from ..coordinates import COORDINATE_SYSTEMS, get_coordinate_system
+from ..correction import CORRECTIONS
+from ..kernels import KERNELS, get_kernel
+from ..registry import OPERATOR_NAMES
+from ..solvers.base import backend_names
 from .expressions import Expression, ExpressionError
-from .kernels import KERNELS, get_kernel
 
 __all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "SCHEMA", "Output", "Scene", "SceneError",
            "load_scene", "parse_scene"]
@@ -129,7 +130,7 @@ SCHEMA: dict[str, _Key] = {
         "solver": _t({
             "tol": _Key("positive", default=1e-8),
             "maxiter": _Key("int", default=200),
-            "method": _Key("choice", default="auto", choices=("auto", "cg", "gmres")),
+            "method": _Key("choice", default="auto", choices=backend_names()),
         }),
     }),
     "cache": _t({"file": _Key("str", required=True)}),

@@ -1,12 +1,9 @@
 """Evidence for the places where our figures and the paper's differ.
 
-Each function computes one piece of evidence used by ``docs/verification.md``:
+Each function computes one piece of evidence used by ``docs/verification.md``
+(the lattice moments behind the paper's "convergence block" are general
+numerics: :mod:`sparse_meshfree.moments`, re-exported here):
 
-* :func:`lattice_moments`: the discrete moments of the Shepard-corrected cubic
-  spline on an infinite lattice. The gradient (Eq. 5) and Brookshaw (Eq. 8)
-  operators reproduce ``d x / d x = 1`` and ``Lap x^2 = 2`` only up to the
-  factor ``m``; where ``m != 1`` their errors tend to the plateau
-  ``(m - 1) |exact|`` instead of zero (the paper's "convergence block").
 * :func:`delta_scan`: our 2D errors as a function of delta at each level.
 * :func:`plane_wave_ratio`: for the 3D test field ``V`` (plane waves) on a
   ghosted lattice, the divergence and curl errors are the same lattice symbol
@@ -18,61 +15,19 @@ Each function computes one piece of evidence used by ``docs/verification.md``:
   values at ``xi_1 = 0``, against its closed form.
 * :func:`stencil_sensitivity`: a wider 1D Brookshaw stencil moves the Laplacian
   and dissipation errors alike (so it cannot explain a Laplacian-only gap).
-* :func:`moment_crossing`: the delta at which the lattice moment is exactly 1.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
-
 import numpy as np
 
-from .kernels import get_kernel
-from .paper import PaperTable
+from ..moments import lattice_moments, moment_crossing
 from .problems import paper_problem
+from .tables import PaperTable
 from .verification import run_level
 
 __all__ = ["axis_ghost_excess", "delta_scan", "implied_orders", "lattice_moments",
            "moment_crossing", "plane_wave_ratio", "stencil_sensitivity"]
-
-
-def lattice_moments(dim: int, delta: float, kernel="cubic_spline") -> dict[str, float]:
-    """Discrete moments of the Shepard-corrected kernel on the unit lattice ``Z^d``.
-
-    Parameters
-    ----------
-    dim : int
-    delta : float
-        ``l = delta h`` (the lattice is scale-free: ``h = 1``).
-    kernel : str or Kernel, optional
-
-    Returns
-    -------
-    dict
-        ``"neighbours"``: pairs per row; ``"shepard"``: ``S = sum_j W_ij`` (the
-        raw kernel's zeroth moment, 1 for the continuous kernel); ``"gradient"``:
-        ``m = -sum_j x_j d_x W^R_ij``, the factor by which Eq. 5 differentiates
-        ``x`` (1 if exact); Eq. 8 applied to ``x^2`` gives ``2 m`` with the same
-        ``m`` on a lattice.
-
-    Examples
-    --------
-    >>> round(lattice_moments(1, 1.0)["gradient"], 12)
-    1.0
-    """
-    k = get_kernel(kernel)
-    reach = math.ceil(k.radius * delta) + 1
-    offs = np.array(list(itertools.product(range(-reach, reach + 1), repeat=dim)), float)
-    q = np.linalg.norm(offs, axis=1) / delta
-    keep = q < k.radius * (1.0 - 1e-12)
-    offs, q = offs[keep], q[keep]
-    w = k.sigma(dim) / delta**dim * k.shape(q)
-    dw_over_r = k.sigma(dim) / delta ** (dim + 2) * k.shape_derivative_over_q(q)
-    s = float(w.sum())
-    # target x_i = 0, neighbours x_j = offs: d_x W^R_ij = dw_over_r (x_i - x_j)_x / S
-    m = float(np.sum(offs[:, 0] * dw_over_r * -offs[:, 0])) / s
-    return {"neighbours": int(keep.sum()), "shepard": s, "gradient": m}
 
 
 def delta_scan(deltas, hs, *, coords="cartesian", mirror_axis=False,
@@ -202,41 +157,6 @@ def axis_ghost_excess(h: float) -> float:
     return float((abs(e0 + d) - abs(e0)) * h / h**2)
 
 
-def moment_crossing(dim: int, lower: float, upper: float, kernel="cubic_spline") -> float:
-    """The delta in ``[lower, upper]`` where the lattice moment ``m`` of
-    :func:`lattice_moments` is exactly 1 (no plateau), by bisection.
-
-    Parameters
-    ----------
-    dim : int
-    lower, upper : float
-        A bracket: ``m - 1`` must change sign between them.
-    kernel : str or Kernel, optional
-
-    Returns
-    -------
-    float
-
-    Examples
-    --------
-    >>> round(moment_crossing(2, 1.5, 1.55), 3)
-    1.522
-    """
-    def g(d):
-        return lattice_moments(dim, d, kernel)["gradient"] - 1.0
-    a, b = float(lower), float(upper)
-    ga, gb = g(a), g(b)
-    if ga * gb > 0:
-        raise ValueError(f"m - 1 does not change sign on [{lower!r}, {upper!r}] "
-                         f"({ga:.3e}, {gb:.3e})")
-    for _ in range(60):
-        c = 0.5 * (a + b)
-        gc = g(c)
-        if ga * gc <= 0:
-            b = c
-        else:
-            a, ga = c, gc
-    return 0.5 * (a + b)
 
 
 def stencil_sensitivity(b: float, h: float) -> dict[str, float]:

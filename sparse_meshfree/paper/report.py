@@ -3,7 +3,7 @@
 :func:`checks` evaluates the issue's acceptance points on the results;
 :func:`write_report` writes the markdown (tables side by side, figures, levels
 run and skipped, and the evidence where our figures differ). Every number in
-the report is computed here from the run (or by :mod:`sparse_meshfree.investigation`).
+the report is computed here from the run (or by :mod:`sparse_meshfree.paper.investigation`).
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from .investigation import (
     plane_wave_ratio,
     stencil_sensitivity,
 )
-from .paper import TABLES
 from .problems import paper_problem
 from .reproduction import DEFAULT_3D_LEVELS, SCAN_DELTAS, Reproduction
+from .tables import TABLES
 
 __all__ = ["REPRODUCED", "Check", "checks", "reproduced_orders", "write_figures", "write_report"]
 

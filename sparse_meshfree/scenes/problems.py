@@ -2,20 +2,22 @@
 
 ``poisson``: ``-Lap u = source`` with the Laplacian of Eq. 8; ``heat``:
 ``-div(lambda grad T) = heat_source`` with the dissipation of Eq. 9. The
-boundary rules of :class:`~sparse_meshfree.boundary.BoundaryConditions` are
+boundary rules of :class:`~sparse_meshfree.solvers.boundary.BoundaryConditions` are
 applied in this order: zero flux at the axis (radial systems, mirror ghosts),
 Neumann walls (mirror ghosts), then Dirichlet values on every remaining ghost
 (``boundary.dirichlet``, default the exact solution). The unknowns are the
-in-domain particles; the system is solved by :class:`~sparse_meshfree.solve.AMGSolver`.
+in-domain particles; the system is solved by the backend ``[problem.solver] method`` names
+(:func:`~sparse_meshfree.solvers.make_solver`; pyamg by default).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .boundary import BoundaryConditions
-from .scene import SceneError
-from .solve import AMGSolver
+from ..solvers.base import make_solver
+from ..solvers.boundary import BoundaryConditions
+from .namespace import Namespace
+from .schema import SceneError
 
 __all__ = ["solve_problem"]
 
@@ -40,7 +42,7 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
     particles : Particles
     fields : dict of str to (N,) or (N, d) float array
         The scene's fields at every particle.
-    namespace : _Namespace
+    namespace : Namespace
         Coordinates and parameters at every particle.
 
     Returns
@@ -50,13 +52,11 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         None, ``iterations``, ``converged``, ``relative_residual``, ``method``,
         ``setup_seconds``, ``solve_seconds``.
     """
-    from .scene_run import _Namespace
-
     pr = scene.problem
     bnd = pr["boundary"]
 
     def ns_at(points):
-        return _Namespace(scene, points)
+        return Namespace(scene, points)
 
     if pr["type"] == "poisson":
         matrix = -ops.laplacian()
@@ -83,7 +83,7 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
     a, b = cmap.reduce(matrix, rhs)
     sol = pr["solver"]
     try:
-        solver = AMGSolver(a, method=sol["method"])
+        solver = make_solver(a, sol["method"])
     except ValueError as exc:  # singular, or not solvable by AMG: name the scene's table
         raise SceneError(f"problem: {exc}") from None
     u, report = solver.solve(b, tol=sol["tol"], maxiter=sol["maxiter"], on_failure="warn")

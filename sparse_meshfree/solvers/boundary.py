@@ -31,7 +31,7 @@ Poisson's equation ``-u'' = 2`` on ``[0, 1]`` with ``u = 1 - x^2`` (so
 
 >>> import numpy as np
 >>> from sparse_meshfree import Operators, lattice
->>> from sparse_meshfree.boundary import BoundaryConditions
+>>> from sparse_meshfree.solvers import BoundaryConditions
 >>> p = lattice([0.0], [1.0], 0.1, ghost_layers=2)
 >>> bc = BoundaryConditions(p).mirror(axis=0, position=0.0)
 >>> bc = bc.dirichlet(lambda x: 1.0 - x[:, 0] ** 2)
@@ -54,8 +54,8 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
-from ._validation import as_float_array, finite_scalar
-from .particles import Particles
+from .._validation import as_float_array, finite_scalar
+from ..particles import Particles
 
 __all__ = ["BoundaryConditions", "ColumnMap", "mirror_images"]
 

@@ -1,6 +1,6 @@
 """Our convergence studies beside the paper's printed tables.
 
-:func:`compare` matches the levels of a :class:`~sparse_meshfree.verification.Study`
+:func:`compare` matches the levels of a :class:`~sparse_meshfree.paper.verification.Study`
 with the columns of a :class:`~sparse_meshfree.paper.PaperTable` and gives, per
 operator, our errors, the printed ones and their ratio (printed / ours), the
 relative error at the table's ``h = 0.01`` column and the observed order
@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .convergence import observed_orders
-from .paper import PaperTable
+from ..convergence import observed_orders
+from .tables import PaperTable
 
 __all__ = ["RowComparison", "compare", "markdown_table", "text_table"]
 

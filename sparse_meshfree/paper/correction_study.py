@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _analytic
-from .clouds import jittered_lattice
-from .fields import split_components, stack_components
-from .operators import Operators
-from .particles import lattice
-from .volumes import estimate_volumes
+from ..clouds import jittered_lattice
+from ..fields import split_components, stack_components
+from ..operators import Operators
+from ..particles import lattice
+from ..volumes import estimate_volumes
+from . import analytic as _analytic
 
 __all__ = ["EXACTNESS_CLOUDS", "OPERATORS", "SETUPS", "Setup", "evaluate", "exactness", "particles",
            "run", "run_many"]
@@ -41,7 +41,7 @@ class Setup:
     hs, quick_hs : tuple of float
         Spacings of the full and of the quick study.
     fields : callable
-        ``fields(points, k) -> dict`` (see :mod:`sparse_meshfree._analytic`).
+        ``fields(points, k) -> dict`` (see :mod:`sparse_meshfree.paper.analytic`).
     ghosts : {"all", "no-axis", "none"}
         Ghost layers (with exact values) beyond every face, beyond every face but
         the axis, or none.

@@ -42,7 +42,7 @@ def fingerprint(ops) -> dict:
     dict
         JSON-serialisable.
     """
-    from . import __version__
+    from .. import __version__
 
     return {
         "format": FORMAT_VERSION,

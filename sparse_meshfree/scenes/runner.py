@@ -20,14 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .assembly import OPERATOR_NAMES
-from .convergence import convergence_slope, error_norm, max_magnitude
-from .expressions import Expression
-from .fields import split_components, stack_components
-from .kernels import get_kernel
-from .operators import Operators
-from .particles import Particles, lattice
-from .scene import OUTPUT_RANKS, Scene, SceneError
+from ..convergence import convergence_slope, error_norm, max_magnitude
+from ..fields import split_components, stack_components
+from ..kernels import get_kernel
+from ..operators import Operators
+from ..particles import Particles, lattice
+from ..registry import OPERATOR_NAMES
+from .namespace import Namespace
+from .problems import solve_problem
+from .schema import OUTPUT_RANKS, Scene, SceneError
 from .storage import load_operators, save_operators
 
 __all__ = ["LevelResult", "SceneResult", "run_scene"]
@@ -192,24 +193,7 @@ def _npz_array(z, key: str, path: Path, where: str) -> np.ndarray:
         raise SceneError(f"{where}: array {key!r} in {path} cannot be read ({exc})") from None
 
 
-class _Namespace:
-    """Coordinates and parameters for expressions, at a set of points."""
-
-    def __init__(self, scene: Scene, points: np.ndarray):
-        self.values = dict(scene.parameters)
-        names = scene.coordinate_names
-        d = scene.dim
-        for a in range(d):
-            self.values[names[a]] = points[:, a]
-            self.values[names[d + a]] = points[:, a]
-        self.names = tuple(self.values)
-        self.n = points.shape[0]
-
-    def evaluate(self, text, where):
-        return Expression(text, self.names, where=where).evaluate(self.values, shape=(self.n,))
-
-
-def _field_values(scene: Scene, name: str, ns: _Namespace) -> np.ndarray:
+def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
     spec = scene.fields[name]
     where = f"fields.{name}"
     if isinstance(spec, str):
@@ -314,8 +298,8 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
                                   "source": "loaded" if name in got else "assembled"}
         assembled.update(todo)
         loaded.update(got)
-        ns_all = _Namespace(scene, np.asarray(particles.points))
-        ns_t = _Namespace(scene, np.asarray(particles.points)[lv.targets])
+        ns_all = Namespace(scene, np.asarray(particles.points))
+        ns_t = Namespace(scene, np.asarray(particles.points)[lv.targets])
         fields = {name: _field_values(scene, name, ns_all) for name in scene.fields}
         for out in scene.outputs:
             value = _apply(ops, out, fields, ns_all, scene)
@@ -329,8 +313,6 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
                 entry["error"], entry["relative_error"] = _error(value, exact)
             lv.outputs[out.name] = entry
         if scene.problem is not None:
-            from .scene_problems import solve_problem
-
             lv.problem = solve_problem(scene, ops, particles, fields, ns_all)
         if (save_operators_to or cache) and k == len(levels_h) - 1:
             save_operators(ops, save_operators_to or cache, names=needed)
@@ -350,7 +332,7 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         levels=levels, orders=orders, files=[],
     )
     if out_dir is not False:
-        from .scene_output import write_results
+        from .output import write_results
 
         directory = Path(out_dir or scene.output.get("directory") or Path("results") / scene.name)
         result.files = write_results(

@@ -1,0 +1,166 @@
+"""The paper's operators, each declared once.
+
+An :class:`OperatorSpec` says everything the rest of the library derives
+about an operator: its equation, the rank of the field it acts on and of its
+result, its block structure in ``d`` dimensions (hence its shape and memory),
+the writer of each scheme, and whether it takes a parameter field. The
+assembler (:mod:`~sparse_meshfree.assembly`), :class:`~sparse_meshfree.Operators`
+(``expected_shape``, ``apply``), the memory estimate (:mod:`~sparse_meshfree.memory`),
+the scene schema and the verification code all read :data:`OPERATORS`; adding
+an operator is one entry here, its writer in :mod:`~sparse_meshfree.writers`,
+and its tests.
+
+Fields are stacked component-major: a vector field ``V`` of shape ``(N, d)``
+enters a block operator as ``V.T.ravel()`` (``(d*N,)``), and a result with
+``c`` components comes out as ``(c*M,)`` (:mod:`~sparse_meshfree.fields`).
+
+Examples
+--------
+>>> OPERATORS["divergence"].shape(2, 10, 30)
+(10, 60)
+>>> OPERATORS["curl"].components(3), OPERATORS["curl"].input_rank
+(3, 1)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import writers
+from .writers import curl_components, levi_civita
+
+__all__ = ["OPERATORS", "OPERATOR_NAMES", "SCHEMES", "OperatorSpec", "get_operator"]
+
+#: Writer schemes (named by :attr:`~sparse_meshfree.correction.Correction.scheme`).
+SCHEMES = ("paper", "consistent")
+
+
+def _scalar(dim: int) -> np.ndarray:
+    return np.ones((1, 1), dtype=bool)
+
+
+def _gradient(dim: int) -> np.ndarray:
+    return np.ones((dim, 1), dtype=bool)
+
+
+def _divergence(dim: int) -> np.ndarray:
+    return np.ones((1, dim), dtype=bool)
+
+
+def _curl(dim: int) -> np.ndarray:
+    present = np.zeros((curl_components(dim), dim), dtype=bool)
+    for c, a, _, _ in levi_civita(dim):
+        present[c, a] = True
+    return present
+
+
+@dataclass(frozen=True)
+class OperatorSpec:
+    """One operator of the paper.
+
+    Attributes
+    ----------
+    name : str
+    equation : str
+        Where the paper defines it, e.g. ``"Eq. 5"``.
+    formula : str
+        Its kernel estimate, as text.
+    input_rank, output_rank : int
+        0 for a scalar field (``(N,)`` in, ``(M,)`` out), 1 for a vector
+        field (``(N, d)`` in, ``(M, c)`` out).
+    present : callable
+        ``present(d)``: the ``(R, C)`` bool mask of its nonzero blocks in ``d``
+        dimensions, each block an ``(M, N)`` matrix on the neighbour pattern.
+    writers : dict of str to type
+        The :class:`~sparse_meshfree.writers.Writer` of each scheme (absent for
+        an operator assembled as another's matrix, see ``piece``).
+    dims : tuple of int
+        Dimensions in which it exists.
+    parameter : str or None
+        Name of the field it is parameterised by (``"lam"`` for the dissipation).
+    piece : str or None
+        The operator whose matrix is assembled for it (the dissipation is a
+        one-pass product of the Laplacian's entries, see
+        :meth:`~sparse_meshfree.Operators.dissipation`).
+    """
+
+    name: str
+    equation: str
+    formula: str
+    input_rank: int
+    output_rank: int
+    present: Callable[[int], np.ndarray] = field(repr=False)
+    writers: dict = field(default_factory=dict, repr=False)
+    dims: tuple = (1, 2, 3)
+    parameter: str | None = None
+    piece: str | None = None
+
+    def check_dim(self, dim: int) -> None:
+        """Raise ``ValueError`` if the operator does not exist in ``dim`` dimensions."""
+        if dim not in self.dims:
+            raise ValueError(f"the {self.name} needs {' or '.join(map(str, self.dims))} "
+                             f"coordinates, got points of dimension {dim}")
+
+    def blocks(self, dim: int) -> tuple[int, int, int]:
+        """``(block rows R, block columns C, blocks present)`` in ``dim`` dimensions."""
+        self.check_dim(dim)
+        mask = self.present(dim)
+        return mask.shape[0], mask.shape[1], int(mask.sum())
+
+    def components(self, dim: int) -> int:
+        """Components of the result: ``R`` (1 for a scalar result)."""
+        return self.blocks(dim)[0]
+
+    def shape(self, dim: int, n_targets: int, n_particles: int) -> tuple[int, int]:
+        """Matrix shape ``(R*M, C*N)``."""
+        r, c, _ = self.blocks(dim)
+        return (r * n_targets, c * n_particles)
+
+    def writer(self, scheme: str) -> type:
+        """The writer class of ``scheme`` (``"paper"`` or ``"consistent"``)."""
+        return self.writers[scheme]
+
+
+def _same(cls) -> dict:
+    return dict.fromkeys(SCHEMES, cls)
+
+
+#: Every operator, in the paper's order.
+OPERATORS: dict[str, OperatorSpec] = {spec.name: spec for spec in (
+    OperatorSpec("interpolation", "Eq. 4", "<f>_i = sum_j b_j f_j W^R_ij", 0, 0, _scalar,
+                 _same(writers.Interpolation)),
+    OperatorSpec("gradient", "Eq. 5", "<grad f>_i = sum_j b_j f_j grad_i W^R_ij", 0, 1,
+                 _gradient, _same(writers.Gradient)),
+    OperatorSpec("curl", "Eq. 6", "<curl V>_i = sum_j b_j (V_i - V_j) x grad_i W^R_ij", 1, 1,
+                 _curl, _same(writers.Curl), dims=(2, 3)),
+    OperatorSpec("divergence", "Eq. 7",
+                 "<div V>_i = sum_j b_j [2Omega_ij : V_j - V_i] . grad_i W^R_ij", 1, 0,
+                 _divergence, {"paper": writers.Divergence,
+                               "consistent": writers.ConsistentDivergence}),
+    OperatorSpec("laplacian", "Eq. 8",
+                 "<Lap f>_i = sum_j 2 b_j (f_i - f_j) 1Omega_ij (r_ij . grad_i W^R_ij) / r_ij^2",
+                 0, 0, _scalar, {"paper": writers.Laplacian,
+                                 "consistent": writers.ConsistentLaplacian}),
+    OperatorSpec("dissipation", "Eq. 9",
+                 "<div(lam grad phi)>_i = sum_j b_j (lam_i + lam_j)(phi_i - phi_j) K'_ij", 0, 0,
+                 _scalar, parameter="lam", piece="laplacian"),
+)}
+
+#: Operator names, in the paper's order.
+OPERATOR_NAMES = tuple(OPERATORS)
+
+
+def get_operator(name) -> OperatorSpec:
+    """The :class:`OperatorSpec` of ``name``; ``ValueError`` naming the choices otherwise.
+
+    Examples
+    --------
+    >>> get_operator("laplacian").equation
+    'Eq. 8'
+    """
+    if not isinstance(name, str) or name not in OPERATORS:
+        raise ValueError(f"unknown operator {name!r}; choose from {list(OPERATOR_NAMES)}")
+    return OPERATORS[name]

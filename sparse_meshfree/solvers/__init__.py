@@ -1,0 +1,55 @@
+"""Solvers layer: boundary conditions on assembled matrices, and the solver seam.
+
+* :mod:`~sparse_meshfree.solvers.boundary`: ghost-particle rules folded into an
+  assembled ``(M, N)`` operator as one column map, giving a square system;
+* :mod:`~sparse_meshfree.solvers.base`: the solver protocol, its
+  :class:`SolveReport`, and the registry of backends by name
+  (:func:`make_solver`);
+* :mod:`~sparse_meshfree.solvers.properties`: what a solver needs to know about a
+  matrix (symmetry, signs, dominance);
+* backends: :mod:`~sparse_meshfree.solvers.amg` (pyamg, the default),
+  :mod:`~sparse_meshfree.solvers.direct` (SuperLU);
+* :func:`solve`: one call from ``A, b`` to ``x, report``.
+
+This layer imports the core only; nothing in the core imports it.
+"""
+
+from .amg import GMRES_RESTART, STRENGTH, AMGSolver
+from .base import (
+    BACKENDS,
+    ConvergenceError,
+    ConvergenceWarning,
+    Solver,
+    SolveReport,
+    backend_names,
+    make_solver,
+    register_backend,
+)
+from .blackbox import solve
+from .boundary import BoundaryConditions, ColumnMap, mirror_images
+from .direct import DirectSolver, direct_solve
+from .properties import SYMMETRY_TOL, ZERO_ROW_SUM, MatrixProperties, matrix_properties
+
+__all__ = [
+    "BACKENDS",
+    "GMRES_RESTART",
+    "STRENGTH",
+    "SYMMETRY_TOL",
+    "ZERO_ROW_SUM",
+    "AMGSolver",
+    "BoundaryConditions",
+    "ColumnMap",
+    "ConvergenceError",
+    "ConvergenceWarning",
+    "DirectSolver",
+    "MatrixProperties",
+    "SolveReport",
+    "Solver",
+    "backend_names",
+    "direct_solve",
+    "make_solver",
+    "matrix_properties",
+    "mirror_images",
+    "register_backend",
+    "solve",
+]
