@@ -14,7 +14,6 @@ from ._validation import as_float_array, index_array, positive_scalar
 from .coordinates import NEAR_AXIS
 from .correction import get_correction
 from .diagnostics import Diagnostics, diagnose
-from .fields import split_components, stack_components
 from .kernels import get_kernel
 from .memory import MemoryBudgetError, MemoryEstimate, estimate_memory, format_bytes, parse_bytes
 from .neighbours import (
@@ -492,8 +491,7 @@ class Operators:
         values = as_float_array("field", field, ndim=len(shape), shape=shape)
         mat = self.dissipation(lam) if spec.parameter is not None else \
             self.assemble(name)[name]
-        out = mat @ (stack_components(values) if spec.input_rank else values)
-        return split_components(out, spec.components(d)) if spec.output_rank else out
+        return spec.apply(mat, values, d)
 
     def adopt(self, matrices: dict) -> None:
         """Use matrices assembled elsewhere (e.g. loaded from a file) as this object's cache.

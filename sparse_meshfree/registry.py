@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import writers
+from .fields import split_components, stack_components
 from .writers import curl_components, levi_civita
 
 __all__ = ["OPERATORS", "OPERATOR_NAMES", "SCHEMES", "OperatorSpec", "get_operator"]
@@ -122,6 +123,36 @@ class OperatorSpec:
     def writer(self, scheme: str) -> type:
         """The writer class of ``scheme`` (``"paper"`` or ``"consistent"``)."""
         return self.writers[scheme]
+
+    def apply(self, matrix, field: np.ndarray, dim: int) -> np.ndarray:
+        """This operator's assembled ``matrix`` applied to ``field``, in field layout.
+
+        The one place where fields are stacked for a block operator and results
+        split into components (:meth:`~sparse_meshfree.Operators.apply` calls it
+        with the matrix it assembled).
+
+        Parameters
+        ----------
+        matrix : (R*M, C*N) sparse matrix
+        field : (N,) or (N, d) float array
+            Scalar field for ``input_rank == 0``, vector field (one row per
+            particle) for ``input_rank == 1``.
+        dim : int
+            Number of coordinates d.
+
+        Returns
+        -------
+        (M,) or (M, R) float array
+            ``(M,)`` for ``output_rank == 0``.
+        """
+        field = np.asarray(field)
+        want = (matrix.shape[1],) if self.input_rank == 0 else (matrix.shape[1] // dim, dim)
+        if field.shape != want:
+            kind = "vector" if self.input_rank else "scalar"
+            raise ValueError(f"the {self.name} acts on a {kind} field of shape {want}, got "
+                             f"shape {field.shape}")
+        out = matrix @ (stack_components(field) if self.input_rank else field)
+        return split_components(out, self.components(dim)) if self.output_rank else out
 
 
 def _same(cls) -> dict:

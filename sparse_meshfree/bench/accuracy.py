@@ -24,14 +24,16 @@ import warnings
 import numpy as np
 from scipy import sparse
 
-from .. import Operators, split_components, stack_components
+from .. import Operators
 from ..memory import MemoryBudgetError
+from ..registry import OPERATOR_NAMES, get_operator
 from ._util import median_time, unit_lattice
 from .functions import exact, fields
 
 __all__ = ["OPERATORS", "PRESETS", "findiff_rows", "pareto", "run"]
 
-OPERATORS = ("interpolation", "gradient", "curl", "divergence", "laplacian", "dissipation")
+#: Every operator, in the paper's order.
+OPERATORS = OPERATOR_NAMES
 
 PRESETS = {
     "small": {"cells": [8, 12], "delta": [1.5, 2.0], "kernel": ["cubic_spline", "wendland_c2"],
@@ -46,15 +48,11 @@ def _error(approx, want) -> float:
     return float(np.mean(np.abs(np.asarray(approx) - want)))
 
 
-def _apply(name, mat, fl, dim):
-    if name in ("interpolation", "laplacian"):
-        return mat @ fl["f"]
-    if name == "dissipation":
-        return mat @ fl["phi"]
-    if name == "gradient":
-        return split_components(mat @ fl["f"], dim)
-    out = mat @ stack_components(fl["V"])
-    return out if name == "divergence" else split_components(out, 3)
+def _apply(name, mat, fl):
+    """Our operator ``name``'s matrix applied to its field of the test problem (3D)."""
+    spec = get_operator(name)
+    field = fl["V"] if spec.input_rank else fl["phi"] if spec.parameter else fl["f"]
+    return spec.apply(mat, field, 3)
 
 
 def _ours(p, cells, delta, kernel, correction, budget):
@@ -94,8 +92,8 @@ def _ours(p, cells, delta, kernel, correction, budget):
         except MemoryBudgetError:
             rows.append({**base, "operator": name, "note": "over budget"})
             continue
-        t_eval = median_time(lambda mat=mat, name=name: _apply(name, mat, fl, 3), 3)
-        err = _error(_apply(name, mat, fl, 3), want[name])
+        t_eval = median_time(lambda mat=mat, name=name: _apply(name, mat, fl), 3)
+        err = _error(_apply(name, mat, fl), want[name])
         rows.append({**base, "operator": name, "error": err, "search": t_search,
                      "assemble": t_asm, "evaluate": t_eval,
                      "seconds": t_search + t_asm + t_eval, "bytes": nbytes + pat.nbytes})
@@ -134,8 +132,8 @@ def findiff_rows(p, cells, acc_list) -> list:
             t0 = time.perf_counter()
             mat = make()
             t_asm = t_base.get(name, t_d1) + time.perf_counter() - t0
-            t_eval = median_time(lambda mat=mat, name=name: _apply(name, mat, fl, 3), 3)
-            err = _error(_apply(name, mat, fl, 3), want[name])
+            t_eval = median_time(lambda mat=mat, name=name: _apply(name, mat, fl), 3)
+            err = _error(_apply(name, mat, fl), want[name])
             rows.append({"method": "findiff", "cells": cells, "h": h, "delta": None,
                          "kernel": f"FD acc={acc}", "correction": "-", "operator": name,
                          "per_row": mat.nnz / mat.shape[0], "error": err, "search": 0.0,

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..clouds import jittered_lattice
-from ..fields import split_components, stack_components
 from ..operators import Operators
 from ..particles import lattice
+from ..registry import get_operator
 from ..volumes import estimate_volumes
 from . import analytic as _analytic
 
@@ -163,28 +163,20 @@ def particles(setup: Setup, h: float, seed: int = 0):
 
 
 def evaluate(ops: Operators, fields: dict, names) -> dict:
-    """Apply the operators ``names`` to the fields; every result is ``(M, c)``."""
-    d = ops.dim
-    mats = ops.assemble(*[n for n in names if not n.startswith("dissipation")])
-    v = stack_components(fields["V"])
+    """Apply the operators ``names`` to the fields; every result is ``(M, c)``.
+
+    ``"dissipation_eq44"`` is the dissipation with the conductivity ``fields["lam_eq44"]``.
+    """
+    ops.assemble(*[n for n in names if not n.startswith("dissipation")])  # one pass
     out = {}
     for name in names:
-        if name == "interpolation":
-            out[name] = (mats[name] @ fields["f"])[:, None]
-        elif name == "gradient":
-            out[name] = split_components(mats[name] @ fields["f"], d)
-        elif name == "divergence":
-            out[name] = (mats[name] @ v)[:, None]
-        elif name == "curl":
-            out[name] = split_components(mats[name] @ v, 1 if d == 2 else 3)
-        elif name == "laplacian":
-            out[name] = (mats[name] @ fields["f"])[:, None]
-        elif name == "dissipation":
-            out[name] = (ops.dissipation(fields["lam"]) @ fields["phi"])[:, None]
-        elif name == "dissipation_eq44":
-            out[name] = (ops.dissipation(fields["lam_eq44"]) @ fields["phi"])[:, None]
-        else:
-            raise ValueError(f"unknown operator {name!r}")
+        op, lam = ("dissipation", fields["lam_eq44"]) if name == "dissipation_eq44" else \
+            (name, fields.get("lam"))
+        spec = get_operator(op)
+        field = fields["V"] if spec.input_rank else fields["phi"] if spec.parameter else \
+            fields["f"]
+        value = ops.apply(op, field, lam=lam if spec.parameter else None)
+        out[name] = value.reshape(len(value), -1)
     return out
 
 
@@ -258,17 +250,16 @@ def exactness(coords: str, dim: int, h: float, correction=1, *, fraction: float 
     rng = np.random.default_rng(seed + 4)
     a, c0 = rng.normal(size=dim), 0.7
     f = pts @ a + c0
-    out = {"interpolation": _relative(ops.interpolation() @ f, f),
-           "gradient": _relative(split_components(ops.gradient() @ f, dim),
-                                 np.broadcast_to(a, (len(pts), dim)))}
+    out = {"interpolation": _relative(ops.apply("interpolation", f), f),
+           "gradient": _relative(ops.apply("gradient", f), np.broadcast_to(a, (len(pts), dim)))}
     A, v0 = rng.normal(size=(dim, dim)), rng.normal(size=dim)
     V = pts @ A.T + v0
     div = np.trace(A) + (k * V[:, 0] / x1 if k else 0.0)
-    out["divergence"] = _relative(ops.divergence() @ stack_components(V), div)
+    out["divergence"] = _relative(ops.apply("divergence", V), div)
     if dim > 1:
         want = ([A[1, 0] - A[0, 1]] if dim == 2 else
                 [A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
-        curl = split_components(ops.curl() @ stack_components(V), len(want))
+        curl = ops.apply("curl", V)
         out["curl"] = _relative(curl, np.broadcast_to(want, curl.shape))
     H = rng.normal(size=(dim, dim))
     H = H + H.T

@@ -1,132 +1,41 @@
-"""``docs/verification.md``: the reproduction report, generated from a :class:`Reproduction`.
+"""``docs/verification.md``: the reproduction report, rendered from a :class:`Reproduction`.
 
-:func:`checks` evaluates the issue's acceptance points on the results;
 :func:`write_report` writes the markdown (tables side by side, figures, levels
 run and skipped, and the evidence where our figures differ). Every number in
-the report is computed here from the run (or by :mod:`sparse_meshfree.paper.investigation`).
+it is computed by :mod:`~sparse_meshfree.paper.evidence` (and, below it,
+:mod:`~sparse_meshfree.paper.investigation`); this module only formats them.
 """
 
 from __future__ import annotations
 
 import datetime
-import math
 import os
 import platform
 import subprocess
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .comparison import NAMES, compare, markdown_table
-from .figures import plot_contours, plot_convergence, plot_delta_scan, plot_profiles
-from .investigation import (
-    axis_ghost_excess,
-    implied_orders,
-    lattice_moments,
-    moment_crossing,
-    plane_wave_ratio,
-    stencil_sensitivity,
+from .evidence import (
+    REPRODUCED,
+    Check,
+    checks,
+    deviation,
+    ghost_rule,
+    lambda_rules,
+    reproduced_orders,
+    table4_evidence,
+    table6_evidence,
 )
+from .figures import plot_contours, plot_convergence, plot_delta_scan, plot_profiles
 from .problems import paper_problem
-from .reproduction import DEFAULT_3D_LEVELS, SCAN_DELTAS, Reproduction
+from .reproduction import SCAN_DELTAS, Reproduction
 from .tables import TABLES
 
 __all__ = ["REPRODUCED", "Check", "checks", "reproduced_orders", "write_figures", "write_report"]
 
-#: A row's errors count as reproduced when both finest levels are within this of the print.
-REPRODUCED = 0.01
-
 _FIG_1D = {"cartesian": 1, "cylindrical": 2, "spherical": 3}
-
-
-@dataclass(frozen=True)
-class Check:
-    """One acceptance point: what was measured against what was asked."""
-
-    name: str
-    measured: float | None
-    target: float
-    detail: str
-    kind: str = "fraction"
-
-    @property
-    def passed(self) -> bool | None:
-        """True/False, or None when not measured in this run."""
-        return None if self.measured is None else self.measured <= self.target
-
-    def format(self, value: float | None) -> str:
-        """A measured value or target as text."""
-        if value is None:
-            return "-"
-        return f"{value:.4f}" if self.kind == "order" else f"{100 * value:.3f} %"
-
-
-def _dev(rows, ops=None, columns=None):
-    vals = []
-    for r in rows:
-        if ops is not None and r.operator not in ops:
-            continue
-        for k, x in enumerate(r.ratios):
-            if x is not None and (columns is None or k in columns):
-                vals.append(abs(x - 1.0))
-    return max(vals) if vals else None
-
-
-def _rows(rep: Reproduction, dim: int):
-    return [row for st in rep.main(dim) for row in compare(st, TABLES[dim])]
-
-
-def reproduced_orders(rep: Reproduction) -> list[tuple[str, float, float]]:
-    """Rows whose two finest errors are within :data:`REPRODUCED` of the print.
-
-    Returns
-    -------
-    list of (str, float, float)
-        Row label, our p-hat and the printed one.
-    """
-    out = []
-    for dim in (1, 2, 3):
-        t = TABLES[dim]
-        fine = (len(t.h) - 2, len(t.h) - 1)
-        for r in _rows(rep, dim):
-            ratios = r.ratios
-            if r.order is None or r.paper_order is None or any(
-                    ratios[k] is None or abs(ratios[k] - 1) > REPRODUCED for k in fine):
-                continue
-            out.append((f"{dim}D {r.key} {r.operator}", r.order, r.paper_order))
-    return out
-
-
-def checks(rep: Reproduction) -> list[Check]:
-    """The issue's "How it is checked" points, measured on a reproduction.
-
-    Parameters
-    ----------
-    rep : Reproduction
-
-    Returns
-    -------
-    list of Check
-    """
-    rows1 = _rows(rep, 1)
-    t3 = TABLES[3]
-    cols = [k for k, h in enumerate(t3.h) if h in DEFAULT_3D_LEVELS]
-    rows3 = [r for st in rep.main(3) if st.delta == 2.0 for r in compare(st, t3)]
-    orders = reproduced_orders(rep)
-    worst = max((abs(a - b) for _, a, b in orders), default=None)
-    return [
-        Check("1D: every entry of Table 2", _dev(rows1), 0.03,
-              "max abs(printed/ours - 1) over 4 operators x 3 systems x 4 levels"),
-        Check("1D: f, divergence, dissipation", _dev(rows1, {"f", "divergence",
-                                                             "dissipation"}), 0.005,
-              "max abs(printed/ours - 1)"),
-        Check("3D, delta = 2.0: h = 0.02 and 0.0125, every row", _dev(rows3, columns=cols),
-              0.01, "max abs(printed/ours - 1) over the 6 rows"),
-        Check("Observed orders where the errors are reproduced", worst, 0.05,
-              f"max abs(p-hat printed - ours) over the {len(orders)} rows whose two finest "
-              f"errors are within {100 * REPRODUCED:g} % of the print", kind="order"),
-    ]
 
 
 def write_figures(rep: Reproduction, fig_dir: Path) -> dict[str, Path]:
@@ -188,12 +97,6 @@ def _ratios(rows, op):
     return "-" if r is None else ", ".join("-" if x is None else f"{x:.4f}" for x in r.ratios)
 
 
-def _level(study, h):
-    hits = [lv for lv in study.levels if math.isclose(lv.h, h, rel_tol=1e-9)]
-    return hits[0] if hits else None
-
-
-# -- the tables ---------------------------------------------------------------------------
 def _section_1d(rep, lines):
     t = TABLES[1]
     lines += ["## Table 2: 1D (δ = 1.0, h = 0.02 ... 0.0025)", ""]
@@ -262,42 +165,19 @@ def _section_levels(rep, lines):
 
 
 # -- the investigation ---------------------------------------------------------------------
-def _closure_max(dim, operator, coords):
-    """Largest |exact| over the closed domain, by dense sampling (axis: xi_1 = 1e-6)."""
-    p = paper_problem(dim)
-    n = {1: 4001, 2: 801}[dim]
-    axes = [np.linspace(max(a, 1e-6) if (k == 0 and coords != "cartesian") else a, b,
-                        n if k == 0 else (n + 1) // 2 if dim == 2 else n)
-            for k, (a, b) in enumerate(zip(p.lower, p.upper, strict=True))]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
-    return float(np.abs(p.exact(operator, pts, coords)).max())
-
-
 def _lambda_table(rep, dim, lines):
     """Lambda implied by the printed relative column against two rules of ours.
 
     Returns the row labels consistent with (both, particles only, closed domain only, neither).
     """
-    t = TABLES[dim]
     lines += ["| row | implied by the print (±rounding) | max over particles | max over the "
               "closed domain |", "|---|---|---|---|"]
     out = ([], [], [], [])
-    for st in rep.main(dim):
-        lv = st.levels[t.relative_index]
-        for r in compare(st, t):
-            if r.paper_relative is None:
-                continue
-            implied = r.paper[t.relative_index] / r.paper_relative
-            # half a unit of the per-cent column's 3rd decimal and of the 4th digit of ||e||
-            tol = 5e-6 / r.paper_relative + 5e-4
-            on_particles = lv.scales[r.operator]
-            closure = _closure_max(dim, r.operator, st.coords)
-            label = f"{NAMES[r.operator]} {st.coords}"
-            fits = (abs(implied / on_particles - 1) <= tol, abs(implied / closure - 1) <= tol)
-            out[{(True, True): 0, (True, False): 1, (False, True): 2,
-                 (False, False): 3}[fits]].append(label)
-            lines.append(f"| {label} | {implied:.4g} (±{100 * tol:.2f} %) | {on_particles:.4g} "
-                         f"| {closure:.4g} |")
+    for row in lambda_rules(rep, dim):
+        out[{(True, True): 0, (True, False): 1, (False, True): 2,
+             (False, False): 3}[row.fits]].append(row.label)
+        lines.append(f"| {row.label} | {row.implied:.4g} (±{100 * row.tolerance:.2f} %) | "
+                     f"{row.on_particles:.4g} | {row.closure:.4g} |")
     return out
 
 
@@ -310,14 +190,12 @@ def _lambda_verdict(groups):
 
 
 def _gap_1d(rep, lines):
-    t = TABLES[1]
-    main = {st.coords: st for st in rep.main(1)}
-    exact = {c: rep.variant(f"1d/{c}/exact-ghosts") for c in main}
     lines += ["### 1. The 1D Laplacian rows: the ghost values beyond x = 0", ""]
-    if any(v is None for v in exact.values()):
+    ev = ghost_rule(rep)
+    if ev is None:
         lines += ["(Variants not run: `reproduce --no-variants`.)", ""]
         return
-    dev_main = _dev(_rows(rep, 1))
+    dev_main = ev.deviation
     lines += [
         "With exact ghost values everywhere the Laplacian rows of Table 2 come out below the "
         "print; with the ghosts beyond ξ₁ = 0 carrying **mirror** values (scalars "
@@ -326,26 +204,23 @@ def _gap_1d(rep, lines):
         "in all three systems:", "",
         "| system | ghosts beyond x = 0 | Δf printed/ours at h = 0.02, 0.01, 0.005, 0.0025 | "
         "max dev. of f, ∇·V, ∇·(λ∇φ) |", "|---|---|---|---|"]
-    for c, st in main.items():
-        for label, s in (("mirror (paper's set-up)", st), ("exact values", exact[c])):
-            rows = compare(s, t)
+    for c, both in ev.systems.items():
+        for label, rows in (("mirror (paper's set-up)", both["mirror"]),
+                            ("exact values", both["exact"])):
             lines.append(f"| {c} | {label} | {_ratios(rows, 'laplacian')} | "
-                         f"{_pct(_dev(rows, {'f', 'divergence', 'dissipation'}), 3)} |")
-    cart, cart_exact = main["cartesian"], exact["cartesian"]
-    own = cart_exact.levels[-1].errors["laplacian"] / cart_exact.levels[-1].h ** 2
+                         f"{_pct(deviation(rows, {'f', 'divergence', 'dissipation'}), 3)} |")
+    own = ev.scheme_constant
     lines += ["", "The extra Laplacian error, (‖ε‖ mirror - ‖ε‖ exact) / h², against the closed "
               "form of `investigation.axis_ghost_excess`:", "",
               "| h | measured | closed form |", "|---|---|---|"]
-    for a, b in zip(cart.levels, cart_exact.levels, strict=True):
-        measured = (a.errors["laplacian"] - b.errors["laplacian"]) / a.h**2
-        lines.append(f"| {a.h:g} | {measured:.4f} | {axis_ghost_excess(a.h):.4f} |")
-    limit = axis_ghost_excess(1e-6)
-    sens = stencil_sensitivity(0.006, 0.0025)
+    for h, measured, closed in ev.excess:
+        lines.append(f"| {h:g} | {measured:.4f} | {closed:.4f} |")
+    limit, sens = ev.limit, ev.sensitivity
     lines += [
         "", "Why the Laplacian, and by this much:", "",
         "* At δ = 1 in 1D the neighbours are i ± 1, S_i = 1 and the Brookshaw sum (Eq. 8) is "
         "the three-point difference (f_{i-1} - 2 f_i + f_{i+1}) / h² (the lattice moment "
-        f"`lattice_moments(1, 1.0)` is m = {lattice_moments(1, 1.0)['gradient']:.12f}, no "
+        f"`lattice_moments(1, 1.0)` is m = {ev.moment:.12f}, no "
         "plateau). Its mean error is the scheme's own O(h²) plus the first row's ghost error "
         "divided by h².",
         "* f = x² sin(2.5πx) is odd: the mirror ghost at -h/2 carries f(h/2) instead of "
@@ -377,15 +252,10 @@ def _gap_1d(rep, lines):
 
 def _gap_2d(rep, lines):
     t = TABLES[2]
-    main = {st.coords: st for st in rep.main(2)}
-    cart = main.get("cartesian")
-    if cart is None:
+    ev = table4_evidence(rep)
+    if ev is None:
         return
-    rows = {r.operator: r for r in compare(cart, t)}
-    m = lattice_moments(2, 1.5)["gradient"]
-    cross = moment_crossing(2, 1.5, 1.55)
-    m3 = lattice_moments(3, 2.0)["gradient"]
-    pinned = _dev([rows[o] for o in ("f", "laplacian", "curl")], columns=[3])
+    rows, m, cross, m3 = ev.rows, ev.moment, ev.crossing, ev.moment_3d
     lines += ["### 2. The 2D derivative rows (not explained; the evidence)", "",
               "Printed/ours (Cartesian, paper's set-up), per level h = 0.02, 0.01, 1/150, 0.005:",
               ""]
@@ -393,8 +263,8 @@ def _gap_2d(rep, lines):
               if t.row(o, "cartesian", 1.5) is not None]
     lines += [
         "", "1. **The set-up is pinned at h = 0.005.** There our Cartesian f, Δf and [∇×V] "  # noqa: RUF001
-        f"agree with the print to {_pct(pinned, 3)}. On a ghosted lattice the test fields are "
-        "sums of plane waves, which the operators multiply by lattice symbols; each of these "
+        f"agree with the print to {_pct(ev.pinned, 3)}. On a ghosted lattice the test fields "
+        "are sums of plane waves, which the operators multiply by lattice symbols; each of these "
         "errors is a fixed combination of those symbols at the fields' wave vectors, so three "
         "independent 4-digit matches fix the kernel, δ, the lattice, the ghost values "
         "of f and V, the Brookshaw weights and the kernel gradient at that level. The exact "
@@ -407,46 +277,26 @@ def _gap_2d(rep, lines):
         f"m = {m3:.6f} in 3D at δ = 2.0, section 3). Each derivative error "
         "is then about abs((m - 1) exact + c h² (...)): here the two parts have opposite signs, "
         "so our errors fall faster than h² and then turn (Δf, successive orders "
-        + ", ".join(f"{p:.2f}" for p in cart.orders("laplacian"))
+        + ", ".join(f"{p:.2f}" for p in ev.orders)
         + "), whereas the printed rows fall like h² (point 4). m(δ) = 1 at "
         f"δ = {cross:.4f} (`moment_crossing`), so near δ = 1.5 the derivative errors are very "
         "sensitive to δ while f is not:", ""]
     if rep.scan:
         deltas = np.array(SCAN_DELTAS)
-        i0, i1 = int(np.argmin(abs(deltas - 1.49))), int(np.argmin(abs(deltas - 1.51)))
         lines += ["| row | ‖ε‖ at h = 0.005, δ = 1.49 | δ = 1.51 | factor |", "|---|---|---|---|"]
-        for op, vals in rep.scan.items():
-            a, b = vals[i0, -1], vals[i1, -1]
+        for op, (a, b) in ev.sensitivity.items():
             lines.append(f"| {NAMES[op]} | {a:.4e} | {b:.4e} | {b / a:.3f} |")
         lines += ["", "3. **No single δ, correction or ghost rule reproduces the rows.** The "
                   f"δ scan (δ = {deltas[0]:g} ... {deltas[-1]:g}, Cartesian; figure below) "
                   "gives, for each printed value, the δ at which ours meets it:", ""]
         lines += ["| row | " + " | ".join(f"h = {s}" for s in t.h_printed) + " |",
                   "|---|" + "---|" * len(t.h)]
-        for op, vals in rep.scan.items():
-            printed = t.row(op, "cartesian", 1.5)
-            if printed is None:
-                continue
-            cells = []
-            for j, p in enumerate(printed.errors):
-                e = np.log(vals[:, j]) - np.log(p)
-                hits = [deltas[i] - e[i] * (deltas[i + 1] - deltas[i]) / (e[i + 1] - e[i])
-                        for i in range(len(deltas) - 1) if e[i] * e[i + 1] <= 0]
-                cells.append(", ".join(f"{d:.3f}" for d in hits) if hits else "none")
+        for op, per_level in ev.matches.items():
+            cells = [", ".join(f"{d:.3f}" for d in hits) if hits else "none"
+                     for hits in per_level]
             lines.append(f"| {NAMES[op]} | " + " | ".join(cells) + " |")
-        near = {}
-        for op, vals in rep.scan.items():
-            printed = t.row(op, "cartesian", 1.5)
-            if printed is None or op == "f":
-                continue
-            for j in (2, 3):
-                e = np.log(vals[:, j]) - np.log(printed.errors[j])
-                hits = [deltas[i] - e[i] * (deltas[i + 1] - deltas[i]) / (e[i + 1] - e[i])
-                        for i in range(len(deltas) - 1) if e[i] * e[i + 1] <= 0]
-                if hits:
-                    near[(op, j)] = min(hits, key=lambda d: abs(d - cross))
-        if near:
-            lo, hi = min(near.values()), max(near.values())
+        if ev.near_crossing:
+            lo, hi = ev.near_crossing
             lines += ["", "At the two finest levels every printed derivative value is met by "
                       f"ours at a δ between {lo:.3f} and {hi:.3f}, around δ = {cross:.4f} where "
                       "m = 1, whereas f is met at δ = 1.500: the printed derivative rows "
@@ -456,16 +306,11 @@ def _gap_2d(rep, lines):
                   "Other variants run by `reproduce` (max abs(printed/ours - 1) over the four "
                   "levels):", ""]
     lines += ["| variant | f | Δf | ∇·V | [∇×V] | ∇·(λ∇φ) |", "|---|---|---|---|---|---|"]  # noqa: RUF001
-    for key in ("2d/cartesian", "2d/cartesian/mirror-ghosts", "2d/cartesian/no-correction",
-                "2d/cylindrical", "2d/cylindrical/exact-ghosts", "2d/cylindrical/no-correction"):
-        st = rep.variant(key)
-        if st is None:
-            continue
-        rs = compare(st, t)
+    for key, devs in ev.variants.items():
         lines.append(f"| {key} | " + " | ".join(
-            _pct(_dev(rs, {op}), 1) for op in ("f", "laplacian", "divergence", "curl",
-                                               "dissipation")) + " |")
-    io, ip = implied_orders(t), implied_orders(t, printed_h=True)
+            _pct(devs[op], 1) for op in ("f", "laplacian", "divergence", "curl",
+                                         "dissipation")) + " |")
+    io, ip = ev.implied, ev.implied_printed_h
     lines += ["", "4. **The printed table is internally consistent.** Orders implied by adjacent "
               "printed columns (Eq. 38) with h = 1/150, and the last pair with the printed "
               "0.0067:", "", "| row | implied (h = 1/150) | last pair, 0.0067 | printed p̂ |",
@@ -479,36 +324,30 @@ def _gap_2d(rep, lines):
               "5. **Λ and the relative-error column.** Λ implied by the print (‖ε‖ / relative, "
               "h = 0.01) against two rules:", ""]
     lines += _lambda_verdict(_lambda_table(rep, 2, lines))
-    f_row = rows["f"]
-    derivs = [o for o in ("laplacian", "divergence", "curl", "dissipation") if o in rows]
-    other = [x for o in derivs for k, x in enumerate(rows[o].ratios)
-             if x is not None and abs(x - 1) > 5e-4]
-    lo_r, hi_r = min(other), max(other)
-    implied = [p for key, p in io.items() if key[0] in derivs and key[1] == "cartesian"]
-    lo_p, hi_p = float(min(p.min() for p in implied)), float(max(p.max() for p in implied))
-    dip = int(np.argmin(cart.errors("laplacian")))
+    implied_f, slip, others = ev.f_slip
+    c = ev.conclusion
     lines += ["The f entry's 0.597 % with ‖ε‖ = 5.792e-3 "
-              f"implies Λ = {f_row.paper[1] / f_row.paper_relative:.3f} where |f| ≤ 1, and its "
+              f"implies Λ = {implied_f:.3f} where |f| ≤ 1, and its "
               "5.792e-3 "
-              f"is {_pct(f_row.ratios[1] - 1)} above ours while the row's other three columns "
-              f"are within {_pct(_dev([f_row], columns=[0, 2, 3]))}: a slip in the printed "
+              f"is {_pct(slip)} above ours while the row's other three columns "
+              f"are within {_pct(others)}: a slip in the printed "
               "f entry at h = 0.01.", "",
               "**Conclusion.** At h = 0.005 our Cartesian f, Δf and curl are the paper's to 4 "
               "digits; elsewhere the printed Cartesian derivative rows are "
-              f"{lo_r:.2f} to {hi_r:.2f} times ours, and they fall at every step (implied "
-              f"orders {lo_p:.2f} to {hi_p:.2f}), which Eqs. 4-9 on this lattice at δ = 1.5 "
-              f"cannot do: their moment error m - 1 = {m - 1:.2e} sets a plateau of that "
-              "relative size, which our h² term crosses (our Δf error is smallest at h = "
-              f"{t.h_printed[dip]} and grows again after it). We found no single "
-              "set-up that gives the printed rows at every level: the printed 2D derivative "
-              "rows cannot all be what Eqs. 4-9 give on the stated lattice and δ, and the "
-              "paper does not say what else was used. Our Table 4 is what Eqs. 4-9 give on "
-              "the stated set-up.", ""]
+              f"{c['ratio_low']:.2f} to {c['ratio_high']:.2f} times ours, and they fall at every "
+              f"step (implied orders {c['order_low']:.2f} to {c['order_high']:.2f}), which Eqs. "
+              f"4-9 on this lattice at δ = 1.5 cannot do: their moment error m - 1 = {m - 1:.2e} "
+              "sets a plateau of that relative size, which our h² term crosses (our Δf error is "
+              f"smallest at h = {t.h_printed[c['dip']]} and grows again after it). We found no "
+              "single set-up that gives the printed rows at every level: the printed 2D "
+              "derivative rows cannot all be what Eqs. 4-9 give on the stated lattice and δ, "
+              "and the paper does not say what else was used. Our Table 4 is what Eqs. 4-9 give "
+              "on the stated set-up.", ""]
 
 
 def _gap_3d(rep, lines):
     t = TABLES[3]
-    ours = {st.delta: st for st in rep.main(3)}
+    ev = table6_evidence(rep)
     lines += ["### 3. Table 6: the curl at δ = 2.5 and the finest columns", "",
               "The divergence and curl of the 3D test field (plane waves along face diagonals, "
               "Eqs. 51-53) share one lattice symbol, so on a ghosted lattice "
@@ -517,70 +356,47 @@ def _gap_3d(rep, lines):
               "The printed rows must obey it:", "",
               "| h | lattice constant | printed δ = 2.0 | printed δ = 2.5 | ours δ = 2.0 | "
               "ours δ = 2.5 |", "|---|---|---|---|---|---|"]
-    for k, h in enumerate(t.h):
-        cells = []
-        for d in (2.0, 2.5):
-            dv, cv = t.row("divergence", "cartesian", d), t.row("curl", "cartesian", d)
-            cells.append(f"{dv.errors[k] / cv.errors[k]:.4f}")
-        for d in (2.0, 2.5):
-            lv = _level(ours[d], h) if d in ours else None
-            cells.append(f"{lv.errors['divergence'] / lv.errors['curl']:.4f}" if lv else "-")
-        lines.append(f"| {h:g} | {plane_wave_ratio(h):.4f} | " + " | ".join(cells) + " |")
-    broken = {}
-    for d in (2.0, 2.5):
-        dv, cv = t.row("divergence", "cartesian", d), t.row("curl", "cartesian", d)
-        broken[d] = [k for k, h in enumerate(t.h)
-                     if abs(dv.errors[k] / cv.errors[k] / plane_wave_ratio(h) - 1) > 0.01]
+    for r in ev.ratios:
+        cells = [f"{r['printed 2']:.4f}", f"{r['printed 2.5']:.4f}"] + [
+            "-" if r[f"ours {d}"] is None else f"{r[f'ours {d}']:.4f}" for d in ("2", "2.5")]
+        lines.append(f"| {r['h']:g} | {r['lattice']:.4f} | " + " | ".join(cells) + " |")
     lines.append("")
-    for d, ks in broken.items():
-        st = ours.get(d)
+    for d, ks in ev.broken.items():
         if not ks:
             lines.append(f"At δ = {d:g} the printed rows obey the identity at every level "
                          "(within 1 %).")
             continue
         where = ", ".join(f"h = {t.h_printed[k]}" for k in ks)
         text = f"At δ = {d:g} the printed pair breaks it at {where}."
-        if st is not None:
-            rs = {r.operator: r for r in compare(st, t)}
-            run = [k for k in ks if rs["curl"].ratios[k] is not None]
-            if run:
-                text += (" There the printed curl over ours is "
-                         + ", ".join(f"{rs['curl'].ratios[k]:.4f}" for k in run)
-                         + " and the printed divergence over ours "
-                         + ", ".join(f"{rs['divergence'].ratios[k]:.4f}" for k in run))
-                k0 = run[0]
-                if abs(rs["curl"].ratios[k0] / (math.pi / 4) - 1) < 2e-4:
-                    text += f" (the first is π/4 = {math.pi / 4:.4f} to the printed digits)"
-                text += (": where the divergence agrees with ours, the printed curl entries "
-                         "are inconsistent with the paper's own divergence entries, a slip in "
-                         "the paper rather than a difference of scheme.")
+        row = ev.broken_rows.get(d)
+        if row is not None:
+            text += (" There the printed curl over ours is "
+                     + ", ".join(f"{x:.4f}" for x in row["curl"])
+                     + " and the printed divergence over ours "
+                     + ", ".join(f"{x:.4f}" for x in row["divergence"]))
+            if row["quarter_pi"]:
+                text += f" (the first is π/4 = {np.pi / 4:.4f} to the printed digits)"
+            text += (": where the divergence agrees with ours, the printed curl entries "
+                     "are inconsistent with the paper's own divergence entries, a slip in "
+                     "the paper rather than a difference of scheme.")
         lines.append(text)
     lines.append("")
-    excluded = {(2.5, "curl", k) for k in broken.get(2.5, [])} | \
-        {(2.0, "curl", k) for k in broken.get(2.0, [])}
     lines += ["Column by column (max abs(printed/ours - 1) over the rows; printed curl entries "
               "that break the identity excluded), against the lattice moment m of each δ "
               "(`lattice_moments(3, δ)`):", "",
               "| δ | m - 1 | " + " | ".join(f"h = {s}" for s in t.h_printed)
               + " | rows beyond 1 % |", "|---|---|" + "---|" * len(t.h) + "---|"]
     departures = False
-    for d, st in ours.items():
-        rs = compare(st, t)
-        m = lattice_moments(3, d)["gradient"]
-        cells, beyond = [], []
-        for k, h in enumerate(t.h):
-            vals = [(r.operator, r.ratios[k]) for r in rs if r.ratios[k] is not None
-                    and (d, r.operator, k) not in excluded]
-            cells.append(_pct(max(abs(x - 1) for _, x in vals), 2) if vals else "-")
-            beyond += [f"{NAMES[o]} h={h:g} ({x:.4f})" for o, x in vals if abs(x - 1) > 0.01]
+    for d, col in ev.columns.items():
+        beyond = [f"{NAMES[o]} h={h:g} ({x:.4f})" for o, h, x in col["beyond"]]
         departures = departures or bool(beyond)
-        lines.append(f"| {d:g} | {m - 1:+.2e} | " + " | ".join(cells) + " | "
+        lines.append(f"| {d:g} | {col['moment_excess']:+.2e} | "
+                     + " | ".join(_pct(x, 2) for x in col["deviations"]) + " | "
                      + (", ".join(beyond) or "none") + " |")
     lines.append("")
-    f_dev = _dev([r for st in ours.values() for r in compare(st, t)], {"f"})
     if departures:
         lines += ["Where the printed and our values part, f still agrees (to "
-                  f"{_pct(f_dev, 3)} at every level run), which fixes h and δ, and the "
+                  f"{_pct(ev.f_deviation, 3)} at every level run), which fixes h and δ, and the "
                   "derivative rows part by more where |m - 1| is "
                   "larger: our derivative errors carry the plateau (m - 1) x exact of the "
                   "lattice moment (as in 2D), which shows once the h² error has fallen to its "

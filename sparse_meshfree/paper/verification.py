@@ -27,10 +27,10 @@ import numpy as np
 
 from .._validation import positive_scalar
 from ..convergence import convergence_slope, observed_orders
-from ..fields import split_components, stack_components
 from ..kernels import get_kernel
 from ..operators import Operators
 from ..particles import lattice
+from ..registry import get_operator
 from .problems import Problem
 
 __all__ = ["MATRICES", "Level", "Study", "ghost_layers", "run_level", "run_study"]
@@ -182,22 +182,12 @@ def _columns_near(points: np.ndarray, sorted_first: bool, lo: np.ndarray, hi: np
     return cand[inside]
 
 
-def _apply(name, mats, ops, fields, dim):
-    """Numerical value of one operator at the block's targets: (R,) or (R, c)."""
-    if name == "f":
-        return mats["interpolation"] @ fields["f"]
-    if name == "laplacian":
-        return mats["laplacian"] @ fields["f"]
-    if name == "gradient":
-        return split_components(mats["gradient"] @ fields["f"], dim)
-    if name == "divergence":
-        return mats["divergence"] @ stack_components(fields["V"])
-    if name == "curl":
-        c = 1 if dim == 2 else 3
-        return split_components(mats["curl"] @ stack_components(fields["V"]), c)
-    if name == "dissipation":
-        return ops.dissipation(fields["lam"]) @ fields["phi"]
-    raise ValueError(f"unknown operator {name!r}")
+def _apply(name, ops, fields):
+    """Numerical value of one verified operator at the block's targets: (R,) or (R, c)."""
+    op = MATRICES[name]
+    spec = get_operator(op)
+    field = fields["V"] if spec.input_rank else fields["phi"] if spec.parameter else fields["f"]
+    return ops.apply(op, field, lam=fields["lam"] if spec.parameter else None)
 
 
 def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartesian",
@@ -272,10 +262,10 @@ def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartes
         local = np.searchsorted(cols, rows)
         ops = Operators(points[cols], np.asarray(p.volumes)[cols], h=h, delta=delta,
                         coords=coords, kernel=kern, correction=correction, targets=local)
-        mats = ops.assemble(*needed)
+        ops.assemble(*needed)  # one pass for every matrix
         sub = {k: v[cols] for k, v in fields.items()}
         for name in names:
-            num = _apply(name, mats, ops, sub, dim)
+            num = _apply(name, ops, sub)
             exact = problem.exact(name, tp, coords)
             exact = exact.reshape(num.shape)
             err = np.abs(num - exact)
@@ -288,7 +278,7 @@ def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartes
                 kept[name][1].append(exact)
         n_pairs += ops.pattern.nnz
         blocks += 1
-        del ops, mats
+        del ops
         if progress is not None:
             progress(min(start + rows_per_block, m), m)
     errors = {}

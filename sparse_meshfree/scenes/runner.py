@@ -21,14 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from ..convergence import convergence_slope, error_norm, max_magnitude
-from ..fields import split_components, stack_components
 from ..kernels import get_kernel
 from ..operators import Operators
 from ..particles import Particles, lattice
 from ..registry import OPERATOR_NAMES
 from .namespace import Namespace
 from .problems import solve_problem
-from .schema import OUTPUT_RANKS, Scene, SceneError
+from .schema import Scene, SceneError
 from .storage import load_operators, save_operators
 
 __all__ = ["LevelResult", "SceneResult", "run_scene"]
@@ -225,17 +224,12 @@ def _error(value, exact):
     return err, (err / scale if scale > 0 else None)
 
 
-def _apply(ops: Operators, out, fields, ns_all, scene) -> np.ndarray:
-    f = fields[out.field]
+def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
+    """One output: its operator applied to its field, ``(M,)`` or ``(M, c)``."""
+    lam = None
     if out.operator == "dissipation":
         lam = fields[out.lam] if out.lam in fields else ns_all.evaluate(out.lam, "lam")
-        return ops.dissipation(lam) @ f
-    mat = ops.assemble(out.operator)[out.operator]
-    rank_in, rank_out = OUTPUT_RANKS[out.operator]
-    v = mat @ (stack_components(f) if rank_in == "vector" else f)
-    if rank_out == "scalar":
-        return v
-    return split_components(v, v.size // ops.n_targets)
+    return ops.apply(out.operator, fields[out.field], lam=lam)
 
 
 def _slope(h, err):
@@ -302,7 +296,7 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         ns_t = Namespace(scene, np.asarray(particles.points)[lv.targets])
         fields = {name: _field_values(scene, name, ns_all) for name in scene.fields}
         for out in scene.outputs:
-            value = _apply(ops, out, fields, ns_all, scene)
+            value = _apply(ops, out, fields, ns_all)
             entry = {"value": value, "exact": None, "error": None, "relative_error": None}
             if out.exact is not None:
                 ex = out.exact if isinstance(out.exact, list) else [out.exact]

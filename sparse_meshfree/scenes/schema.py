@@ -39,7 +39,7 @@ from pathlib import Path
 from ..coordinates import COORDINATE_SYSTEMS, get_coordinate_system
 from ..correction import CORRECTIONS
 from ..kernels import KERNELS, get_kernel
-from ..registry import OPERATOR_NAMES
+from ..registry import OPERATOR_NAMES, OPERATORS
 from ..solvers.base import backend_names
 from .expressions import Expression, ExpressionError
 
@@ -51,16 +51,12 @@ class SceneError(ValueError):
     """An invalid scene; the message names the key path and the allowed values."""
 
 
-#: operator -> (rank of its input field, rank of its output); "vector" means d components,
-#: "curl" the curl's 1 (2D) or 3 (3D) components.
-OUTPUT_RANKS = {
-    "interpolation": ("scalar", "scalar"),
-    "gradient": ("scalar", "vector"),
-    "curl": ("vector", "curl"),
-    "divergence": ("vector", "scalar"),
-    "laplacian": ("scalar", "scalar"),
-    "dissipation": ("scalar", "scalar"),
-}
+_RANKS = ("scalar", "vector")
+
+#: operator -> (rank of its input field, rank of its output), from the registry: "vector"
+#: is a field of d components; a vector result has ``OPERATORS[name].components(d)``.
+OUTPUT_RANKS = {name: (_RANKS[spec.input_rank], _RANKS[spec.output_rank])
+                for name, spec in OPERATORS.items()}
 
 #: problem type -> the operator it needs: ``poisson`` is ``-Lap u = source`` (Eq. 8),
 #: ``heat`` is ``-div(lambda grad T) = heat_source`` (Eq. 9)
@@ -401,14 +397,16 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") 
         if o["field"] not in fields:
             _fail(f"{p}.field", f"{o['field']!r} is not a field; allowed: "
                                 f"{', '.join(fields) or '(no [fields] declared)'}")
-        want, out_rank = OUTPUT_RANKS[o["operator"]]
+        want = OUTPUT_RANKS[o["operator"]][0]
         have = _field_rank(fields[o["field"]], d)
         if have != "file" and have != want:
             _fail(f"{p}.field", f"{o['operator']} needs a {want} field, but "
                                 f"{o['field']!r} is a {have} field")
-        if o["operator"] == "curl" and d == 1:
-            _fail(f"{p}.operator", "curl needs 2 or 3 coordinates")
-        if o["operator"] == "dissipation":
+        spec = OPERATORS[o["operator"]]
+        if d not in spec.dims:
+            _fail(f"{p}.operator", f"{o['operator']} needs "
+                                   f"{' or '.join(map(str, spec.dims))} coordinates")
+        if spec.parameter is not None:
             if o["lam"] is None:
                 _fail(f"{p}.lam", "is missing (the dissipation needs a conductivity field)")
             if o["lam"] not in fields:
@@ -416,7 +414,7 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") 
         elif o["lam"] is not None:
             _fail(f"{p}.lam", f"only the dissipation takes lam, not {o['operator']}")
         if o["exact"] is not None:
-            n_out = {"scalar": 1, "vector": d, "curl": 1 if d == 2 else 3}[out_rank]
+            n_out = spec.components(d)
             ex = o["exact"] if isinstance(o["exact"], list) else [o["exact"]]
             if len(ex) != n_out:
                 _fail(f"{p}.exact", f"{o['operator']} of a {d}D field has {n_out} "
