@@ -1,7 +1,7 @@
 """Shared by the example scripts: the support factor, refinement levels, orders, plots.
 
-Private to ``examples/`` (the scripts import it as ``_common``); the order
-formulas are the paper's and may later come from the library.
+Private to ``examples/`` (the scripts import it as ``_common``); the numerics
+(lattice moments, orders, solves) come from the library.
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import sparse_meshfree as sm
-from sparse_meshfree.paper.investigation import lattice_moments, moment_crossing
-from sparse_meshfree.solvers import AMGSolver
+from sparse_meshfree.moments import lattice_moments, moment_crossing
 from sparse_meshfree.solvers.boundary import BoundaryConditions
 
 __all__ = ["Level", "Problem", "exact_moment_delta", "lattice_moment", "observed_orders",
@@ -104,11 +103,11 @@ class Problem:
         return a, b, p
 
     def level(self, n: int, *, tol: float = 1e-8, cross_check_below: int = 3000) -> Level:
-        """Assemble, solve with AMG, compare with the exact solution."""
+        """Assemble, solve (the default backend: pyamg), compare with the exact solution."""
         t0 = time.perf_counter()
         a, b, p = self.system(n)
         t1 = time.perf_counter()
-        u, report = AMGSolver(a).solve(b, tol=tol, cross_check=a.shape[0] <= cross_check_below)
+        u, report = sm.solve(a, b, tol=tol, cross_check=a.shape[0] <= cross_check_below)
         inner = p.points[p.interior]
         err = np.abs(u - self.exact(inner))
         worst = tuple(float(c) for c in inner[int(np.argmax(err))])
@@ -144,12 +143,10 @@ def print_levels(title: str, levels: list[Level]) -> None:
 
 def plot_levels(cases: dict[str, list[Level]], path: str, title: str) -> None:
     """Error against h (with slope 2) and the residual histories, saved to ``path``."""
-    import matplotlib
+    from sparse_meshfree.plotting import figure, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = figure(10, 4)
+    ax1, ax2 = fig.subplots(1, 2)
     for name, levels in cases.items():
         h = np.array([lv.h for lv in levels])
         e = np.array([lv.error for lv in levels])
@@ -163,7 +160,5 @@ def plot_levels(cases: dict[str, list[Level]], path: str, title: str) -> None:
             title="AMG-Krylov residuals (darker: finer)")
     ax1.legend()
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
     print(f"wrote {path}")

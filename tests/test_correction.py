@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _reference import evaluate_first_order
-from conftest import CASES
+from cases import CASES
 from test_operators import _apply_all, _fields
 
 import sparse_meshfree as sm

@@ -6,7 +6,7 @@ import logging
 
 import numpy as np
 import pytest
-from conftest import CASES
+from cases import CASES
 
 import sparse_meshfree as sm
 

@@ -15,13 +15,14 @@ import warnings
 import numpy as np
 import pytest
 from _reference import evaluate
-from conftest import canonical
+from cases import canonical
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree.coordinates import AXIS_TOLERANCE, NEAR_AXIS
+from sparse_meshfree.coordinates import NEAR_AXIS
 from sparse_meshfree.correction import FirstOrder
 from sparse_meshfree.pairs import COINCIDENCE_TOLERANCE
+from sparse_meshfree.paper.analytic import axis_lattice, regular_axis_fields
 from sparse_meshfree.solvers import AMGSolver, ConvergenceError, ConvergenceWarning, direct_solve
 
 CORRECTIONS = {"raw": None, "paper": 0, "first": 1,
@@ -143,38 +144,6 @@ def test_near_coincident_matrix_solves():
 
 
 # -- the axis ----------------------------------------------------------------------
-def _axis_cloud(dim, h, shift, mirrors, delta):
-    """Radial lattice starting at r = shift (vertex-centred), z cell-centred, optional mirrors.
-
-    Mirrors are the images of the particles with r > AXIS_TOLERANCE * l (a particle
-    on the axis is its own image); targets are the particles at 0 <= r < 0.3.
-    """
-    r = shift + h * np.arange(round(0.6 / h))
-    if mirrors:
-        r = np.r_[-r[r > AXIS_TOLERANCE * delta * h][:6][::-1], r]
-    if dim == 1:
-        pts = r[:, None]
-        inside = (r >= 0) & (r < 0.3)
-    else:
-        z = h * (np.arange(-5, round(0.5 / h) + 5) + 0.5)
-        rr, zz = np.meshgrid(r, z, indexing="ij")
-        pts = np.c_[rr.ravel(), zz.ravel()]
-        inside = (pts[:, 0] >= 0) & (pts[:, 0] < 0.3) & (pts[:, 1] > 0) & (pts[:, 1] < 0.5)
-    return pts, inside
-
-
-def _regular_fields(pts, k):
-    """f = cos 3r cos 2z and V = (sin 3r, 0), regular at the axis, with their exact operators."""
-    r = pts[:, 0]
-    z = pts[:, 1] if pts.shape[1] > 1 else 0.0 * r
-    sinc = np.sinc(3 * r / np.pi) * 3  # sin(3r) / r, 3 at r = 0
-    f = np.cos(3 * r) * np.cos(2 * z)
-    lap = (-9 * np.cos(3 * r) - 3 * k * sinc) * np.cos(2 * z) - (4 * f if pts.shape[1] > 1 else 0)
-    v = np.zeros_like(pts)
-    v[:, 0] = np.sin(3 * r)
-    return f, lap, v, 3 * np.cos(3 * r) + k * sinc
-
-
 AXIS_SYSTEMS = [("cylindrical", 1), ("cylindrical", 2), ("spherical", 1)]
 
 
@@ -193,7 +162,7 @@ def test_axis_limit_is_continuous(coords, dim, corr, mirrors):
     h = 0.05
     mats = {}
     for shift in (0.0, 1e-12 * h, 1e-8 * h):
-        pts, inside = _axis_cloud(dim, h, shift, mirrors, 1.5)
+        pts, inside = axis_lattice(dim, h, shift, mirrors, 1.5)
         ops = sm.Operators(pts, h**dim, h=h, delta=1.5, coords=coords, targets=inside,
                            correction=corr)
         mats[shift] = _all_matrices(ops, lam=1.0 + pts[:, 0] ** 2)
@@ -211,10 +180,10 @@ def test_axis_second_order_correction1(coords, dim, mirrors):
     k = {"cylindrical": 1, "spherical": 2}[coords]
     errors = []
     for h in (0.04, 0.02):
-        pts, inside = _axis_cloud(dim, h, 0.0, mirrors, 1.5)
+        pts, inside = axis_lattice(dim, h, 0.0, mirrors, 1.5)
         ops = sm.Operators(pts, h**dim, h=h, delta=1.5, coords=coords, targets=inside,
                            correction=1)
-        f, lap, v, div = _regular_fields(pts, k)
+        f, lap, v, div = regular_axis_fields(pts, k)
         t = ops.targets
         axis = pts[t, 0] == 0.0
         errors.append([np.abs(ops.laplacian() @ f - lap[t])[axis].max(),
@@ -229,9 +198,9 @@ def test_axis_second_order_paper_with_mirrors(coords):
     k = {"cylindrical": 1, "spherical": 2}[coords]
     errors = []
     for h in (0.04, 0.02):
-        pts, inside = _axis_cloud(1, h, 0.0, True, 1.0)
+        pts, inside = axis_lattice(1, h, 0.0, True, 1.0)
         ops = sm.Operators(pts, h, h=h, delta=1.0, coords=coords, targets=inside)
-        f, lap, v, div = _regular_fields(pts, k)
+        f, lap, v, div = regular_axis_fields(pts, k)
         t = ops.targets
         axis = pts[t, 0] == 0.0
         errors.append([abs((ops.laplacian() @ f - lap[t])[axis][0]),
@@ -244,7 +213,7 @@ def test_axis_second_order_paper_with_mirrors(coords):
 def test_next_to_axis_warns_for_eq11(caplog, corr, warned):
     """0 < r < NEAR_AXIS * l with Eq. 11: a logged warning (errors grow like (l / r)^k)."""
     h = 0.05
-    pts, inside = _axis_cloud(1, h, 1e-4 * h, True, 1.5)
+    pts, inside = axis_lattice(1, h, 1e-4 * h, True, 1.5)
     with caplog.at_level(logging.WARNING, logger="sparse_meshfree.operators"):
         sm.Operators(pts, h, h=h, delta=1.5, coords="spherical", targets=inside,
                      correction=corr)

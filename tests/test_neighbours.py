@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import canonical
+from cases import canonical
 from scipy import sparse
 
 import sparse_meshfree as sm

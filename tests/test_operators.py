@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _reference import evaluate
-from conftest import CASES, canonical
+from cases import CASES, canonical
 from scipy import sparse
 
 import sparse_meshfree as sm

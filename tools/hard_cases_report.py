@@ -5,8 +5,8 @@ behaviour before issue 8), by setting the module constant to a value that disabl
 ``pairs.COINCIDENCE_TOLERANCE = 1e-140`` (only exact coincidences are special) and
 ``coordinates.AXIS_TOLERANCE = 0`` (only ``r = 0`` is on the axis).
 
-Run:  python tools/hard_cases_report.py     (about 10 s, 0.2 GB; needs the test extra: the
-      axis cases are the tests' own, imported from tests/test_hard_cases.py)
+Run:  python tools/hard_cases_report.py     (about 10 s, 0.2 GB; the axis cases are those of
+      tests/test_hard_cases.py, from sparse_meshfree.paper.analytic)
 """
 
 from __future__ import annotations
@@ -21,13 +21,10 @@ import numpy as np
 from scipy import sparse
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(1, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                "tests"))
-
-from test_hard_cases import _axis_cloud, _regular_fields  # the tests' axis cases (needs pytest)
 
 import sparse_meshfree as sm
 from sparse_meshfree import coordinates, pairs
+from sparse_meshfree.paper.analytic import axis_lattice, regular_axis_fields
 from sparse_meshfree.solvers import AMGSolver, direct_solve
 
 logging.disable(logging.WARNING)
@@ -100,12 +97,12 @@ def axis():
                 for corr, off in ((0, True), (0, False), (1, False)):
                     if off and s == 0.0:
                         continue
-                    pts, inside = _axis_cloud(dim, h, s * h, mirrors, 1.5)
+                    pts, inside = axis_lattice(dim, h, s * h, mirrors, 1.5)
                     with guard(coordinates, "AXIS_TOLERANCE", off):
                         ops = sm.Operators(pts, h**dim, h=h, delta=1.5, coords=coords,
                                            targets=inside, correction=corr)
                         mats = ops.assemble("divergence", "laplacian")
-                    f, lap, v, div = _regular_fields(pts, k)
+                    f, lap, v, div = regular_axis_fields(pts, k)
                     t = ops.targets
                     near = pts[t, 0] == pts[t, 0].min()
                     ed = np.abs(mats["divergence"] @ v.T.ravel() - div[t])[near].max()

@@ -210,13 +210,13 @@ def run(preset: str = "small", *, corrections=None, memory_budget="3 GiB", progr
 
 def plot(rows, path, cost="seconds"):
     """Error against cost per operator, Pareto front drawn, findiff in black."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import matplotlib.ticker
+    from matplotlib.lines import Line2D
 
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
+    from ..plotting import figure, save
+
+    fig = figure(13, 7.5, layout="tight")
+    axes = fig.subplots(2, 3)
     colours = {"cubic_spline": "tab:blue", "quintic_spline": "tab:green",
                "wendland_c2": "tab:orange"}
     markers = {0: "o", "none": "x", 1: "s"}
@@ -242,12 +242,11 @@ def plot(rows, path, cost="seconds"):
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("mean absolute error")
     axes[1][0].set_ylabel("mean absolute error")
-    handles = [plt.Line2D([], [], c=c, marker="o", ls="", label=k) for k, c in colours.items()]
-    handles += [plt.Line2D([], [], c="grey", marker=m, ls="", label=f"correction {k}")
+    handles = [Line2D([], [], c=c, marker="o", ls="", label=k) for k, c in colours.items()]
+    handles += [Line2D([], [], c="grey", marker=m, ls="", label=f"correction {k}")
                 for k, m in markers.items()]
-    handles += [plt.Line2D([], [], c="k", marker="+", ls="", label="findiff (acc 2/4/6)"),
-                plt.Line2D([], [], c="red", label="Pareto front")]
+    handles += [Line2D([], [], c="k", marker="+", ls="", label="findiff (acc 2/4/6)"),
+                Line2D([], [], c="red", label="Pareto front")]
     fig.legend(handles=handles, loc="lower center", ncol=8, fontsize=8)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    fig.get_layout_engine().set(rect=(0, 0.05, 1, 1))
+    save(fig, path, dpi=100)

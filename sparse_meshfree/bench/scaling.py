@@ -133,13 +133,11 @@ def growth(rows):
 
 def plot(rows, path):
     """ns per nonzero against N, one panel per dimension."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import figure, save
 
     dims = sorted({r["dim"] for r in rows})
-    fig, axes = plt.subplots(1, len(dims), figsize=(4.2 * len(dims), 3.6), squeeze=False)
+    fig = figure(4.2 * len(dims), 3.6, layout="tight")
+    axes = fig.subplots(1, len(dims), squeeze=False)
     for ax, dim in zip(axes[0], dims, strict=True):
         for op in dict.fromkeys(r["operator"] for r in rows if r["dim"] == dim):
             pts = [(r["N"], r["ns_per_nnz"]) for r in rows
@@ -154,6 +152,4 @@ def plot(rows, path):
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("time per nonzero [ns]")
     axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)

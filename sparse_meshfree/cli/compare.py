@@ -167,17 +167,15 @@ def _exactness_report(schemes, markdown):
 
 
 def _plot(path, collected):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
+
+    from ..plotting import figure, save
 
     ops = ("gradient", "divergence", "laplacian", "dissipation")
     names = [n for n in collected if n in ("lattice", "jittered", "axis", "axis-no-ghosts")] \
         or list(collected)
-    fig, axes = plt.subplots(len(names), len(ops), figsize=(3.2 * len(ops), 2.6 * len(names)),
-                             squeeze=False)
+    fig = figure(3.2 * len(ops), 2.6 * len(names), layout="tight")
+    axes = fig.subplots(len(names), len(ops), squeeze=False)
     for row, name in zip(axes, names, strict=True):
         hs, errors = collected[name]
         for ax, op in zip(row, ops, strict=True):
@@ -193,9 +191,7 @@ def _plot(path, collected):
     axes[0, 0].legend(fontsize=6)
     for ax in axes[-1]:
         ax.set_xlabel("h", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def run(args) -> int:

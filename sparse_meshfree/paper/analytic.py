@@ -1,4 +1,4 @@
-"""Analytic test fields with their exact derivatives (private; used by ``compare`` and the tests).
+"""Analytic test fields with their exact derivatives (``compare``, the tests, ``tools/``).
 
 Every function takes the particle coordinates and the metric exponent ``k`` of
 the coordinate system (0 Cartesian, 1 cylindrical, 2 spherical; ``xi_1`` is
@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["axis_1d", "axis_2d", "paper_2d"]
+from ..coordinates import AXIS_TOLERANCE
+
+__all__ = ["axis_1d", "axis_2d", "axis_lattice", "paper_2d", "regular_axis_fields"]
 
 PI = np.pi
 
@@ -118,3 +120,73 @@ def axis_2d(points: np.ndarray, k: int = 1) -> dict:
     out["lam"] = lam
     out["exact"]["dissipation"] = diss
     return out
+
+
+def axis_lattice(dim: int, h: float, shift: float, mirrors: bool, delta: float):
+    """Radial lattice starting at ``r = shift`` (vertex-centred), ``z`` cell-centred.
+
+    Mirrors are the images of the particles with ``r > AXIS_TOLERANCE * l`` (a
+    particle on the axis is its own image); targets are the particles at
+    ``0 <= r < 0.3`` (and ``0 < z < 0.5`` in 2D).
+
+    Parameters
+    ----------
+    dim : {1, 2}
+        ``r`` or ``(r, z)``.
+    h : float
+        Spacing.
+    shift : float
+        Radius of the first particle (0: on the axis).
+    mirrors : bool
+        Add the mirror images beyond the axis (at most 6 layers).
+    delta : float
+        Support factor (``l = delta h``, for the axis tolerance).
+
+    Returns
+    -------
+    points : (N, dim) float array
+    inside : (N,) bool array
+        The targets.
+    """
+    r = shift + h * np.arange(round(0.6 / h))
+    if mirrors:
+        r = np.r_[-r[r > AXIS_TOLERANCE * delta * h][:6][::-1], r]
+    if dim == 1:
+        pts = r[:, None]
+        inside = (r >= 0) & (r < 0.3)
+    else:
+        z = h * (np.arange(-5, round(0.5 / h) + 5) + 0.5)
+        rr, zz = np.meshgrid(r, z, indexing="ij")
+        pts = np.c_[rr.ravel(), zz.ravel()]
+        inside = (pts[:, 0] >= 0) & (pts[:, 0] < 0.3) & (pts[:, 1] > 0) & (pts[:, 1] < 0.5)
+    return pts, inside
+
+
+def regular_axis_fields(points: np.ndarray, k: int):
+    """``f = cos 3r cos 2z`` and ``V = (sin 3r, 0)``, regular at the axis, with exact operators.
+
+    Parameters
+    ----------
+    points : (N, d) float array
+        ``r`` or ``(r, z)``.
+    k : int
+        Metric exponent.
+
+    Returns
+    -------
+    f : (N,) float array
+    laplacian : (N,) float array
+        ``Lap f``.
+    V : (N, d) float array
+    divergence : (N,) float array
+        ``div V``.
+    """
+    r = points[:, 0]
+    z = points[:, 1] if points.shape[1] > 1 else 0.0 * r
+    sinc = np.sinc(3 * r / PI) * 3  # sin(3r) / r, 3 at r = 0
+    f = np.cos(3 * r) * np.cos(2 * z)
+    lap = (-9 * np.cos(3 * r) - 3 * k * sinc) * np.cos(2 * z) - \
+        (4 * f if points.shape[1] > 1 else 0)
+    v = np.zeros_like(points)
+    v[:, 0] = np.sin(3 * r)
+    return f, lap, v, 3 * np.cos(3 * r) + k * sinc

@@ -1,4 +1,4 @@
-"""Figures of a convergence study (matplotlib, Agg; no pyplot state).
+"""Figures of a convergence study (matplotlib's object API: :mod:`~sparse_meshfree.plotting`).
 
 * :func:`plot_convergence`: log-log error against h with slope-2 guides and the
   paper's printed points (the paper's Figs. 4, 7, 9);
@@ -13,8 +13,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+
+from ..plotting import figure, save
 
 __all__ = ["plot_contours", "plot_convergence", "plot_delta_scan", "plot_profiles"]
 
@@ -23,19 +23,6 @@ TITLES = {"f": "$f$", "laplacian": r"$\Delta f$", "gradient": r"$[\nabla f]_i$",
           "dissipation": r"$\nabla\cdot(\lambda\nabla\phi)$"}
 MARKERS = {"f": "o", "laplacian": "s", "gradient": "^", "divergence": "D", "curl": "v",
            "dissipation": "P"}
-
-
-def _figure(width, height):
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
 
 
 def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> Path:
@@ -57,7 +44,7 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> 
     Path
     """
     n = len(studies)
-    fig = _figure(4.2 * n, 3.8)
+    fig = figure(4.2 * n, 3.8)
     axes = fig.subplots(1, n, squeeze=False)[0]
     for k, (ax, st) in enumerate(zip(axes, studies, strict=True)):
         h = np.array(st.h)
@@ -81,7 +68,7 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> 
                    title_fontsize=7)
     if suptitle:
         fig.suptitle(suptitle)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _sampled_level(study, level: int):
@@ -112,7 +99,7 @@ def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplac
     lv = _sampled_level(study, level)
     x = lv.samples["points"][:, 0]
     ops = [o for o in operators if o in lv.samples]
-    fig = _figure(3.3 * len(ops), 3.2)
+    fig = figure(3.3 * len(ops), 3.2)
     axes = fig.subplots(1, len(ops), squeeze=False)[0]
     for ax, op in zip(axes, ops, strict=True):
         num, exact = lv.samples[op]
@@ -122,7 +109,7 @@ def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplac
         ax.set_xlabel(r"$\xi_1$")
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{study.coords}, h = {lv.h:g}, δ = {study.delta:g}")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_contours(study, path, *, level=0, problem=None) -> Path:
@@ -150,7 +137,7 @@ def plot_contours(study, path, *, level=0, problem=None) -> Path:
     panels = len(ops) + (problem is not None)
     cols = 3
     rows = math.ceil(panels / cols)
-    fig = _figure(4.3 * cols, 2.6 * rows)
+    fig = figure(4.3 * cols, 2.6 * rows)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     k = 0
     if problem is not None:
@@ -179,7 +166,7 @@ def plot_contours(study, path, *, level=0, problem=None) -> Path:
     for ax in axes[k:]:
         ax.set_visible(False)
     fig.suptitle(f"{study.coords}, h = {lv.h:g}, δ = {study.delta:g}")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5) -> Path:
@@ -203,7 +190,7 @@ def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5) -> Pa
     Path
     """
     ops = list(scan)
-    fig = _figure(3.4 * len(ops), 3.2)
+    fig = figure(3.4 * len(ops), 3.2)
     axes = fig.subplots(1, len(ops), squeeze=False)[0]
     for ax, op in zip(axes, ops, strict=True):
         for j, lab in enumerate(labels):
@@ -215,4 +202,4 @@ def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5) -> Pa
         ax.set_xlabel("δ")
     axes[0].set_ylabel(r"$\|\varepsilon_h\|$ (ours: solid, paper at δ=1.5: dashed)")
     axes[0].legend(fontsize=7)
-    return _save(fig, path)
+    return save(fig, path)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plotting import figure, save
+
 __all__ = ["write_results", "write_vtk"]
 
 
@@ -93,38 +95,25 @@ def _plot_output(ax_num, ax_ex, pts, value, exact, title):
 
 
 def _plots(result, directory: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     files = []
     lv = result.levels[-1]
     pts = np.asarray(lv.particles.points)[lv.targets]
-    for name, out in lv.outputs.items():
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-        _plot_output(axes[0], axes[1], pts, out["value"], out["exact"], f"{name} (h={lv.h:g})")
-        fig.tight_layout()
-        f = directory / f"{name}.png"
-        fig.savefig(f, dpi=110)
-        plt.close(fig)
-        files.append(f)
+    panels = {name: (out["value"], out["exact"]) for name, out in lv.outputs.items()}
     if lv.problem is not None and "solution" in lv.problem:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-        _plot_output(axes[0], axes[1], pts, lv.problem["solution"], lv.problem.get("exact"),
-                     f"solution (h={lv.h:g})")
-        fig.tight_layout()
-        f = directory / "solution.png"
-        fig.savefig(f, dpi=110)
-        plt.close(fig)
-        files.append(f)
+        panels["solution"] = (lv.problem["solution"], lv.problem.get("exact"))
+    for name, (value, exact) in panels.items():
+        fig = figure(10, 4, layout="tight")
+        axes = fig.subplots(1, 2)
+        _plot_output(axes[0], axes[1], pts, value, exact, f"{name} (h={lv.h:g})")
+        files.append(save(fig, directory / f"{name}.png"))
     series = {name: [v.outputs[name]["error"] for v in result.levels] for name in lv.outputs}
     if result.scene.problem is not None:
         series["solution"] = [v.problem.get("error") for v in result.levels]
     series = {k: s for k, s in series.items() if all(e is not None and e > 0 for e in s)}
     if len(result.levels) > 1 and series:
         hs = [v.h for v in result.levels]
-        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        fig = figure(5.5, 4.5, layout="tight")
+        ax = fig.subplots()
         for name, errs in series.items():
             slope = result.orders.get(name)
             ax.loglog(hs, errs, "o-", label=f"{name} (slope {slope:.2f})" if slope else name)
@@ -135,11 +124,7 @@ def _plots(result, directory: Path) -> list[Path]:
         ax.set_ylabel("error (Eq. 36)")
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
-        fig.tight_layout()
-        f = directory / "convergence.png"
-        fig.savefig(f, dpi=110)
-        plt.close(fig)
-        files.append(f)
+        files.append(save(fig, directory / "convergence.png"))
     return files
 
 

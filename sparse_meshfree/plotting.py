@@ -1,0 +1,57 @@
+"""Figures through matplotlib's object API, never its global state.
+
+The library, its commands and its examples draw on a :class:`~matplotlib.figure.Figure`
+attached to an Agg canvas and save it; they never call ``pyplot`` or
+``matplotlib.use``, so a user's interactive backend and open figures are left alone.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> fig = figure(4, 3)
+>>> ax = fig.add_subplot()
+>>> _ = ax.plot([0, 1], [1, 0])
+>>> path = save(fig, pathlib.Path(tempfile.mkdtemp()) / "line.png")
+>>> path.stat().st_size > 0
+True
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+__all__ = ["figure", "save"]
+
+
+def figure(width: float, height: float, **options) -> Figure:
+    """A new figure on its own Agg canvas (constrained layout unless ``layout=`` is given).
+
+    Parameters
+    ----------
+    width, height : float
+        Inches.
+    **options
+        Further keywords of :class:`~matplotlib.figure.Figure`.
+
+    Returns
+    -------
+    Figure
+    """
+    fig = Figure(figsize=(width, height), **{"layout": "constrained", **options})
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save(fig: Figure, path, *, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` (its directory is made if missing).
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
