@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from . import _numba
+from . import jit
 
 __all__ = ["dissipation_values", "threads"]
 
@@ -102,8 +102,8 @@ def dissipation_values(pattern, lap_data: np.ndarray, lam: np.ndarray, out: np.n
     """
     ptr, idx, selfp, tg = pattern.indptr, pattern.indices, pattern.self_positions, pattern.targets
     nt = threads() if len(lap_data) >= PARALLEL_PAIRS else 1
-    if _numba.enabled():
-        _numba.dissipation_values(ptr, idx, selfp, tg, lap_data, lam, out, nt)
+    if jit.enabled():
+        jit.dissipation_values(ptr, idx, selfp, tg, lap_data, lam, out, nt)
         return out
     half = 0.5 * lam  # (lam_i + lam_j) / 2 == lam_i / 2 + lam_j / 2 exactly
     half_t = half[tg]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import positive_scalar
 from .particles import Particles, lattice
+from .validation import positive_scalar
 
 __all__ = ["jittered_lattice"]
 

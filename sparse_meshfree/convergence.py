@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_float_array
+from .validation import as_float_array
 
 __all__ = ["convergence_slope", "error_norm", "max_magnitude", "observed_orders",
            "relative_error"]

@@ -301,6 +301,15 @@ class FirstOrderState:
                         blk.start, blk.stop, fallback, detail)
         return ok
 
+    def _symmetric_sums(self, n: int, term) -> np.ndarray:
+        """(R, n, n) float array: the row sums of ``term(a, b)`` (P,), for ``a <= b``, mirrored."""
+        blk = self.block
+        out = np.empty((blk.stop - blk.start, n, n))
+        for a in range(n):
+            for b in range(a, n):
+                out[:, a, b] = out[:, b, a] = blk.row_sum(term(a, b))
+        return out
+
     def _spread(self, per_row: np.ndarray) -> np.ndarray:
         """Per-row ``(R, ...)`` arrays to per-pair ``(P, ...)``."""
         return np.repeat(per_row, self.block.counts, axis=0)
@@ -325,14 +334,9 @@ class FirstOrderState:
     @cached_property
     def gradient_matrix(self) -> np.ndarray:
         """(R, d, d) float array: ``B_i = sum_j b_j grad_i W_ij (x_j - x_i)^T``."""
-        blk = self.block
-        g = blk.volume * blk.kernel_gradient
+        g = self.block.volume * self.block.kernel_gradient
         d = self.separation
-        out = np.empty((blk.stop - blk.start, blk.dim, blk.dim))
-        for a in range(blk.dim):
-            for b in range(a, blk.dim):
-                out[:, a, b] = out[:, b, a] = blk.row_sum(g[a] * d[b])
-        return out
+        return self._symmetric_sums(self.block.dim, lambda a, b: g[a] * d[b])
 
     @cached_property
     def gradient_condition(self) -> np.ndarray:
@@ -375,12 +379,7 @@ class FirstOrderState:
         blk = self.block
         p = self.value_basis
         bw = blk.volume * blk.kernel_value
-        n = blk.dim + 1
-        out = np.empty((blk.stop - blk.start, n, n))
-        for a in range(n):
-            for b in range(a, n):
-                out[:, a, b] = out[:, b, a] = blk.row_sum(bw * (p[a] * p[b]))
-        return out
+        return self._symmetric_sums(len(p), lambda a, b: bw * (p[a] * p[b]))
 
     @cached_property
     def value_condition(self) -> np.ndarray:

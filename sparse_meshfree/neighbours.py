@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import _numba
+from . import jit
 from ._cells import CellGrid
 from ._stencil import detect_lattice, lattice_counts, lattice_fill
 
@@ -219,7 +219,7 @@ def _lattice_search(grid, points, targets, radius, cut2, max_candidates) -> Neig
 
 
 def _cell_search(points, targets, radius, cut2, max_candidates) -> NeighbourPattern:
-    compiled = _numba.enabled()
+    compiled = jit.enabled()
     # compiled loops pay little per cell range: larger cells, fewer ranges
     cells = CellGrid(points, radius, cells_per_cut=1 if compiled else 2)
     components = np.ascontiguousarray(points.T)
@@ -249,9 +249,9 @@ def _cell_search_compiled(cells, components, points, targets, radius, cut2):
     tx = np.ascontiguousarray(points[targets].T)
     sx = cells._sorted_components(components)
     counts = np.empty(len(targets), dtype=np.int64)
-    _numba.cell_counts(keys, tx, cells.offsets, cells.start, sx, cut2, counts)
+    jit.cell_counts(keys, tx, cells.offsets, cells.start, sx, cut2, counts)
     indptr, indices, self_pos = _allocate(counts, len(points))
-    _numba.cell_fill(keys, tx, cells.offsets, cells.start, sx, cut2, cells.order,
+    jit.cell_fill(keys, tx, cells.offsets, cells.start, sx, cut2, cells.order,
                      np.asarray(targets, dtype=indices.dtype), indptr, indices, self_pos)
     return _finish(indptr, indices, targets, self_pos, len(points), radius, "cells")
 

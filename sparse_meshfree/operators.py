@@ -10,7 +10,6 @@ from scipy import sparse
 
 from . import assembly
 from ._dissipation import dissipation_values
-from ._validation import as_float_array, index_array, positive_scalar
 from .coordinates import NEAR_AXIS
 from .correction import get_correction
 from .diagnostics import Diagnostics, diagnose
@@ -25,6 +24,7 @@ from .neighbours import (
 )
 from .particles import Particles
 from .registry import OPERATOR_NAMES, get_operator
+from .validation import as_float_array, index_array, positive_scalar
 from .volumes import VOLUME_METHODS, estimate_volumes
 
 __all__ = ["Operators"]
@@ -488,6 +488,14 @@ class Operators:
         if spec.parameter is not None and lam is None:
             raise ValueError(f"the {name} needs lam (the conductivity at every particle)")
         shape = (n,) if spec.input_rank == 0 else (n, d)
+        try:
+            got = np.shape(field)
+        except ValueError:  # ragged: as_float_array says so
+            got = None
+        if got is not None and got != shape:
+            kind = "vector field, one row per particle," if spec.input_rank else "scalar field"
+            raise ValueError(f"field: the {name} acts on a {kind} of shape {shape}; got shape "
+                             f"{got}")
         values = as_float_array("field", field, ndim=len(shape), shape=shape)
         mat = self.dissipation(lam) if spec.parameter is not None else \
             self.assemble(name)[name]

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_float_array, nonnegative_int, positive_scalar
 from .coordinates import CoordinateSystem, get_coordinate_system
+from .validation import as_float_array, nonnegative_int, positive_scalar
 
 __all__ = ["MAX_LATTICE_POINTS", "Particles", "lattice"]
 

@@ -24,9 +24,9 @@ import itertools
 import numpy as np
 from scipy.spatial import QhullError, Voronoi, cKDTree
 
-from ._validation import as_float_array, positive_scalar
 from .kernels import get_kernel
 from .neighbours import find_neighbours
+from .validation import as_float_array, positive_scalar
 
 __all__ = ["VOLUME_METHODS", "estimate_volumes", "nominal_spacing"]
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import sparse_meshfree as sm
-from sparse_meshfree import _numba
+from sparse_meshfree import jit
 from sparse_meshfree.bench import accuracy, dissipation, evaluation, report, scaling, spmv
 from sparse_meshfree.bench._util import numba_mode, unit_lattice
 from sparse_meshfree.bench.functions import exact, fields
@@ -85,14 +85,14 @@ def test_meshfree_gradient_error_falls_with_h():
     assert 1.5 < rate < 2.6, f"observed gradient rate {rate:.2f}, errors {errs}"
 
 
-@pytest.mark.skipif(not _numba.available(), reason="numba not installed")
+@pytest.mark.skipif(not jit.available(), reason="numba not installed")
 def test_numba_dissipation_matches_numpy():
     p = unit_lattice(3, 6, 1.5)
     lam = np.random.default_rng(4).uniform(1, 2, p.n)
     out = {}
     for on in (False, True):
         with numba_mode(on):
-            assert _numba.enabled() == on
+            assert jit.enabled() == on
             out[on] = sm.Operators.from_particles(p, delta=1.5).dissipation(lam).data
     np.testing.assert_allclose(out[True], out[False], rtol=1e-13,
                                atol=1e-13 * np.abs(out[False]).max())
@@ -100,7 +100,7 @@ def test_numba_dissipation_matches_numpy():
 
 def test_numba_switch_off():
     with numba_mode(False):
-        assert not _numba.enabled()
+        assert not jit.enabled()
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ from cases import canonical
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree import _numba
+from sparse_meshfree import jit
 from sparse_meshfree._stencil import detect_lattice
 from sparse_meshfree.bench._util import numba_mode
 from sparse_meshfree.neighbours import (
@@ -22,7 +22,7 @@ from sparse_meshfree.neighbours import (
 @pytest.fixture(params=[False, True], ids=["numpy", "numba"])
 def compiled(request):
     """Run the cell search pure numpy, and compiled when numba is installed."""
-    if request.param and not _numba.available():
+    if request.param and not jit.available():
         pytest.skip("numba not installed")
     with numba_mode(request.param):
         yield request.param

@@ -165,9 +165,9 @@ def test_index_dtype_int32():
 @pytest.mark.parametrize("numba", ["0", "1"])
 def test_threaded_dissipation_equals_serial(monkeypatch, numba):
     """The new-lambda product split over threads gives the serial entries bit for bit."""
-    from sparse_meshfree import _dissipation, _numba
+    from sparse_meshfree import _dissipation, jit
 
-    if numba == "1" and not _numba.available():
+    if numba == "1" and not jit.available():
         pytest.skip("numba is not installed")
     monkeypatch.setenv("SPARSE_MESHFREE_NUMBA", numba)
     case = CASES["cart3d-lattice"]()

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import scipy
 
-from .. import __version__, _numba, lattice
+from .. import __version__, jit, lattice
 from ..kernels import get_kernel
 
 __all__ = ["environment", "ghost_layers", "markdown_table", "median_time", "numba_mode",
@@ -81,7 +81,7 @@ def environment() -> dict:
         load = float("nan")
     return {"sparse_meshfree": __version__, "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__,
-            "numba": _numba.numba.__version__ if _numba.available() else "not installed",
+            "numba": jit.numba.__version__ if jit.available() else "not installed",
             "cpu": _cpu(), "cores": os.cpu_count(), "load (1 min)": f"{load:.2f}",
             "date": time.strftime("%Y-%m-%d %H:%M")}
 

@@ -15,7 +15,7 @@ import gc
 
 import numpy as np
 
-from .. import Operators, _numba
+from .. import Operators, jit
 from ._util import median_time, numba_mode, unit_lattice
 
 __all__ = ["SIZES", "run"]
@@ -32,7 +32,7 @@ def run(preset: str = "small", *, delta: float = 1.5, progress=None):
     list of dict
     """
     rows = []
-    modes = [False, True] if _numba.available() else [False]
+    modes = [False, True] if jit.available() else [False]
     for cells in SIZES[preset]:
         p = unit_lattice(3, cells, delta)
         rng = np.random.default_rng(0)

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from .. import Operators, _numba
+from .. import Operators, jit
 from ..memory import MemoryBudgetError
 from ..neighbours import find_neighbours
 from ._util import median_time, numba_mode, unit_lattice
@@ -69,7 +69,7 @@ def run(preset: str = "small", *, delta: float = 1.5, memory_budget="5 GiB", pro
                          "bytes": pat.nbytes})
             # the general searches on the same points, for comparison (k-d tree: small N)
             variants = [("cells", False, "cells, numpy"), ("kdtree", False, "kdtree")]
-            if _numba.available():
+            if jit.available():
                 variants.insert(0, ("cells", True, "cells, numba"))
             for method, compiled, label in variants:
                 if method == "kdtree" and pat.nnz > KDTREE_MAX_PAIRS:

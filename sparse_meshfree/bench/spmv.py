@@ -18,7 +18,7 @@ import gc
 
 import numpy as np
 
-from .. import Operators, _numba
+from .. import Operators, jit
 from ._util import median_time, unit_lattice
 
 __all__ = ["SIZES", "run", "triad_bandwidth"]
@@ -45,9 +45,9 @@ def _triads(n: int):
             out += b[i:i + chunk]
 
     out = {"numpy": numpy_triad}
-    if _numba.available():
-        _numba.triad(a[:16], b[:16], c[:16], s)  # compile outside the timing
-        out["numba"] = lambda: _numba.triad(a, b, c, s)
+    if jit.available():
+        jit.triad(a[:16], b[:16], c[:16], s)  # compile outside the timing
+        out["numba"] = lambda: jit.triad(a, b, c, s)
     return out
 
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_float_array
 from ..coordinates import get_coordinate_system
+from ..validation import as_float_array
 
 __all__ = ["EXACT_OPERATORS", "PAPER_PROBLEMS", "Cos", "Function", "Polynomial", "Problem",
            "Product", "Sin", "paper_problem"]

@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import positive_scalar
 from ..convergence import convergence_slope, observed_orders
 from ..kernels import get_kernel
 from ..operators import Operators
 from ..particles import lattice
 from ..registry import get_operator
+from ..validation import positive_scalar
 from .problems import Problem
 
 __all__ = ["MATRICES", "Level", "Study", "ghost_layers", "run_level", "run_study"]

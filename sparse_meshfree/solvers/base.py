@@ -27,7 +27,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .._validation import as_float_array, positive_scalar
+from ..validation import as_float_array, positive_scalar
 
 __all__ = ["BACKENDS", "ON_FAILURE", "ConvergenceError", "ConvergenceWarning", "SolveReport",
            "Solver", "backend_names", "check_solve_arguments", "make_solver", "register_backend",

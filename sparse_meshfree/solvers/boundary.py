@@ -54,8 +54,8 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
-from .._validation import as_float_array, finite_scalar
 from ..particles import Particles
+from ..validation import as_float_array, finite_scalar
 
 __all__ = ["BoundaryConditions", "ColumnMap", "mirror_images"]
 

@@ -14,7 +14,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import linalg as sla
 
-from .._validation import as_float_array
+from ..validation import as_float_array
 from .base import ConvergenceWarning, SolveReport, relative_residual
 from .properties import as_square_csr
 

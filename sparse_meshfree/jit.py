@@ -1,4 +1,4 @@
-"""Optional compiled loops (numba): the new-lambda dissipation and the cell-list search.
+"""The compiled (numba) loops: the new-lambda dissipation and the cell-list search.
 
 Used only when numba is installed (``pip install sparse_meshfree[fast]``) and
 the environment variable ``SPARSE_MESHFREE_NUMBA`` is not ``0``; every caller

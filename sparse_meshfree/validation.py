@@ -50,24 +50,28 @@ def as_float_array(name: str, value, *, ndim: int, shape: tuple | None = None) -
     return a
 
 
+def _real(name: str, value, kind: str) -> float:
+    """``value`` as a finite float, or the error naming ``name`` and what it must be."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a {kind}, got {type(value).__name__}: {value!r}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite{' and > 0' if 'positive' in kind else ''}, "
+                         f"got {value!r}")
+    return v
+
+
 def positive_scalar(name: str, value) -> float:
     """A finite, strictly positive real number."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a positive number, got {type(value).__name__}: {value!r}")
-    v = float(value)
-    if not np.isfinite(v) or v <= 0.0:
+    v = _real(name, value, "positive number")
+    if v <= 0.0:
         raise ValueError(f"{name} must be finite and > 0, got {value!r}")
     return v
 
 
 def finite_scalar(name: str, value) -> float:
     """A finite real number."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}: {value!r}")
-    v = float(value)
-    if not np.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+    return _real(name, value, "number")
 
 
 def nonnegative_int(name: str, value) -> int:
