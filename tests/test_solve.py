@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import sparse
 
+import sparse_meshfree as sm
 from sparse_meshfree.solvers import (
     AMGSolver,
     ConvergenceError,
@@ -163,3 +164,59 @@ def test_direct_solve():
 def test_bad_input(call, error, match):
     with pytest.raises(error, match=match):
         call(_poisson_1d(10))
+
+
+# -- the solver seam (issue 12) -----------------------------------------------------------
+def test_backends_by_name(cartesian_system):
+    from sparse_meshfree.solvers import DirectSolver, backend_names, make_solver
+
+    assert {"auto", "cg", "gmres", "direct"} <= set(backend_names())
+    a, b = cartesian_system.matrix, cartesian_system.rhs
+    xd, _ = make_solver(a, "direct").solve(b)
+    for method in ("auto", "cg", "gmres"):
+        solver = make_solver(a, method)
+        assert solver.setup_time >= 0 and solver.matrix.shape == a.shape
+        x, rep = solver.solve(b, tol=1e-10)
+        assert rep.converged, (method, rep)
+        assert np.linalg.norm(x - xd) <= 1e-8 * np.linalg.norm(xd)
+    assert isinstance(make_solver(a, "direct"), DirectSolver)
+    with pytest.raises(ValueError, match=r"method must be one of \['auto', 'cg', 'gmres', "
+                                         r"'direct'"):
+        make_solver(a, "petsc-nope")
+
+
+def test_registered_backend_is_found(cartesian_system):
+    from sparse_meshfree.solvers import backend_names, make_solver, register_backend
+    from sparse_meshfree.solvers.base import _REGISTERED
+    from sparse_meshfree.solvers.direct import DirectSolver
+
+    register_backend("lu-test", DirectSolver)
+    try:
+        assert "lu-test" in backend_names()
+        _, rep = make_solver(cartesian_system.matrix, "lu-test").solve(cartesian_system.rhs)
+        assert rep.method == "direct" and rep.converged
+    finally:
+        _REGISTERED.pop("lu-test")
+
+
+def test_a_solve_changes_no_solver_state():
+    """A CG breakdown is handled inside that solve: the next solve starts with CG again."""
+    p = sm.lattice([0, 0], [1, 1], 1 / 16, ghost_layers=3)
+    cmap = sm.BoundaryConditions(p).dirichlet(0.0).column_map()
+    a, b = cmap.reduce(-sm.Operators.from_particles(p, delta=1.52).laplacian(),
+                       np.ones(int(p.interior.sum())))
+    m = sparse.csr_array(a - 25.0 * sparse.eye_array(a.shape[0]))  # indefinite
+    solver = AMGSolver(m)
+    before = (solver.method, solver.label)
+    _, first = solver.solve(b, tol=1e-10)
+    _, second = solver.solve(b, tol=1e-10)
+    assert (solver.method, solver.label) == before == ("cg", "cg+sa")
+    assert first.method == second.method == "fgmres+sa"
+    assert first.iterations == second.iterations
+    assert "CG broke down" in second.message
+
+
+def test_one_call_solve_is_the_package_function(cartesian_system):
+    _, rep = sm.solve(cartesian_system.matrix, cartesian_system.rhs, method="direct",
+                      cross_check=True)
+    assert rep.method == "direct" and rep.direct_difference == pytest.approx(0.0, abs=1e-12)
