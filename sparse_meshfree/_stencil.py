@@ -8,11 +8,12 @@ particle numbering follows the grid's C order (as :func:`~sparse_meshfree.lattic
 makes it), the offsets sorted by their linear index give sorted CSR rows
 directly.
 
-The result is exactly the pattern of the general search: an offset is kept
-without a distance computation only when the measured deviation of the points
-from the grid (plus rounding) cannot move the pair across the cut-off; pairs at
-the few offsets where it could are decided by their computed distance, as in
-the general search.
+The compiled count and fill passes over this grid are
+:func:`sparse_meshfree._compiled.search.lattice_search`. The result is exactly
+the pattern of the general search: an offset is kept without a distance
+computation only when the measured deviation of the points from the grid (plus
+rounding) cannot move the pair across the cut-off; pairs at the few offsets
+where it could are decided by their computed distance, as in the general search.
 """
 
 from __future__ import annotations
@@ -21,9 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._rows import rows_to_sorted_padded
-
-__all__ = ["LatticeGrid", "detect_lattice", "lattice_counts", "lattice_fill"]
+__all__ = ["LatticeGrid", "detect_lattice"]
 
 _EPS = np.finfo(np.float64).eps
 
@@ -45,8 +44,6 @@ class LatticeGrid:
         Particle at each cell of the padded grid, -1 where none.
     gid : (N,) int64 array
         Linear (C-order) padded-grid index of each particle.
-    grid_coords : (N, d) int64 array
-        Unpadded integer coordinates ``k`` of each particle.
     extent : (d,) int64 array
         Unpadded grid size per axis.
     full : bool
@@ -65,7 +62,6 @@ class LatticeGrid:
 
     lookup: np.ndarray
     gid: np.ndarray
-    grid_coords: np.ndarray
     extent: np.ndarray
     full: bool
     monotone: bool
@@ -129,7 +125,7 @@ def detect_lattice(points: np.ndarray, spacing, cut_squared: float) -> LatticeGr
         return None  # two particles in one grid cell
     offsets = vectors @ strides
     order = np.argsort(offsets)
-    return LatticeGrid(lookup=lookup, gid=gid, grid_coords=k, extent=extent,
+    return LatticeGrid(lookup=lookup, gid=gid, extent=extent,
                        full=bool(n == np.prod(extent)), monotone=bool((np.diff(gid) > 0).all()),
                        offsets=offsets[order], offset_vectors=vectors[order],
                        ambiguous=ambiguous[order], reach=reach)
@@ -150,94 +146,3 @@ def _stencil(h, dev, reach, cut_squared):
     sure_out = d2 - slack >= cut_squared
     keep = ~sure_out
     return vectors[keep], ~sure_in[keep]
-
-
-def _complete_rows(grid: LatticeGrid, targets: np.ndarray) -> np.ndarray:
-    """(M,) bool: rows whose whole stencil lies inside a full grid (no look-up misses)."""
-    if not grid.full:
-        return np.zeros(len(targets), dtype=bool)
-    k = grid.grid_coords[targets]
-    return ((k >= grid.reach) & (k < grid.extent - grid.reach)).all(axis=1)
-
-
-def _candidates(grid, points, targets, cut_squared):
-    """Stencil candidates of some rows: (B, S) particle indices and keep mask."""
-    cand = grid.lookup[grid.gid[targets][:, None] + grid.offsets[None, :]]
-    keep = cand >= 0
-    amb = np.flatnonzero(grid.ambiguous)
-    if len(amb):
-        c = cand[:, amb]
-        safe = np.where(c >= 0, c, 0)
-        d2 = np.zeros(c.shape)
-        for a in range(points.shape[1]):
-            s = points[targets, a][:, None] - points[safe, a]
-            d2 += s * s
-        keep[:, amb] &= d2 < cut_squared
-    return cand, keep
-
-
-def _blocks(m: int, per_row: int, max_candidates: int):
-    step = max(1, max_candidates // max(per_row, 1))
-    for start in range(0, m, step):
-        yield start, min(m, start + step)
-
-
-def lattice_counts(grid: LatticeGrid, points, targets, cut_squared, *,
-                   max_candidates: int = 1 << 21) -> np.ndarray:
-    """(M,) int64 array: neighbours of each target (self included).
-
-    Complete rows without ambiguous offsets cost nothing: their count is the
-    stencil size.
-    """
-    s = len(grid.offsets)
-    complete = _complete_rows(grid, targets)
-    counts = np.full(len(targets), s, dtype=np.int64)
-    todo = np.flatnonzero(~complete) if not grid.ambiguous.any() else np.arange(len(targets))
-    for b0, b1 in _blocks(len(todo), s, max_candidates):
-        rows = todo[b0:b1]
-        _, keep = _candidates(grid, points, targets[rows], cut_squared)
-        counts[rows] = keep.sum(axis=1)
-    return counts
-
-
-def lattice_fill(grid: LatticeGrid, points, targets, cut_squared, indptr, indices,
-                 self_positions, *, max_candidates: int = 1 << 21) -> None:
-    """Write the sorted neighbours of every target into ``indices`` (CSR, ``indptr`` given).
-
-    Also writes the position of each row's self pair into ``self_positions``.
-    """
-    s = len(grid.offsets)
-    s0 = grid.self_offset
-    simple = not grid.ambiguous.any() and grid.monotone
-    complete = _complete_rows(grid, targets) if simple else np.zeros(len(targets), dtype=bool)
-    for b0, b1 in _blocks(len(targets), s, max_candidates):
-        p0, p1 = int(indptr[b0]), int(indptr[b1])
-        tg = targets[b0:b1]
-        if complete[b0:b1].all():
-            # every candidate is a neighbour, in ascending order
-            out = indices[p0:p1].reshape(b1 - b0, s)
-            np.take(grid.lookup, grid.gid[tg][:, None] + grid.offsets[None, :], out=out)
-            self_positions[b0:b1] = indptr[b0:b1] + s0
-            continue
-        cand, keep = _candidates(grid, points, tg, cut_squared)
-        before = keep[:, :s0].sum(axis=1)
-        if grid.monotone:
-            indices[p0:p1] = cand[keep]
-            self_positions[b0:b1] = indptr[b0:b1] + before
-        else:
-            row = np.repeat(np.arange(b1 - b0), keep.sum(axis=1))
-            _, cols = rows_to_sorted_padded(row, cand[keep], b1 - b0,
-                                            np.iinfo(cand.dtype).max)
-            indices[p0:p1] = cols
-            seg = indptr[b0:b1] - p0
-            self_positions[b0:b1] = indptr[b0:b1] + _find_in_rows(
-                cols, seg, np.asarray(tg, dtype=cols.dtype))
-
-
-def _find_in_rows(cols, seg_starts, values):
-    """Position of ``values[r]`` within row ``r`` of ``cols`` (rows sorted, value present)."""
-    counts = np.diff(np.r_[seg_starts, len(cols)])
-    row = np.repeat(np.arange(len(seg_starts)), counts)
-    hit = np.flatnonzero(cols == np.repeat(values, counts))
-    return hit - seg_starts[row[hit]]
-

@@ -1,69 +1,117 @@
-"""One pass over the neighbour pattern that writes several operators at once.
+"""Assemble several operators in one compiled, multi-core pass over the neighbour pattern.
 
 Each operator is declared in :mod:`~sparse_meshfree.registry` (its block
-layout) and written by its :mod:`~sparse_meshfree.writers` class (the values
-of its entries for one :class:`~sparse_meshfree.pairs.PairBlock`).
-:func:`assemble` evaluates the kernel once per block and feeds every requested
-writer, so that operators requested together share the neighbour search and
-the kernel evaluation, and peak memory is the final arrays plus one block of
-pairs.
+layout, and the compiled row writer that computes its entries). :func:`assemble`
+allocates every requested matrix's final arrays once and runs the compiled row
+pass (:mod:`sparse_meshfree._compiled.rows`) over chunks of rows on every
+core: per row, the kernel values, the correction (and its small dense
+systems), then each requested operator's entries written in order straight
+into the final CSR arrays. Operators requested together share the pass (one
+kernel evaluation per pair); a row is computed by one thread, sequentially, so
+the matrices do not depend on the number of threads. For ``correction=1`` it
+reports the rows whose correction matrices were ill-conditioned (the fallback
+policy of :class:`~sparse_meshfree.correction.FirstOrder`).
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
 
-from .blocks import BlockLayout
-from .pairs import PairBlock
+from ._compiled._threads import max_threads, threads, using_threads
+from ._compiled.kernels import kernel_id, kernel_scales
+from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
+from ._compiled.layout import block_index_arrays, row_chunks
+from ._compiled.pairs import pack
+from ._compiled.rows import FLOAT_PARAMS, INT_PARAMS, OPERATOR_SLOTS, SCRATCH_ROWS, assemble_chunks
+from .coordinates import AXIS_TOLERANCE
+from .neighbours import index_dtype
+from .pairs import COINCIDENCE_TOLERANCE
 from .registry import OPERATOR_NAMES, OPERATORS
-from .writers import curl_components
 
-__all__ = ["CONSISTENT_WRITERS", "DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "WRITERS", "assemble",
-           "check_finite", "curl_components", "writers_for"]
+__all__ = ["DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "SLAB_PAIRS", "SYSTEMS", "RowSystems",
+           "assemble", "check_finite", "run_pass", "workspace_bytes"]
 
 log = logging.getLogger(__name__)
 
-#: Default pairs per assembly block (measured fastest on 3D lattices: the
-#: per-pair temporaries of a block stay in cache).
+#: Default pairs per chunk of rows (one thread's unit of work; chunks are handed to
+#: threads dynamically).
 DEFAULT_BLOCK_PAIRS = 1 << 16
 
+#: Pairs per parallel call (``progress`` is called after each).
+SLAB_PAIRS = 1 << 22
 
-def _writers(scheme: str) -> dict:
-    return {name: spec.writer(scheme) for name, spec in OPERATORS.items() if spec.writers}
-
-
-#: Writers of the paper's scheme (orders ``None`` and ``0``), by operator.
-WRITERS = _writers("paper")
-
-#: Writers of the consistent corrections (``correction.order >= 1``), by operator.
-CONSISTENT_WRITERS = _writers("consistent")
+#: The correction matrices of ``correction=1``, in the rows of ``RowSystems.condition``.
+SYSTEMS = ("interpolation", "gradient", "laplacian")
 
 
-def writers_for(correction) -> dict:
-    """The writer class of each assembled operator for ``correction``.
+@dataclass(frozen=True)
+class RowSystems:
+    """Condition numbers and usable rows of the correction matrices of ``correction=1``.
 
-    Parameters
+    Attributes
     ----------
-    correction : Correction
-
-    Returns
-    -------
-    dict of str to type
-        :data:`WRITERS` or :data:`CONSISTENT_WRITERS`, by ``correction.scheme``.
+    condition : dict of str to (M,) float array
+        Per system (``"interpolation"``: the moment matrix, ``"gradient"``: the
+        kernel-gradient matrix, ``"laplacian"``: the consistent Laplacian's
+        system); NaN where a row was certified usable by a bound without the
+        exact number (exact everywhere with ``exact=True``).
+    ok : dict of str to (M,) bool array
+        Rows that used the consistent scheme (the others fell back).
     """
-    return _writers(correction.scheme)
+
+    condition: dict
+    ok: dict
+
+
+def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None:
+    """Apply the singular-row policy of ``corr`` (raise or log) to the computed systems."""
+    if not check:
+        return
+    what = {"interpolation": ("linear RKPM moment matrix", "the Shepard (correction=0) kernel"),
+            "gradient": ("kernel-gradient matrix", "the Shepard (correction=0) kernel gradient"),
+            "laplacian": (f"{corr.laplacian} Laplacian system", "Eq. 8 (Shepard kernel)")}
+    bad = {}
+    for name in computed:
+        rows = ~systems.ok[name]
+        if name == "laplacian" and corr.laplacian == "renormalised" and "gradient" in computed:
+            rows &= systems.ok["gradient"]  # rows with a bad gradient matrix: reported there
+        if rows.any():
+            bad[name] = rows
+    if not bad:
+        return
+    counts = pattern.counts
+    m = len(counts)
+
+    def detail(name, r):
+        cond = systems.condition[name][r]
+        return (f"the {what[name][0]} of target {r} (particle {int(pattern.targets[r])}, "
+                f"{int(counts[r])} neighbours incl. itself) has condition number {cond:.3g} > "
+                f"max_condition={corr.max_condition:g}")
+
+    firsts = {name: int(np.flatnonzero(rows)[0]) for name, rows in bad.items()}
+    if corr.on_singular == "raise":
+        name = min(firsts, key=lambda s: (firsts[s], SYSTEMS.index(s)))
+        raise ValueError(f"correction=1: {detail(name, firsts[name])} (too few or degenerate "
+                         f"neighbours; increase delta, or use FirstOrder(on_singular='fallback'))")
+    for name, rows in bad.items():
+        log.warning("correction=1: %d of %d %srows fall back to %s; first: %s. See "
+                    "Operators.diagnostics()", int(rows.sum()), m,
+                    "Laplacian " if name == "laplacian" else "", what[name][1],
+                    detail(name, firsts[name]))
 
 
 def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
-    """Raise ``ValueError`` if an assembled matrix has a non-finite entry (never return one).
+    """Raise ``ValueError`` naming the first non-finite entry of an assembled matrix, if any.
 
     Every entry is finite for inputs of a sensible scale; an ``Inf`` or ``NaN``
     means that an intermediate quantity overflowed (e.g. volumes near 1e308, or
-    entries beyond the float32 range with ``dtype=float32``).
+    entries beyond the float32 range with ``dtype=float32``). The row pass flags
+    the operators to search (see :func:`run_pass`).
 
     Parameters
     ----------
@@ -74,8 +122,6 @@ def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
     pattern : NeighbourPattern
     """
     data = matrix.data
-    # fast path: a sum is finite iff every entry is (an overflowing sum of finite entries
-    # is rechecked entry by entry)
     with np.errstate(over="ignore", invalid="ignore"):
         total = data.sum(dtype=np.float64)
     if np.isfinite(total) or np.isfinite(data).all():
@@ -91,16 +137,61 @@ def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
         f"entries must stay below {np.finfo(np.float32).max:.1e})")
 
 
-def assemble(pattern, components, volumes, kernel, smoothing_length, correction, coords,
-             names, *, dtype=np.float64, max_block_pairs: int = DEFAULT_BLOCK_PAIRS,
-             progress=None) -> dict[str, sparse.csr_array]:
-    """Assemble the operators ``names`` in one blocked pass over ``pattern``.
+def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, *,
+                    first_order: bool = False, n_threads: int | None = None) -> int:
+    """Bytes a pass allocates beside the matrices it returns (an upper bound).
+
+    The packed particles ``(N, 4)``, the neighbour counts, the per-row condition
+    numbers and flags of ``correction=1``, and each thread's scratch of one row.
+
+    Parameters
+    ----------
+    n_particles, n_targets : int
+        ``N`` and ``M``.
+    max_count : int
+        Most neighbours of a row.
+    dim : int
+        Number of coordinates d.
+    first_order : bool, optional
+        ``correction=1`` (per-row conditions and flags of three systems).
+    n_threads : int, optional
+        Threads (default :func:`~sparse_meshfree._compiled._threads.threads`, at
+        most numba's pool).
+
+    Returns
+    -------
+    int
+    """
+    nt = min(threads() if n_threads is None else int(n_threads), max_threads())
+    per_row = 8 * 3 + (3 * 8 + 3 * 1 if first_order else 0)  # counts, chunks; conditions
+    scratch = 8 * max(int(max_count), 1) * (SCRATCH_ROWS + 2 * dim) + 8 * 9 * 9 * 8
+    return 32 * int(n_particles) + per_row * int(n_targets) + nt * scratch + 4096
+
+
+def assemble(pattern, points, volumes, kernel, smoothing_length, correction, coords, names,
+             **options) -> dict[str, sparse.csr_array]:
+    """Assemble the operators ``names`` in one compiled pass over ``pattern``.
+
+    The matrices of :func:`run_pass` (same parameters).
+
+    Returns
+    -------
+    dict of str to csr_array
+    """
+    return run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coords,
+                    names, **options)[0]
+
+
+def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coords, names, *,
+             dtype=np.float64, max_block_pairs: int = DEFAULT_BLOCK_PAIRS, progress=None,
+             systems=(), exact: bool = False, check: bool = True):
+    """Assemble the operators ``names`` in one compiled pass over ``pattern``.
 
     Parameters
     ----------
     pattern : NeighbourPattern
         Target-neighbour pairs, ``(M, N)``.
-    components : (d, N) float array
+    points : (N, d) float array
         Particle coordinates.
     volumes : (N,) float array
         Particle volumes.
@@ -109,43 +200,104 @@ def assemble(pattern, components, volumes, kernel, smoothing_length, correction,
     correction : Correction
     coords : CoordinateSystem
     names : iterable of str
-        Operators with a writer (see :mod:`~sparse_meshfree.registry`; the writer
-        classes are those of ``correction.scheme``).
+        Operators with a row writer (:data:`~sparse_meshfree.registry.OPERATORS`):
+        ``"interpolation", "gradient", "curl", "divergence", "laplacian"``.
     dtype : numpy dtype, optional
-        Dtype of the matrix entries (values are computed in float64).
+        Entry dtype (values are computed in float64 and stored once).
     max_block_pairs : int, optional
-        Pairs per block: bounds the temporaries (about 40 per-pair arrays of
-        8 bytes for the heaviest operators); the default keeps them in the
-        processor's L2/L3 cache, which is faster than larger blocks.
+        Pairs per chunk of rows (one chunk is one thread's unit of work).
     progress : callable, optional
-        Called as ``progress(rows_done, rows_total)`` after each block.
+        ``progress(rows_done, rows_total)``, called after each slab of chunks.
+    systems : iterable of str, optional
+        For ``correction=1``: also solve these correction systems
+        (``"interpolation"``, ``"gradient"``, ``"laplacian"``) when their operator is
+        not requested (for the diagnostics).
+    exact : bool, optional
+        Exact condition numbers in every row (the diagnostics; slower).
+    check : bool, optional
+        Apply the correction's ``on_singular`` policy (warn or raise).
 
     Returns
     -------
-    dict of str to csr_array
+    matrices : dict of str to csr_array
+    row_systems : RowSystems or None
+        For ``correction=1``.
     """
-    dim = components.shape[0]
     t0 = time.perf_counter()
-    writers = {}
+    names = list(dict.fromkeys(names))
     for name in names:
-        spec = OPERATORS[name]
-        layout = BlockLayout(pattern, spec.present(dim))
-        writers[name] = spec.writer(correction.scheme)(layout, dtype, coords)
-    m = pattern.shape[0]
-    vol = np.asarray(volumes)
-    if vol.ndim and vol.size and (vol == vol.flat[0]).all():
-        vol = vol.flat[0]  # equal volumes: PairBlock skips the per-pair gather
-    for start, stop in pattern.row_blocks(max_block_pairs):
-        blk = PairBlock(pattern, components, vol, kernel, smoothing_length, correction,
-                        start, stop)
-        for w in writers.values():
-            w.write(blk)
-        if progress is not None:
-            progress(stop, m)
-    out = {name: w.finish() for name, w in writers.items()}
-    for name, mat in out.items():
-        if writers[name].suspect:
+        if name not in OPERATOR_SLOTS:
+            raise ValueError(f"operator {name!r} has no row writer; choose from "
+                             f"{list(OPERATOR_SLOTS)}")
+    x = np.asarray(points, dtype=np.float64)
+    m, n = pattern.shape
+    dim = x.shape[1]
+    nnz = pattern.nnz
+    dtype = np.dtype(dtype)
+    xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
+    corr_id = correction.compiled_id
+    first_order = corr_id == 1
+    s0, s1 = kernel_scales(kernel, dim, smoothing_length)
+    cut = COINCIDENCE_TOLERANCE * smoothing_length
+    fparams = dict(smoothing_length=smoothing_length, value_scale=s0, gradient_scale=s1,
+                   coincidence_squared=cut * cut,
+                   max_condition=getattr(correction, "max_condition", np.inf),
+                   axis_cut=AXIS_TOLERANCE * smoothing_length)
+    counts = pattern.counts
+    want_systems = set(systems) if first_order else set()
+    iparams = dict(dim=dim, kernel=kernel_id(kernel), correction=corr_id,
+                   metric_exponent=coords.metric_exponent,
+                   laplacian_scheme=LAPLACIAN_IDS[getattr(correction, "laplacian",
+                                                          "least_squares")],
+                   exact=int(exact), max_count=int(counts.max(initial=1)),
+                   system_value=int("interpolation" in want_systems),
+                   system_gradient=int("gradient" in want_systems),
+                   system_laplacian=int("laplacian" in want_systems))
+    fp = np.array([fparams[k] for k in FLOAT_PARAMS], dtype=np.float64)
+    ip = np.array([iparams[k] for k in INT_PARAMS], dtype=np.int64)
+    mono, moment_of, first = least_squares_tables(dim)
+    blocks = {name: OPERATORS[name].present(dim) for name in names}
+    outs = [np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
+            for s in OPERATOR_SLOTS]
+    rows_m = m if first_order else 0
+    cond = np.full((3, rows_m), np.nan)
+    ok = np.ones((3, rows_m), dtype=np.bool_)
+    bounds = row_chunks(pattern.indptr, max_block_pairs)
+    finite = np.ones((len(bounds) - 1, len(OPERATOR_SLOTS)), dtype=np.bool_)
+    per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
+    with using_threads():
+        for c0 in range(0, len(bounds) - 1, per_slab):
+            c1 = min(c0 + per_slab, len(bounds) - 1)
+            assemble_chunks(bounds[c0:c1 + 1], pattern.indptr, pattern.indices,
+                            pattern.self_positions, pattern.targets, xb, fp, ip, mono,
+                            moment_of, first, *outs, cond, ok, finite[c0:c1])
+            if progress is not None:
+                progress(int(bounds[c1]), m)
+    row_systems = None
+    if first_order:
+        row_systems = RowSystems({s: cond[i] for i, s in enumerate(SYSTEMS)},
+                                 {s: ok[i] for i, s in enumerate(SYSTEMS)})
+        computed = [s for s in SYSTEMS
+                    if s in want_systems or (s in names) or
+                    (s == "gradient" and ({"curl", "divergence"} & set(names) or (
+                        "laplacian" in names and correction.laplacian == "renormalised")))]
+        _messages(correction, pattern, row_systems, computed, check)
+    out = {}
+    for name in names:
+        slot = OPERATOR_SLOTS.index(name)
+        present = blocks[name]
+        shape = (present.shape[0] * m, present.shape[1] * n)
+        if present.size == 1:
+            indices, indptr = pattern.indices, pattern.indptr
+        else:
+            itype = index_dtype(len(outs[slot]), shape[1])
+            indices, indptr = block_index_arrays(pattern.indptr, pattern.indices, n, present,
+                                                 itype, max_block_pairs)
+        mat = sparse.csr_array((outs[slot], indices, indptr), shape=shape, copy=False)
+        mat.has_canonical_format = True
+        out[name] = mat
+        if not finite[:, slot].all():
             check_finite(name, mat, pattern)
-    log.info("assembled %s: %d pairs in %.3f s", ", ".join(out), pattern.nnz,
+    log.info("assembled %s (compiled): %d pairs in %.3f s", ", ".join(out), nnz,
              time.perf_counter() - t0)
-    return out
+    return out, row_systems

@@ -34,9 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .correction import FirstOrder, FirstOrderState
-from .pairs import PairBlock
-from .second_derivatives import laplacian_weights
+from .assembly import SYSTEMS, run_pass
+from .correction import FirstOrder
 
 __all__ = ["DIAGNOSED_OPERATORS", "Diagnostics", "diagnose"]
 
@@ -166,19 +165,12 @@ def diagnose(ops) -> Diagnostics:
     condition = {name: np.ones(m) for name in DIAGNOSED_OPERATORS}
     fallback = {name: np.zeros(m, dtype=bool) for name in DIAGNOSED_OPERATORS}
     corr = ops.correction
-    if isinstance(corr, FirstOrder):
-        pat = ops.pattern
-        comps = np.ascontiguousarray(ops.particles.points.T)
-        for start, stop in pat.row_blocks(ops.max_block_pairs):
-            blk = PairBlock(pat, comps, ops.particles.volumes, ops.kernel, l, corr, start, stop)
-            state = FirstOrderState(corr, blk, check=False)
-            lap_w = laplacian_weights(blk, state, ops.coords, check=False)
-            rows = slice(start, stop)
-            condition["interpolation"][rows] = state.value_condition
-            condition["gradient"][rows] = state.gradient_condition
-            condition["laplacian"][rows] = lap_w.condition
-            fallback["interpolation"][rows] = ~state.value_ok
-            fallback["gradient"][rows] = ~state.gradient_ok
-            fallback["laplacian"][rows] = ~lap_w.ok
+    if isinstance(corr, FirstOrder):  # one pass solving every system, exact conditions
+        _, systems = run_pass(ops.pattern, ops.particles.points, ops.particles.volumes,
+                              ops.kernel, l, corr, ops.coords, (), systems=SYSTEMS,
+                              exact=True, check=False, max_block_pairs=ops.max_block_pairs)
+        for name in DIAGNOSED_OPERATORS:
+            condition[name] = systems.condition[name]
+            fallback[name] = ~systems.ok[name]
     return Diagnostics(ops.correction.order, np.asarray(ops.targets), ops.pattern.counts.copy(),
                        condition, fallback, residual)

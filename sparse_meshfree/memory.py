@@ -4,7 +4,8 @@ Every array an assembly keeps has a size fixed by the neighbour counts: the
 pattern (``indptr``, ``indices``, targets and self positions), and for each
 operator its entries (``nnz`` per block times the dtype's size) and, for block
 operators, its own index arrays. :func:`estimate_memory` adds these up, with
-the bounded temporaries of the search and of one assembly block, so that
+the temporaries of the search and of the compiled assembly pass (its packed
+particles, per-row flags and each thread's scratch of one row), so that
 :class:`~sparse_meshfree.Operators` can raise :class:`MemoryBudgetError` before
 allocating anything that would not fit (``memory_budget=``).
 
@@ -25,20 +26,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import DEFAULT_BLOCK_PAIRS
+from .assembly import DEFAULT_BLOCK_PAIRS, workspace_bytes
 from .neighbours import index_dtype
 from .registry import get_operator
 
-__all__ = ["WORKSPACE_BYTES_PER_PAIR", "MemoryBudgetError", "MemoryEstimate", "OperatorMemory",
-           "estimate_memory", "format_bytes", "operator_blocks", "parse_bytes"]
-
-#: Upper bound of the temporaries of one assembly block, in bytes per pair
-#: (the heaviest writer, the 3D curl with the Shepard correction, keeps about
-#: 30 float64 per-pair arrays alive; checked in ``tests/test_memory.py``).
-WORKSPACE_BYTES_PER_PAIR = 320
-
-#: Bytes per candidate pair of the vectorised searches (``max_candidates``).
-SEARCH_BYTES_PER_CANDIDATE = 48
+__all__ = ["MemoryBudgetError", "MemoryEstimate", "OperatorMemory", "estimate_memory",
+           "format_bytes", "operator_blocks", "parse_bytes"]
 
 
 class MemoryBudgetError(MemoryError):
@@ -152,8 +145,8 @@ class MemoryEstimate:
 
 def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, names=(),
                     dtype=np.float64, exact: bool = True,
-                    max_block_pairs: int = DEFAULT_BLOCK_PAIRS,
-                    search_bytes: int = 0) -> MemoryEstimate:
+                    max_block_pairs: int = DEFAULT_BLOCK_PAIRS, search_bytes: int = 0,
+                    max_count: int | None = None, first_order: bool = False) -> MemoryEstimate:
     """Bytes of the pattern and of the operators ``names``, from the pair count.
 
     Parameters
@@ -172,9 +165,14 @@ def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, n
     exact : bool, optional
         Whether ``n_pairs`` is exact (reported).
     max_block_pairs : int, optional
-        Pairs per assembly block (sets the workspace).
+        Pairs per chunk of rows of the assembly (its chunk flags are counted).
     search_bytes : int, optional
         Temporaries of the neighbour search (the workspace is the larger of the two).
+    max_count : int, optional
+        Most neighbours of a row (sizes each thread's scratch); default twice the
+        mean plus 64.
+    first_order : bool, optional
+        ``correction=1`` (per-row condition numbers and fallback flags).
 
     Returns
     -------
@@ -199,7 +197,10 @@ def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, n
             oit = np.dtype(index_dtype(nnz, bc * n)).itemsize
             index_bytes = nnz * oit + (br * m + 1) * oit
         ops.append(OperatorMemory(name, (br * m, bc * n), nnz, nnz * itemsize, index_bytes))
-    work = min(int(max_block_pairs), max(n_pairs, 1)) * WORKSPACE_BYTES_PER_PAIR
+    if max_count is None:
+        max_count = 2 * int(n_pairs) // max(m, 1) + 64
+    work = workspace_bytes(n, m, max_count, dim, first_order=first_order) \
+        + 48 * (int(n_pairs) // max(int(max_block_pairs), 1) + 1)
     return MemoryEstimate(n_pairs=int(n_pairs), exact=bool(exact), pattern_bytes=pattern_bytes,
                           operators=tuple(ops), workspace_bytes=max(work, int(search_bytes)))
 

@@ -12,10 +12,13 @@ Three searches give the same pattern (the criterion is ``|r_ij|^2 < (R (1 -
 
 * ``"lattice"``: particles on a regular grid (given its spacing); one integer
   stencil and a table look-up per candidate (:mod:`sparse_meshfree._stencil`);
-* ``"cells"``: any cloud; a cell list with vectorised distances
-  (:mod:`sparse_meshfree._cells`), two compiled passes when numba is installed;
+* ``"cells"``: any cloud; a cell list;
 * ``"kdtree"``: scipy's ``cKDTree.query_ball_point`` (the reference; slow for
   more than about 1e5 rows, kept for checks).
+
+The lattice and cell searches are compiled (:mod:`sparse_meshfree._compiled.search`):
+a count pass and a fill pass over chunks of rows on every core, writing the
+final CSR arrays directly.
 
 ``"auto"`` takes the lattice search when the points are on the grid of the
 given spacing and the cell list otherwise.
@@ -26,14 +29,15 @@ from __future__ import annotations
 import itertools
 import logging
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import jit
-from ._cells import CellGrid
-from ._stencil import detect_lattice, lattice_counts, lattice_fill
+from ._compiled.layout import allocate_pattern, index_dtype, row_chunks
+from ._compiled.search import cell_search, lattice_counts, lattice_search
+from ._stencil import detect_lattice
 
 __all__ = ["EDGE_TOLERANCE", "SEARCH_METHODS", "NeighbourPattern", "estimate_pair_count",
            "find_neighbours", "index_dtype", "search_workspace_bytes"]
@@ -44,11 +48,6 @@ EDGE_TOLERANCE = 1e-12
 
 #: Names accepted by ``find_neighbours(method=...)``.
 SEARCH_METHODS = ("auto", "lattice", "cells", "kdtree")
-
-
-def index_dtype(*maxima: int) -> type:
-    """``int32`` when every value fits, else ``int64`` (what scipy.sparse accepts)."""
-    return np.int32 if max(maxima) < np.iinfo(np.int32).max else np.int64
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,12 +121,22 @@ class NeighbourPattern:
         (start, stop) : tuple of int
             Row range of each block (at least one row).
         """
-        m = len(self.indptr) - 1
-        bounds = np.searchsorted(self.indptr, np.arange(0, self.nnz, max(int(max_pairs), 1)),
-                                 side="right") - 1
-        bounds = np.unique(np.concatenate([bounds, [m]]))
-        for start, stop in itertools.pairwise(bounds):
+        for start, stop in itertools.pairwise(row_chunks(self.indptr, max_pairs)):
             yield int(start), int(stop)
+
+    def rows(self, start: int, stop: int) -> NeighbourPattern:
+        """The pattern of the rows ``[start, stop)`` alone (its arrays are views or small).
+
+        Returns
+        -------
+        NeighbourPattern
+            ``(stop - start, N)``.
+        """
+        p0, p1 = int(self.indptr[start]), int(self.indptr[stop])
+        return NeighbourPattern(self.indptr[start:stop + 1] - self.indptr.dtype.type(p0),
+                                self.indices[p0:p1], self.targets[start:stop],
+                                self.self_positions[start:stop] - self.indptr.dtype.type(p0),
+                                self.n_columns, self.radius, self.method)
 
 
 def _cut_squared(radius: float) -> float:
@@ -137,7 +146,7 @@ def _cut_squared(radius: float) -> float:
 
 def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
                     method: str = "auto", spacing=None, block_rows: int = 65536,
-                    max_candidates: int = 1 << 21) -> NeighbourPattern:
+                    max_candidates=None) -> NeighbourPattern:
     """All pairs within ``radius``: the CSR pattern shared by every operator.
 
     Parameters
@@ -155,9 +164,9 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
         points lie on that grid (required by ``"lattice"``).
     block_rows : int, optional
         Targets per query of the k-d tree search.
-    max_candidates : int, optional
-        Candidate pairs per vectorised block of the lattice and cell searches
-        (bounds their temporaries, about 40 bytes each).
+    max_candidates : optional
+        Deprecated and ignored (it bounded the vectorised blocks of the numpy
+        searches of 0.1.0; the compiled searches keep one row at a time).
 
     Returns
     -------
@@ -173,6 +182,9 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     """
     if method not in SEARCH_METHODS:
         raise ValueError(f"method must be one of {list(SEARCH_METHODS)}, got {method!r}")
+    if max_candidates is not None:
+        warnings.warn("find_neighbours(max_candidates=) is ignored since 0.2 (the compiled "
+                      "searches need no candidate blocks)", DeprecationWarning, stacklevel=2)
     points = np.asarray(points, dtype=np.float64)
     targets = np.asarray(targets)
     t0 = time.perf_counter()
@@ -184,76 +196,24 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
         raise ValueError(f"method='lattice' needs points on a regular grid of spacing "
                          f"{spacing!r} (each within 1e-6 h of a grid point, one per cell)")
     if grid is not None:
-        pattern = _lattice_search(grid, points, targets, radius, cut2, max_candidates)
+        pattern = _finish(*lattice_search(grid, points, targets, cut2), targets, len(points),
+                          radius, "lattice")
     elif method == "kdtree":
         pattern = _kdtree_search(points, targets, radius, block_rows)
     else:
-        pattern = _cell_search(points, targets, radius, cut2, max_candidates)
+        pattern = _finish(*cell_search(points, targets, cut2, spacing), targets, len(points),
+                          radius, "cells")
     log.debug("neighbour search (%s): %d rows, %d pairs in %.3f s", pattern.method,
               len(targets), pattern.nnz, time.perf_counter() - t0)
     return pattern
 
 
-def _finish(indptr, indices, targets, self_positions, n, radius, method) -> NeighbourPattern:
+def _finish(indptr, indices, self_positions, targets, n, radius, method) -> NeighbourPattern:
     tg = np.asarray(targets, dtype=indices.dtype).copy()
     self_positions = self_positions.astype(indptr.dtype, copy=False)
     for a in (indptr, indices, self_positions, tg):
         a.flags.writeable = False
     return NeighbourPattern(indptr, indices, tg, self_positions, n, float(radius), method)
-
-
-def _allocate(counts: np.ndarray, n: int):
-    nnz = int(counts.sum())
-    itype = index_dtype(nnz, n)
-    indptr = np.zeros(len(counts) + 1, dtype=itype)
-    np.cumsum(counts, out=indptr[1:])
-    return indptr, np.empty(nnz, dtype=itype), np.empty(len(counts), dtype=itype)
-
-
-def _lattice_search(grid, points, targets, radius, cut2, max_candidates) -> NeighbourPattern:
-    counts = lattice_counts(grid, points, targets, cut2, max_candidates=max_candidates)
-    indptr, indices, self_pos = _allocate(counts, len(points))
-    lattice_fill(grid, points, targets, cut2, indptr, indices, self_pos,
-                 max_candidates=max_candidates)
-    return _finish(indptr, indices, targets, self_pos, len(points), radius, "lattice")
-
-
-def _cell_search(points, targets, radius, cut2, max_candidates) -> NeighbourPattern:
-    compiled = jit.enabled()
-    # compiled loops pay little per cell range: larger cells, fewer ranges
-    cells = CellGrid(points, radius, cells_per_cut=1 if compiled else 2)
-    components = np.ascontiguousarray(points.T)
-    if compiled and cells.dense:
-        return _cell_search_compiled(cells, components, points, targets, radius, cut2)
-    step = cells.block_rows(targets, max_candidates)
-    m = len(targets)
-    counts = np.empty(m, dtype=np.int64)
-    chunks = []
-    for start in range(0, m, step):
-        c, cols = cells.neighbours(components, targets[start:start + step], cut2)
-        counts[start:start + len(c)] = c
-        chunks.append(cols)
-    indptr, indices, _ = _allocate(counts, len(points))
-    pos = 0
-    for i, cols in enumerate(chunks):
-        indices[pos:pos + len(cols)] = cols
-        pos += len(cols)
-        chunks[i] = None  # free as we go
-    return _finish(indptr, indices, targets, _self_positions(indptr, indices, targets),
-                   len(points), radius, "cells")
-
-
-def _cell_search_compiled(cells, components, points, targets, radius, cut2):
-    """The cell-list search as two compiled passes over the rows: count, then fill."""
-    keys = cells.key[targets]
-    tx = np.ascontiguousarray(points[targets].T)
-    sx = cells._sorted_components(components)
-    counts = np.empty(len(targets), dtype=np.int64)
-    jit.cell_counts(keys, tx, cells.offsets, cells.start, sx, cut2, counts)
-    indptr, indices, self_pos = _allocate(counts, len(points))
-    jit.cell_fill(keys, tx, cells.offsets, cells.start, sx, cut2, cells.order,
-                     np.asarray(targets, dtype=indices.dtype), indptr, indices, self_pos)
-    return _finish(indptr, indices, targets, self_pos, len(points), radius, "cells")
 
 
 def _self_positions(indptr, indices, targets, block_rows: int = 1 << 15) -> np.ndarray:
@@ -287,10 +247,10 @@ def _kdtree_search(points, targets, radius, block_rows) -> NeighbourPattern:
         counts[start:start + len(rows)] = c
         chunks.append(np.fromiter(itertools.chain.from_iterable(rows), dtype=np.int64,
                                   count=int(c.sum())))
-    indptr, indices, _ = _allocate(counts, n)
+    indptr, indices, _ = allocate_pattern(counts, n)
     if chunks:
         np.concatenate(chunks, out=indices, casting="unsafe")
-    return _finish(indptr, indices, targets, _self_positions(indptr, indices, targets), n,
+    return _finish(indptr, indices, _self_positions(indptr, indices, targets), targets, n,
                    radius, "kdtree")
 
 
@@ -343,8 +303,7 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
     return int(np.ceil(c.mean() * m)), False
 
 
-def search_workspace_bytes(method: str, n_points: int, n_targets: int, n_pairs: int, *,
-                           max_candidates: int = 1 << 21) -> int:
+def search_workspace_bytes(method: str, n_points: int, n_targets: int, n_pairs: int) -> int:
     """Upper bound of the temporaries of a search, beside the pattern it returns.
 
     Parameters
@@ -353,20 +312,18 @@ def search_workspace_bytes(method: str, n_points: int, n_targets: int, n_pairs: 
         ``"lattice"``, ``"cells"`` or ``"kdtree"`` (``"auto"`` counts as ``"cells"``).
     n_points, n_targets, n_pairs : int
         ``N``, ``M`` and the pair count.
-    max_candidates : int, optional
-        Candidates per vectorised block.
 
     Returns
     -------
     int
     """
-    # candidate indices, distances, masks of one block: the stencil's candidates are
-    # at most ~2 a pair (123 for 93 at delta = 1.5 in 3D), the cell list's at most ~8
-    if method == "lattice":  # look-up table of the padded grid, counts
-        return 48 * min(max_candidates, 2 * n_pairs + 4096) + 4 * 8 * n_points + 8 * n_targets
-    block = 48 * min(max_candidates, 8 * n_pairs + 4096)
+    n, m = int(n_points), int(n_targets)
+    if method == "lattice":
+        # the grid: look-up table (at most 8 cells a particle, int32), grid indices and
+        # coordinates; its detection's (N, d) temporaries; the counts
+        return 32 * n + 8 * n + 24 * n + 3 * 24 * n + 8 * m + 4096
     if method == "kdtree":  # the tree, and Python lists of one block of rows (~40 B a pair)
-        return 64 * n_points + 40 * int(n_pairs * min(1.0, 65536 / max(n_targets, 1))) \
-            + 8 * n_pairs
-    # cells: keys/order/sorted coordinates, per-block column arrays until copied
-    return block + 40 * n_points + 8 * n_targets + 4 * n_pairs
+        return 64 * n + 40 * int(n_pairs * min(1.0, 65536 / max(m, 1))) + 8 * n_pairs
+    # cells: keys, order, cell table (at most 8 cells a particle), coordinates sorted and
+    # padded to 3 axes, the binning's (N, d) temporaries; the counts
+    return 8 * n + 8 * n + 8 * 4 * n + 24 * n + 24 * n + 3 * 24 * n + 8 * m + 4096

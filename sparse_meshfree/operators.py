@@ -165,7 +165,6 @@ class Operators:
                     f"particles.interior)"
                 )
             self._warn_next_to_axis(r)
-        self._components = np.ascontiguousarray(self.particles.points.T)
         self._pattern: NeighbourPattern | None = None
         self._pair_estimate: tuple[int, bool] | None = None
         if pattern is not None:
@@ -357,9 +356,11 @@ class Operators:
             n_pairs, exact = self._pair_estimate
             method = "lattice" if exact and self.search in ("auto", "lattice") else self.search
             search_bytes = search_workspace_bytes(method, n, m, n_pairs)
+        max_count = None if self._pattern is None else int(self._pattern.counts.max(initial=1))
         return estimate_memory(n_pairs=n_pairs, n_targets=m, n_columns=n, dim=self.dim,
                                names=names, dtype=self.dtype, exact=exact,
-                               max_block_pairs=self.max_block_pairs, search_bytes=search_bytes)
+                               max_block_pairs=self.max_block_pairs, search_bytes=search_bytes,
+                               max_count=max_count, first_order=self.correction.order == 1)
 
     def _held_bytes(self) -> int:
         """Bytes of the pattern and of the cached matrices (shared arrays counted once)."""
@@ -425,7 +426,7 @@ class Operators:
         if wanted and self.memory_budget is not None:
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
-            built = assembly.assemble(self.pattern, self._components, self.particles.volumes,
+            built = assembly.assemble(self.pattern, self.particles.points, self.particles.volumes,
                                       self.kernel, self.smoothing_length, self.correction,
                                       self.coords, wanted, dtype=self.dtype,
                                       max_block_pairs=self.max_block_pairs, progress=progress)

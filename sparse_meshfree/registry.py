@@ -3,12 +3,15 @@
 An :class:`OperatorSpec` says everything the rest of the library derives
 about an operator: its equation, the rank of the field it acts on and of its
 result, its block structure in ``d`` dimensions (hence its shape and memory),
-the writer of each scheme, and whether it takes a parameter field. The
-assembler (:mod:`~sparse_meshfree.assembly`), :class:`~sparse_meshfree.Operators`
+the compiled row writer that computes its entries (one small function of
+:mod:`sparse_meshfree._compiled.writers`, for every correction and coordinate
+system), and whether it takes a parameter field. The assembler
+(:mod:`~sparse_meshfree.assembly`), :class:`~sparse_meshfree.Operators`
 (``expected_shape``, ``apply``), the memory estimate (:mod:`~sparse_meshfree.memory`),
 the scene schema and the verification code all read :data:`OPERATORS`; adding
-an operator is one entry here, its writer in :mod:`~sparse_meshfree.writers`,
-and its tests.
+an operator is one entry here, its row writer (and its call and output slot in
+the row pass, :mod:`sparse_meshfree._compiled.rows`: compiled code cannot look a
+function up in a table), and its tests.
 
 Fields are stacked component-major: a vector field ``V`` of shape ``(N, d)``
 enters a block operator as ``V.T.ravel()`` (``(d*N,)``), and a result with
@@ -29,14 +32,43 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import writers
+from ._compiled import writers
+from ._compiled.rows import OPERATOR_SLOTS
 from .fields import split_components, stack_components
-from .writers import curl_components, levi_civita
 
-__all__ = ["OPERATORS", "OPERATOR_NAMES", "SCHEMES", "OperatorSpec", "get_operator"]
+__all__ = ["OPERATORS", "OPERATOR_NAMES", "SCHEMES", "OperatorSpec", "curl_components",
+           "get_operator", "levi_civita"]
 
-#: Writer schemes (named by :attr:`~sparse_meshfree.correction.Correction.scheme`).
+#: Writer schemes (named by :attr:`~sparse_meshfree.correction.Correction.scheme`): a row
+#: writer gets the scheme and takes the formulas of Eqs. 4-9 (``"paper"``) or the exact
+#: metric and the consistent Laplacian (``"consistent"``).
 SCHEMES = ("paper", "consistent")
+
+
+def curl_components(dim: int) -> int:
+    """Number of curl components: 1 in 2D (the out-of-plane one), 3 in 3D."""
+    if dim == 2:
+        return 1
+    if dim == 3:
+        return 3
+    raise ValueError(f"the curl needs 2 or 3 coordinates, got points of dimension {dim}")
+
+
+def levi_civita(dim: int) -> list[tuple[int, int, int, int]]:
+    """Entries ``(c, a, b, eps_cab)`` of the cross product (``c`` indexes the output).
+
+    Examples
+    --------
+    >>> levi_civita(2)
+    [(0, 0, 1, 1), (0, 1, 0, -1)]
+    """
+    if dim == 2:  # out-of-plane component: a_1 g_2 - a_2 g_1
+        return [(0, 0, 1, 1), (0, 1, 0, -1)]
+    out = []
+    for c in range(curl_components(dim)):
+        a, b = (c + 1) % 3, (c + 2) % 3
+        out += [(c, a, b, 1), (c, b, a, -1)]
+    return out
 
 
 def _scalar(dim: int) -> np.ndarray:
@@ -75,9 +107,9 @@ class OperatorSpec:
     present : callable
         ``present(d)``: the ``(R, C)`` bool mask of its nonzero blocks in ``d``
         dimensions, each block an ``(M, N)`` matrix on the neighbour pattern.
-    writers : dict of str to type
-        The :class:`~sparse_meshfree.writers.Writer` of each scheme (absent for
-        an operator assembled as another's matrix, see ``piece``).
+    writer : callable or None
+        Its compiled row writer (``None`` for an operator assembled as another's
+        matrix, see ``piece``).
     dims : tuple of int
         Dimensions in which it exists.
     parameter : str or None
@@ -94,7 +126,7 @@ class OperatorSpec:
     input_rank: int
     output_rank: int
     present: Callable[[int], np.ndarray] = field(repr=False)
-    writers: dict = field(default_factory=dict, repr=False)
+    writer: Callable | None = field(default=None, repr=False)
     dims: tuple = (1, 2, 3)
     parameter: str | None = None
     piece: str | None = None
@@ -119,10 +151,6 @@ class OperatorSpec:
         """Matrix shape ``(R*M, C*N)``."""
         r, c, _ = self.blocks(dim)
         return (r * n_targets, c * n_particles)
-
-    def writer(self, scheme: str) -> type:
-        """The writer class of ``scheme`` (``"paper"`` or ``"consistent"``)."""
-        return self.writers[scheme]
 
     def apply(self, matrix, field: np.ndarray, dim: int) -> np.ndarray:
         """This operator's assembled ``matrix`` applied to ``field``, in field layout.
@@ -155,26 +183,20 @@ class OperatorSpec:
         return split_components(out, self.components(dim)) if self.output_rank else out
 
 
-def _same(cls) -> dict:
-    return dict.fromkeys(SCHEMES, cls)
-
-
 #: Every operator, in the paper's order.
 OPERATORS: dict[str, OperatorSpec] = {spec.name: spec for spec in (
     OperatorSpec("interpolation", "Eq. 4", "<f>_i = sum_j b_j f_j W^R_ij", 0, 0, _scalar,
-                 _same(writers.Interpolation)),
+                 writers.write_interpolation),
     OperatorSpec("gradient", "Eq. 5", "<grad f>_i = sum_j b_j f_j grad_i W^R_ij", 0, 1,
-                 _gradient, _same(writers.Gradient)),
+                 _gradient, writers.write_gradient),
     OperatorSpec("curl", "Eq. 6", "<curl V>_i = sum_j b_j (V_i - V_j) x grad_i W^R_ij", 1, 1,
-                 _curl, _same(writers.Curl), dims=(2, 3)),
+                 _curl, writers.write_curl, dims=(2, 3)),
     OperatorSpec("divergence", "Eq. 7",
                  "<div V>_i = sum_j b_j [2Omega_ij : V_j - V_i] . grad_i W^R_ij", 1, 0,
-                 _divergence, {"paper": writers.Divergence,
-                               "consistent": writers.ConsistentDivergence}),
+                 _divergence, writers.write_divergence),
     OperatorSpec("laplacian", "Eq. 8",
                  "<Lap f>_i = sum_j 2 b_j (f_i - f_j) 1Omega_ij (r_ij . grad_i W^R_ij) / r_ij^2",
-                 0, 0, _scalar, {"paper": writers.Laplacian,
-                                 "consistent": writers.ConsistentLaplacian}),
+                 0, 0, _scalar, writers.write_laplacian),
     OperatorSpec("dissipation", "Eq. 9",
                  "<div(lam grad phi)>_i = sum_j b_j (lam_i + lam_j)(phi_i - phi_j) K'_ij", 0, 0,
                  _scalar, parameter="lam", piece="laplacian"),
@@ -182,6 +204,10 @@ OPERATORS: dict[str, OperatorSpec] = {spec.name: spec for spec in (
 
 #: Operator names, in the paper's order.
 OPERATOR_NAMES = tuple(OPERATORS)
+
+if tuple(n for n, s in OPERATORS.items() if s.writer is not None) != OPERATOR_SLOTS:
+    raise RuntimeError("the row pass (_compiled.rows.OPERATOR_SLOTS) must write the "
+                       "operators with a writer, in the registry's order")
 
 
 def get_operator(name) -> OperatorSpec:

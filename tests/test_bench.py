@@ -8,7 +8,7 @@ import pytest
 import sparse_meshfree as sm
 from sparse_meshfree import jit
 from sparse_meshfree.bench import accuracy, dissipation, evaluation, report, scaling, spmv
-from sparse_meshfree.bench._util import numba_mode, unit_lattice
+from sparse_meshfree.bench._util import unit_lattice
 from sparse_meshfree.bench.functions import exact, fields
 from sparse_meshfree.cli import main
 
@@ -85,22 +85,24 @@ def test_meshfree_gradient_error_falls_with_h():
     assert 1.5 < rate < 2.6, f"observed gradient rate {rate:.2f}, errors {errs}"
 
 
-@pytest.mark.skipif(not jit.available(), reason="numba not installed")
-def test_numba_dissipation_matches_numpy():
-    p = unit_lattice(3, 6, 1.5)
-    lam = np.random.default_rng(4).uniform(1, 2, p.n)
-    out = {}
-    for on in (False, True):
-        with numba_mode(on):
-            assert jit.enabled() == on
-            out[on] = sm.Operators.from_particles(p, delta=1.5).dissipation(lam).data
-    np.testing.assert_allclose(out[True], out[False], rtol=1e-13,
-                               atol=1e-13 * np.abs(out[False]).max())
+def test_threads_from_the_environment(monkeypatch):
+    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "1")
+    assert jit.threads() == 1
+    with jit.using_threads() as n:
+        assert n == 1 and jit.numba.get_num_threads() == 1
+    monkeypatch.delenv("SPARSE_MESHFREE_THREADS")
+    assert jit.threads() >= 1
+    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "two")
+    with pytest.raises(ValueError, match=r"SPARSE_MESHFREE_THREADS must be a whole number"):
+        jit.threads()
 
 
-def test_numba_switch_off():
-    with numba_mode(False):
-        assert not jit.enabled()
+def test_compiled_matvec_equals_scipy():
+    a = sm.Operators.from_particles(unit_lattice(3, 6, 1.5), delta=1.5).gradient()
+    x = np.random.default_rng(3).random(a.shape[1])
+    np.testing.assert_allclose(jit.matvec(a, x), a @ x, rtol=1e-13, atol=1e-13 * abs(a @ x).max())
+    with pytest.raises(ValueError, match="x must have shape"):
+        jit.matvec(a, x[:-1])
 
 
 @pytest.fixture

@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _reference import evaluate, evaluate_first_order
-from conftest import CASES
+from cases import CASES
 
 import sparse_meshfree as sm
 from sparse_meshfree._compiled import linalg
-from sparse_meshfree._compiled.assembly import assemble
 from sparse_meshfree._compiled.search import cell_search, lattice_search, sort_row
-from sparse_meshfree._small_linalg import condition_numbers
 from sparse_meshfree._stencil import detect_lattice
+from sparse_meshfree.assembly import run_pass
 from sparse_meshfree.neighbours import _cut_squared, find_neighbours
 
 NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
@@ -20,8 +19,24 @@ NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
 
 def _assemble(ops, names=NAMES, **kw):
     names = [n for n in names if n != "curl" or ops.dim > 1]
-    return assemble(ops.pattern, ops.particles.points, ops.particles.volumes, ops.kernel,
+    return run_pass(ops.pattern, ops.particles.points, ops.particles.volumes, ops.kernel,
                     ops.smoothing_length, ops.correction, ops.coords, names, **kw)
+
+
+def condition_numbers(a, *, symmetric=False):
+    """The rule of the correction matrices, with numpy's LAPACK (the oracle of ``linalg``)."""
+    finite = np.isfinite(a).all(axis=(1, 2))
+    safe = np.where(finite[:, None, None], a, 0.0)
+    if symmetric:
+        ev = np.linalg.eigvalsh(safe)
+        lo, hi = ev[:, 0], np.abs(ev).max(axis=1)
+    else:
+        sv = np.linalg.svd(safe, compute_uv=False)
+        lo, hi = sv[:, -1], sv[:, 0]
+    out = np.full(a.shape[0], np.inf)
+    good = finite & (lo > 0.0)
+    out[good] = np.maximum(hi[good], 1.0) / lo[good]
+    return out
 
 
 def _fields(case, seed=0):

@@ -8,24 +8,13 @@ from cases import canonical
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree import jit
 from sparse_meshfree._stencil import detect_lattice
-from sparse_meshfree.bench._util import numba_mode
 from sparse_meshfree.neighbours import (
     EDGE_TOLERANCE,
     estimate_pair_count,
     find_neighbours,
     search_workspace_bytes,
 )
-
-
-@pytest.fixture(params=[False, True], ids=["numpy", "numba"])
-def compiled(request):
-    """Run the cell search pure numpy, and compiled when numba is installed."""
-    if request.param and not jit.available():
-        pytest.skip("numba not installed")
-    with numba_mode(request.param):
-        yield request.param
 
 
 def _same(a, b) -> bool:
@@ -51,7 +40,7 @@ LATTICES = [(1, 50, 1.0), (2, 20, 1.5), (2, 16, 1.23), (3, 10, 1.5), (3, 8, 2.0)
 
 @pytest.mark.parametrize("dim, cells, delta", LATTICES)
 @pytest.mark.parametrize("targets", ["interior", "all", "subset"])
-def test_lattice_and_cells_match_kdtree(dim, cells, delta, targets, compiled):
+def test_lattice_and_cells_match_kdtree(dim, cells, delta, targets):
     pts, interior, h, radius = _lattice(dim, cells, delta)
     tg = _target_sets(len(pts), interior, np.random.default_rng(dim * 100 + cells))[targets]
     ref = find_neighbours(pts, tg, radius, method="kdtree")
@@ -105,7 +94,7 @@ def test_near_edge_offsets_decided_by_distance():
 
 
 @pytest.mark.parametrize("dim, n", [(1, 400), (2, 2000), (3, 4000)])
-def test_cells_match_kdtree_on_clouds(dim, n, compiled):
+def test_cells_match_kdtree_on_clouds(dim, n):
     rng = np.random.default_rng(dim)
     pts = rng.uniform(size=(n, dim))
     radius = 3.0 * n ** (-1.0 / dim)
@@ -116,7 +105,7 @@ def test_cells_match_kdtree_on_clouds(dim, n, compiled):
     assert _same(ref, auto)
 
 
-def test_cells_sparse_cell_table(compiled):
+def test_cells_sparse_cell_table():
     """Two far-apart clusters: the cell table is hashed instead of dense."""
     rng = np.random.default_rng(3)
     pts = np.r_[rng.uniform(size=(300, 3)), rng.uniform(size=(300, 3)) + 1e4]
@@ -178,10 +167,14 @@ def test_search_workspace_is_an_upper_bound():
     tg = np.flatnonzero(interior)
     for method, spacing in (("lattice", h), ("cells", None)):
         tracemalloc.start()
-        pat = find_neighbours(pts, tg, radius, method=method, spacing=spacing,
-                              max_candidates=1 << 16)
+        pat = find_neighbours(pts, tg, radius, method=method, spacing=spacing)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        bound = pat.nbytes + search_workspace_bytes(method, len(pts), len(tg), pat.nnz,
-                                                    max_candidates=1 << 16)
-        assert peak <= bound, (method, peak, bound)
+        bound = pat.nbytes + search_workspace_bytes(method, len(pts), len(tg), pat.nnz)
+        assert peak <= bound <= 2.5 * peak, (method, peak, bound)
+
+
+def test_max_candidates_is_deprecated():
+    pts, _, _, radius = _lattice(2, 8, 1.5)
+    with pytest.warns(DeprecationWarning, match="max_candidates"):
+        find_neighbours(pts, np.arange(len(pts)), radius, max_candidates=1 << 16)

@@ -162,23 +162,20 @@ def test_index_dtype_int32():
         assert a.indices.dtype == np.int32 and a.indptr.dtype == np.int32
 
 
-@pytest.mark.parametrize("numba", ["0", "1"])
-def test_threaded_dissipation_equals_serial(monkeypatch, numba):
-    """The new-lambda product split over threads gives the serial entries bit for bit."""
-    from sparse_meshfree import _dissipation, jit
+def test_threaded_dissipation_equals_serial(monkeypatch):
+    """The new-lambda product on 1, 2 or 3 threads: the same entries, bit for bit."""
+    from sparse_meshfree import _dissipation
 
-    if numba == "1" and not jit.available():
-        pytest.skip("numba is not installed")
-    monkeypatch.setenv("SPARSE_MESHFREE_NUMBA", numba)
     case = CASES["cart3d-lattice"]()
     ops = case.operators()
     lam = np.random.default_rng(5).uniform(0.5, 2.0, len(case.points))
     monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "1")
     serial = ops.dissipation(lam).data.copy()
-    monkeypatch.setattr(_dissipation, "PARALLEL_PAIRS", 0)
-    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "3")
-    assert _dissipation.threads() == 3
-    np.testing.assert_array_equal(ops.dissipation(lam).data, serial)
+    monkeypatch.setattr(_dissipation, "CHUNK_PAIRS", 7)  # many chunks: every thread works
+    for threads in ("2", "3"):
+        monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+        assert _dissipation.threads() == int(threads)
+        np.testing.assert_array_equal(ops.dissipation(lam).data, serial)
     monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "two")
     with pytest.raises(ValueError, match=r"SPARSE_MESHFREE_THREADS must be a whole number"):
         ops.dissipation(lam)

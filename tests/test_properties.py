@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree.assembly import OPERATOR_NAMES, curl_components
+from sparse_meshfree.registry import OPERATOR_NAMES, curl_components
 
 SETTINGS = settings(derandomize=True, max_examples=200, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -2,7 +2,8 @@
 
 The compiled counterparts of :mod:`sparse_meshfree.correction` (same formulas,
 one row at a time). Correction ids: ``-1`` the raw kernel, ``0`` Shepard, ``1``
-first order (:class:`~sparse_meshfree.correction.FirstOrder`). Outputs carry the
+first order (:class:`~sparse_meshfree.correction.FirstOrder`; see
+``Correction.compiled_id``). Outputs carry the
 neighbour volume: ``vals = b_j W^R_ij`` (the interpolation entries) and
 ``grads = b_j grad_i W^R_ij`` (the gradient blocks ``G_a``). ``d`` is the
 number of coordinates; ``sep`` holds ``r_ij = x_i - x_j`` (``d_ij = -r_ij``).
@@ -15,12 +16,8 @@ import numba
 from .linalg import solve_symmetric
 from .pairs import dot, total
 
-__all__ = ["CORRECTION_IDS", "brookshaw_weights", "first_order_gradients", "first_order_values",
+__all__ = ["brookshaw_weights", "first_order_gradients", "first_order_values",
            "raw_gradients", "raw_values", "shepard_gradients", "shepard_values"]
-
-#: Id of each correction order in the compiled loops.
-CORRECTION_IDS = {None: -1, 0: 0, 1: 1}
-
 
 @numba.njit(cache=True, nogil=True)
 def raw_values(cnt, bv, w, vals):

@@ -13,6 +13,7 @@ from functools import cache
 import numba
 import numpy as np
 
+from ..second_derivatives import LAPLACIAN_SCHEMES, quadratic_monomials
 from .linalg import solve_general, solve_symmetric
 from .metric import brookshaw_factor, ratio
 from .pairs import dot
@@ -21,7 +22,7 @@ __all__ = ["LAPLACIAN_IDS", "least_squares", "least_squares_tables", "paper_weig
            "renormalised"]
 
 #: Id of each consistent Laplacian (``FirstOrder(laplacian=...)``) in the compiled loops.
-LAPLACIAN_IDS = {"least_squares": 0, "renormalised": 1}
+LAPLACIAN_IDS = {name: i for i, name in enumerate(LAPLACIAN_SCHEMES)}
 
 
 @cache
@@ -39,7 +40,7 @@ def least_squares_tables(dim: int) -> tuple[np.ndarray, ...]:
         For each distinct moment, the entry ``(u, v)`` that computes it (the first
         in row-major order of the upper triangle).
     """
-    mono = [(c, e) for c in range(dim) for e in range(c, dim)]
+    mono = quadratic_monomials(dim)
     powers = [(a,) for a in range(dim)] + mono
     n = len(powers)
     moment_of = np.empty((n, n), dtype=np.int64)

@@ -11,7 +11,37 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["block_index_arrays", "row_chunks"]
+__all__ = ["allocate_pattern", "block_index_arrays", "index_dtype", "row_chunks"]
+
+
+def index_dtype(*maxima: int) -> type:
+    """``int32`` when every value fits, else ``int64`` (what scipy.sparse accepts)."""
+    return np.int32 if max(maxima) < np.iinfo(np.int32).max else np.int64
+
+
+def allocate_pattern(counts: np.ndarray, n: int):
+    """The arrays of a pattern with ``counts`` neighbours per row and ``n`` columns.
+
+    Parameters
+    ----------
+    counts : (M,) int array
+    n : int
+
+    Returns
+    -------
+    indptr : (M + 1,) int array
+        Filled (cumulative counts).
+    indices : (nnz,) int array
+        Empty.
+    self_positions : (M,) int array
+        Empty.
+    """
+    nnz = int(counts.sum())
+    itype = index_dtype(nnz, n)
+    indptr = np.empty(len(counts) + 1, dtype=itype)
+    indptr[0] = 0
+    np.cumsum(counts, out=indptr[1:])
+    return indptr, np.empty(nnz, dtype=itype), np.empty(len(counts), dtype=itype)
 
 
 def row_chunks(indptr: np.ndarray, pairs: int) -> np.ndarray:

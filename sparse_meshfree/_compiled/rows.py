@@ -28,9 +28,16 @@ from .kernels import kernel_values
 from .laplacians import least_squares, paper_weights, renormalised
 from .metric import axis_factor, hoop, on_axis
 from .pairs import gather, shepard_sums
-from .writers import write_curl, write_divergence, write_gradient, write_pattern
+from .writers import (
+    write_curl,
+    write_divergence,
+    write_gradient,
+    write_interpolation,
+    write_laplacian,
+)
 
-__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "assemble_chunks", "assemble_rows"]
+__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "assemble_chunks",
+           "assemble_rows"]
 
 #: Order of the float parameters of :func:`assemble_rows`.
 FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
@@ -43,6 +50,11 @@ OPERATOR_SLOTS = ("interpolation", "gradient", "curl", "divergence", "laplacian"
 
 #: Largest small system: the 3D least-squares Laplacian (3 + 6 unknowns).
 _N = 9
+
+#: Scratch arrays of one row's length per thread, beside ``2 d`` gradient rows: separations
+#: (3), distances, volumes, kernel values and factors, values, Laplacian, two temporaries,
+#: and the two bases of the small systems (``2 * _N``).
+SCRATCH_ROWS = 3 + 4 + 4 + 2 * _N
 
 
 @numba.njit(cache=True, nogil=True)
@@ -135,7 +147,7 @@ def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, 
                                   tmp)
                 paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
             lap[sp] = 0.0
-        if want_i and not math.isfinite(write_pattern(out_i, p0, vals, cnt, sp, False)):
+        if want_i and not math.isfinite(write_interpolation(out_i, p0, vals, cnt, sp)):
             finite[0] = False
         if want_g and not math.isfinite(write_gradient(out_g, nnz, p0, d, grads, cnt, sp)):
             finite[1] = False
@@ -144,7 +156,7 @@ def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, 
         if want_d and not math.isfinite(write_divergence(out_d, p0, d, grads, cnt, sp, k,
                                                          corr == 1, ri, axis, xb, indices, tmp)):
             finite[3] = False
-        if want_l and not math.isfinite(write_pattern(out_l, p0, lap, cnt, sp, True)):
+        if want_l and not math.isfinite(write_laplacian(out_l, p0, lap, cnt, sp)):
             finite[4] = False
 
 

@@ -28,9 +28,9 @@ import numba
 import numpy as np
 
 from ._threads import using_threads
-from .layout import row_chunks
+from .layout import allocate_pattern, row_chunks
 
-__all__ = ["CellList", "cell_search", "lattice_search", "sort_row"]
+__all__ = ["CellList", "cell_search", "lattice_counts", "lattice_search", "sort_row"]
 
 #: Rows per chunk of the count passes.
 COUNT_ROWS = 4096
@@ -119,15 +119,31 @@ def _lattice_fill(bounds, targets, gid, lookup, offsets, ambiguous, x, xt, cut2,
                     self_pos[r] = p
 
 
-def _allocate(counts: np.ndarray, n: int):
-    from ..neighbours import index_dtype
+def _lattice_args(grid, points, targets):
+    x = np.ascontiguousarray(points, dtype=np.float64)
+    return (np.asarray(targets, dtype=np.int64), grid.gid, grid.lookup, grid.offsets,
+            np.asarray(grid.ambiguous, dtype=np.bool_), x, x.T)
 
-    nnz = int(counts.sum())
-    itype = index_dtype(nnz, n)
-    indptr = np.empty(len(counts) + 1, dtype=itype)
-    indptr[0] = 0
-    np.cumsum(counts, out=indptr[1:])
-    return indptr, np.empty(nnz, dtype=itype), np.empty(len(counts), dtype=itype)
+
+def _row_bounds(m: int) -> np.ndarray:
+    return np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
+
+
+def lattice_counts(grid, points: np.ndarray, targets: np.ndarray, cut_squared: float):
+    """(M,) int64 array: neighbours of each target on the lattice (self included).
+
+    Parameters
+    ----------
+    grid : LatticeGrid
+    points : (N, d) float array
+    targets : (M,) int array
+    cut_squared : float
+    """
+    args = _lattice_args(grid, points, targets)
+    counts = np.empty(len(args[0]), dtype=np.int64)
+    with using_threads():
+        _lattice_counts(_row_bounds(len(counts)), *args, cut_squared, counts)
+    return counts
 
 
 def lattice_search(grid, points: np.ndarray, targets: np.ndarray, cut_squared: float):
@@ -146,20 +162,14 @@ def lattice_search(grid, points: np.ndarray, targets: np.ndarray, cut_squared: f
     indices : (nnz,) int array
     self_positions : (M,) int array
     """
-    x = np.ascontiguousarray(points, dtype=np.float64)
-    xt = np.ascontiguousarray(x.T)
-    targets = np.asarray(targets, dtype=np.int64)
-    m = len(targets)
-    counts = np.empty(m, dtype=np.int64)
-    bounds = np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
-    amb = np.asarray(grid.ambiguous, dtype=np.bool_)
+    args = _lattice_args(grid, points, targets)
+    counts = np.empty(len(args[0]), dtype=np.int64)
     with using_threads():
-        _lattice_counts(bounds, targets, grid.gid, grid.lookup, grid.offsets, amb, x, xt,
-                        cut_squared, counts)
-        indptr, indices, self_pos = _allocate(counts, len(x))
-        _lattice_fill(row_chunks(indptr, 1 << 16), targets, grid.gid, grid.lookup,
-                      grid.offsets, amb, x, xt, cut_squared, bool(grid.monotone), indptr,
-                      indices, self_pos)
+        _lattice_counts(_row_bounds(len(counts)), *args, cut_squared, counts)
+        indptr, indices, self_pos = allocate_pattern(counts, len(points))
+        del counts
+        _lattice_fill(row_chunks(indptr, 1 << 16), *args, cut_squared, bool(grid.monotone),
+                      indptr, indices, self_pos)
     return indptr, indices, self_pos
 
 
@@ -377,13 +387,13 @@ def cell_search(points: np.ndarray, targets: np.ndarray, cut_squared: float, spa
     x = np.ascontiguousarray(points, dtype=np.float64)
     cells = CellList(x, math.sqrt(cut_squared), spacing)
     targets = np.asarray(targets, dtype=np.int64)
-    m = len(targets)
-    counts = np.empty(m, dtype=np.int64)
-    bounds = np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
+    counts = np.empty(len(targets), dtype=np.int64)
+    bounds = _row_bounds(len(targets))
     args = (_padded(x), cells.sorted_x, cells.order, cells.key, cells.dense, cells.start,
             cells.cell_keys, cells.column_offsets, cells.column_reach, cut_squared)
     with using_threads():
         _cell_counts(bounds, targets, *args, counts)
-        indptr, indices, self_pos = _allocate(counts, len(x))
+        indptr, indices, self_pos = allocate_pattern(counts, len(x))
+        del counts
         _cell_fill(row_chunks(indptr, 1 << 16), targets, *args, indptr, indices, self_pos)
     return indptr, indices, self_pos

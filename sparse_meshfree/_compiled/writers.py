@@ -17,7 +17,8 @@ import numba
 from .metric import axis_factor, divergence_factor, hoop, ratio
 from .pairs import total
 
-__all__ = ["put", "write_curl", "write_divergence", "write_gradient", "write_pattern"]
+__all__ = ["put", "write_curl", "write_divergence", "write_gradient", "write_interpolation",
+           "write_laplacian"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -30,11 +31,16 @@ def put(out, start, values, cnt, sp, self_add, scale):
 
 
 @numba.njit(cache=True, nogil=True)
-def write_pattern(out, p0, values, cnt, sp, diagonal):
-    """A single-block operator (interpolation, Laplacian): ``values``, and on the diagonal
-    ``-sum(values)`` when ``diagonal``."""
-    add = -total(values, cnt) if diagonal else 0.0
-    return put(out, p0, values, cnt, sp, add, 1.0)
+def write_interpolation(out, p0, vals, cnt, sp):
+    """Eq. 4: the entries ``b_j W^R_ij`` of the single block."""
+    return put(out, p0, vals, cnt, sp, 0.0, 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def write_laplacian(out, p0, lap, cnt, sp):
+    """Eq. 8 or a consistent Laplacian: off-diagonal ``L_ij`` (0 at the self pair), and
+    ``-sum_j L_ij`` on the diagonal."""
+    return put(out, p0, lap, cnt, sp, -total(lap, cnt), 1.0)
 
 
 @numba.njit(cache=True, nogil=True)

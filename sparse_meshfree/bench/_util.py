@@ -12,8 +12,7 @@ import scipy
 from .. import __version__, jit, lattice
 from ..kernels import get_kernel
 
-__all__ = ["environment", "ghost_layers", "markdown_table", "median_time", "numba_mode",
-           "unit_lattice"]
+__all__ = ["environment", "ghost_layers", "markdown_table", "median_time", "unit_lattice"]
 
 
 def median_time(fn, repeat: int = 3, *, min_time: float = 0.0, setup=None) -> float:
@@ -44,24 +43,6 @@ def unit_lattice(dim: int, cells: int, delta: float, kernel="cubic_spline"):
                    ghost_layers=ghost_layers(kernel, delta))
 
 
-class numba_mode:
-    """Context manager: run with the compiled loops on (True) or off (False)."""
-
-    def __init__(self, on: bool):
-        self.on = bool(on)
-
-    def __enter__(self):
-        self._old = os.environ.get("SPARSE_MESHFREE_NUMBA")
-        os.environ["SPARSE_MESHFREE_NUMBA"] = "1" if self.on else "0"
-        return self
-
-    def __exit__(self, *exc):
-        if self._old is None:
-            os.environ.pop("SPARSE_MESHFREE_NUMBA", None)
-        else:
-            os.environ["SPARSE_MESHFREE_NUMBA"] = self._old
-
-
 def _cpu() -> str:
     try:
         with open("/proc/cpuinfo") as f:
@@ -81,7 +62,7 @@ def environment() -> dict:
         load = float("nan")
     return {"sparse_meshfree": __version__, "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__,
-            "numba": jit.numba.__version__ if jit.available() else "not installed",
+            "numba": jit.numba.__version__, "threads": jit.threads(),
             "cpu": _cpu(), "cores": os.cpu_count(), "load (1 min)": f"{load:.2f}",
             "date": time.strftime("%Y-%m-%d %H:%M")}
 

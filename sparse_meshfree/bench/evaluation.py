@@ -1,9 +1,9 @@
 """Assembled matrix against matrix-free evaluation of the same formula.
 
-The matrix-free evaluation walks the same pattern block by block and sums the
-same per-pair weights (the :class:`~sparse_meshfree.pairs.PairBlock`
-properties the writers use) against the field, without storing them. Both
-share the neighbour search, which is not counted. Assembling pays after
+The matrix-free evaluation walks the same pattern block by block: the compiled
+row pass forms one block of rows' entries, they are applied to the field and
+dropped, so the whole matrix is never stored. Both share the neighbour search,
+which is not counted. Assembling pays after
 ``k = t_assemble / (t_direct - t_spmv)`` evaluations.
 """
 
@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 from .. import Operators
-from ..pairs import PairBlock
+from ..assembly import assemble
+from ..registry import get_operator
 from ._util import median_time, unit_lattice
 
 __all__ = ["SIZES", "matrix_free", "run"]
@@ -23,43 +24,40 @@ SIZES = {"small": [16], "full": [40]}
 NAMES = ("interpolation", "gradient", "laplacian")
 
 
+#: Pairs per block of the matrix-free evaluation (its entries are transient).
+BLOCK_PAIRS = 1 << 20
+
+
 def matrix_free(ops: Operators, name: str, f: np.ndarray) -> np.ndarray:
-    """Apply operator ``name`` to ``f`` pair by pair (vectorised over blocks), no matrix.
+    """Apply operator ``name`` to ``f`` block of rows by block of rows, storing no matrix.
 
     Parameters
     ----------
     ops : Operators
-        Cartesian operators (the radial metric factors are not applied here).
     name : {"interpolation", "gradient", "laplacian"}
+        A scalar-input operator.
     f : (N,) float array
 
     Returns
     -------
-    (M,) or (d*M,) float array
-        Equal to ``ops.<name>() @ f`` to rounding.
+    (R*M,) float array
+        Equal to ``ops.<name>() @ f`` to rounding (``R`` block rows).
     """
-    if ops.coords.is_radial:
-        raise ValueError("matrix_free covers Cartesian operators only")
+    spec = get_operator(name)
+    if spec.input_rank != 0 or spec.writer is None:
+        raise ValueError(f"matrix_free has no {name!r}")
     pat = ops.pattern
     m = ops.n_targets
-    out = np.zeros(ops.dim * m if name == "gradient" else m)
-    ft = f[ops.targets]
-    vol = ops.particles.volumes
-    for start, stop in pat.row_blocks(ops.max_block_pairs):
-        blk = PairBlock(pat, ops._components, vol, ops.kernel, ops.smoothing_length,
-                        ops.correction, start, stop)
-        fj = f[blk._gather]
-        if name == "interpolation":
-            out[start:stop] = blk.row_sum(blk.volume * blk.corrected_value * fj)
-        elif name == "gradient":
-            g = blk.volume * blk.corrected_gradient
-            for a in range(blk.dim):
-                out[a * m + start:a * m + stop] = blk.row_sum(g[a] * fj)
-        elif name == "laplacian":
-            k = blk.brookshaw_weight
-            out[start:stop] = 2.0 * (blk.row_sum(k) * ft[start:stop] - blk.row_sum(k * fj))
-        else:
-            raise ValueError(f"matrix_free has no {name!r}")
+    r = spec.components(ops.dim)
+    out = np.empty(r * m)
+    for start, stop in pat.row_blocks(BLOCK_PAIRS):
+        a = assemble(pat.rows(start, stop), ops.particles.points, ops.particles.volumes,
+                     ops.kernel, ops.smoothing_length, ops.correction, ops.coords, [name],
+                     max_block_pairs=ops.max_block_pairs)[name]
+        y = a @ f
+        rows = stop - start
+        for br in range(r):
+            out[br * m + start:br * m + stop] = y[br * rows:(br + 1) * rows]
     return out
 
 

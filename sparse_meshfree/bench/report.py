@@ -79,12 +79,12 @@ def _scaling(preset, progress, img):
 def _spmv(preset, progress):
     res = spmv.run(preset, progress=progress)
     t = res["triad"]
-    head = (f"Triad alone: numpy (chunked) {t['numpy'] / 1e9:.1f} GB/s"
-            + (f", numba (one loop) {t['numba'] / 1e9:.1f} GB/s" if t["numba"] else "")
-            + f"; the faster ({t['used']}) is the reference below, timed alternately "
-              "with each product.")
+    head = (f"Triad alone: numpy (chunked) {t['numpy'] / 1e9:.1f} GB/s, compiled (every core) "
+            f"{t['compiled'] / 1e9:.1f} GB/s; the faster ({t['used']}) is the reference below, "
+            "timed alternately with each product.")
     table = markdown_table(res["rows"], [
-        ("matrix", "matrix", ""), ("dtype", "dtype", ""), ("nnz", "nnz", ","),
+        ("matrix", "matrix", ""), ("dtype", "dtype", ""), ("product", "product", ""),
+        ("nnz", "nnz", ","),
         ("ns_per_nnz", "ns/nnz", ".2f"), ("gbs_compulsory", "GB/s compulsory", ".1f"),
         ("gbs_gathered", "GB/s gather-counted", ".1f"), ("triad_gbs", "triad GB/s", ".1f"),
         ("ratio_compulsory", "compulsory / triad", ".0%"),
@@ -95,12 +95,14 @@ def _spmv(preset, progress):
 def _dissipation(preset, progress):
     rows = dissipation.run(preset, progress=progress)
     return markdown_table(rows, [
-        ("cells", "cells/axis", ""), ("nnz", "nnz", ","), ("numba", "numba", ""),
+        ("cells", "cells/axis", ""), ("nnz", "nnz", ","),
         ("full", "full assembly [s]", ".3f"), ("new", "new lambda [s]", ".4f"),
-        ("in_place", "new lambda, out= [s]", ".4f"), ("first_touch", "first touch [s]", ".4f"),
+        ("in_place", "new lambda, out= [s]", ".4f"), ("add", "one numpy.add [s]", ".4f"),
+        ("first_touch", "first touch [s]", ".4f"),
         ("touch_per_gib", "first touch [s/GiB]", ".2f"),
         ("ns_in_place", "ns/nnz in place", ".2f"), ("ratio_new", "full / new", ".1f"),
-        ("ratio_in_place", "full / in place", ".1f")]), rows
+        ("ratio_in_place", "full / in place", ".1f"),
+        ("in_place_over_add", "in place / add", ".2f")]), rows
 
 
 def _evaluation(preset, progress):
@@ -224,19 +226,21 @@ Reading notes:
   to run with the host's state, is paid by every fresh allocation (the CSR arrays of an
   assembly, a new dissipation matrix) and, where large, exceeds the computation:
   `dissipation(lam, out=D)` reuses an earlier matrix's memory.
-* **numba.** Optional (`pip install sparse_meshfree[fast]`); with it the new-lambda
-  dissipation is one fused loop, the cell-list search two compiled passes, and the triad
-  has a single-pass reference. Rows marked `numba off` / `numpy` are pure numpy. The
-  lattice search and the assembly are pure numpy in both.
+* **Compiled.** Every hot loop is compiled with numba (a required dependency since 0.2):
+  the searches (a count and a fill pass), the assembly (one row pass for every requested
+  operator), the new-lambda dissipation and the CSR product run over chunks of rows on
+  every core (`SPARSE_MESHFREE_THREADS`, default the usable cores); results do not
+  depend on the thread count. The first call in a fresh environment compiles (see the
+  compile time in the issue-13 table); later processes load the code from the cache.
 * **Searches.** `lattice` (a stencil look-up, used when the points lie on the grid of
   spacing h), `cells` (a cell list for any cloud) and `kdtree` (scipy, the reference)
   give identical patterns (`tests/test_neighbours.py`).
 * **The 1e6 target** runs in a fresh process (`python -m sparse_meshfree.bench.target`)
-  so that its peak resident memory is its own; the lattice search and the assembly it
-  times are pure numpy.
-* **SpMV.** scipy's CSR product is single-threaded; float32 halves the bytes of the
-  entries, but the loop is bound by the indirect gathers as much as by bandwidth, so it
-  is not twice as fast per nonzero and its bandwidth ratio is lower.
+  so that its peak resident memory is its own.
+* **SpMV.** scipy's CSR product is single-threaded; the compiled one
+  (`sparse_meshfree.jit.matvec`, what `Operators.apply` uses) runs rows on every core.
+  float32 halves the bytes of the entries, but the loop is bound by the indirect gathers
+  as much as by bandwidth, so it is not twice as fast per nonzero.
 * **Accuracy against cost.** On a lattice the finite-difference matrices of findiff are
   both cheaper and far more accurate at equal h (they are exact for polynomials of their
   order, with far fewer entries a row: compare the nnz/row column); the meshfree
@@ -245,8 +249,9 @@ Reading notes:
   meshfree points the smallest delta is usually on the front: at fixed delta the error
   stops falling with h (the discrete kernel moments are not exact, the paper's
   "convergence block"), and a larger delta costs nonzeros.
-* **Before this work** (the core at commit d9fabdc): `mkdir /tmp/sm-old && git archive
-  d9fabdc | tar -x -C /tmp/sm-old && PYTHONPATH=/tmp/sm-old python
-  benchmarks/bench_profile.py` profiles the 40^3 lattice step by step with the public API;
-  `python benchmarks/bench_profile.py` does the same on this checkout, side by side.
+* **Before the compiled pipeline** (commit 65871b2, 0.1.0): the issue-13 section runs the
+  same measurements with that commit's package in subprocesses of the same run (a `git
+  archive` export, `--before PATH` to use another checkout) and prints before and after
+  side by side. `PYTHONPATH=<checkout> python benchmarks/bench_profile.py` profiles the
+  40^3 lattice step by step with the public API of any version.
 """

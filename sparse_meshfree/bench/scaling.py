@@ -6,8 +6,7 @@ is timed once and every operator is assembled alone from the same pattern, so
 that each figure is that operator's own cost. ``ns/nnz`` divides by the
 operator's stored entries; the growth with N shows whether the cost stays
 linear (it should: every step is a pass over the pairs). The general searches
-(cell list, compiled and numpy, and the k-d tree) run on the same points for
-comparison.
+(the cell list and the k-d tree) run on the same points for comparison.
 """
 
 from __future__ import annotations
@@ -17,10 +16,10 @@ import time
 
 import numpy as np
 
-from .. import Operators, jit
+from .. import Operators
 from ..memory import MemoryBudgetError
 from ..neighbours import find_neighbours
-from ._util import median_time, numba_mode, unit_lattice
+from ._util import median_time, unit_lattice
 
 __all__ = ["SIZES", "growth", "plot", "run"]
 
@@ -68,17 +67,13 @@ def run(preset: str = "small", *, delta: float = 1.5, memory_budget="5 GiB", pro
                          "seconds": t_search, "ns_per_nnz": t_search / pat.nnz * 1e9,
                          "bytes": pat.nbytes})
             # the general searches on the same points, for comparison (k-d tree: small N)
-            variants = [("cells", False, "cells, numpy"), ("kdtree", False, "kdtree")]
-            if jit.available():
-                variants.insert(0, ("cells", True, "cells, numba"))
-            for method, compiled, label in variants:
+            for method in ("cells", "kdtree"):
                 if method == "kdtree" and pat.nnz > KDTREE_MAX_PAIRS:
                     continue
-                with numba_mode(compiled):
-                    t = time.perf_counter()
-                    find_neighbours(p.points, ops.targets, ops.support_radius, method=method)
-                    sec = time.perf_counter() - t
-                rows.append({**base, "operator": f"search ({label})", "nnz": pat.nnz,
+                t = time.perf_counter()
+                find_neighbours(p.points, ops.targets, ops.support_radius, method=method)
+                sec = time.perf_counter() - t
+                rows.append({**base, "operator": f"search ({method})", "nnz": pat.nnz,
                              "seconds": sec, "ns_per_nnz": sec / pat.nnz * 1e9,
                              "bytes": pat.nbytes})
             repeat = 3 if pat.nnz < 2e7 else 1

@@ -1,9 +1,13 @@
 """SpMV time per nonzero against the memory bandwidth of a STREAM-like triad.
 
+Two products of each matrix: scipy's (one thread) and the compiled one of
+:func:`sparse_meshfree.jit.matvec` (rows over every core), which
+:meth:`~sparse_meshfree.Operators.apply` uses.
+
 The triad ``a = b + s c`` on arrays far larger than the last-level cache is
 measured in the same run as the products (numpy in cache-sized chunks, so that
-its temporary never leaves the cache, and a single compiled loop when numba is
-installed; the faster one counts), at STREAM's 24 bytes per element. An SpMV
+its temporary never leaves the cache, and one compiled loop on every core; the
+faster one counts), at STREAM's 24 bytes per element. An SpMV
 ``y = A x`` must move at least its entries, column indices and row pointers,
 ``x`` once and ``y`` once (the "compulsory" bytes); counting every gather of
 ``x`` instead (8 bytes per nonzero) gives the "gather-counted" bandwidth, which
@@ -44,11 +48,13 @@ def _triads(n: int):
             np.multiply(c[i:i + chunk], s, out=out)
             out += b[i:i + chunk]
 
-    out = {"numpy": numpy_triad}
-    if jit.available():
-        jit.triad(a[:16], b[:16], c[:16], s)  # compile outside the timing
-        out["numba"] = lambda: jit.triad(a, b, c, s)
-    return out
+    jit.triad(a[:16], b[:16], c[:16], s)  # compile outside the timing
+
+    def compiled_triad():
+        with jit.using_threads():
+            jit.triad(a, b, c, s)
+
+    return {"numpy": numpy_triad, "compiled": compiled_triad}
 
 
 def triad_bandwidth(n: int = TRIAD_ELEMENTS, *, min_time: float = 1.0) -> dict:
@@ -64,10 +70,10 @@ def triad_bandwidth(n: int = TRIAD_ELEMENTS, *, min_time: float = 1.0) -> dict:
     Returns
     -------
     dict
-        ``{"numpy": bw, "numba": bw or None}``.
+        ``{"numpy": bw, "compiled": bw}``.
     """
     variants = _triads(n)
-    out = {"numpy": None, "numba": None}
+    out = {}
     for name, fn in variants.items():
         out[name] = 24 * n / median_time(fn, 3, min_time=min_time)
     return out
@@ -111,23 +117,27 @@ def run(preset: str = "small", *, delta: float = 1.5, rounds: int = 7, progress=
                     progress(f"spmv: {cells}^3 {name} {np.dtype(dtype).name}")
                 a = ops.assemble(name)[name]
                 x = np.random.default_rng(1).random(a.shape[1]).astype(dtype)
-                a @ x  # warm
                 compulsory, gathered = _bytes(a, len(x))
-                t_spmv, t_triad = [], []
-                for _ in range(rounds):
-                    t_triad.append(median_time(triad_fn, 3))
-                    t_spmv.append(median_time(lambda a=a, x=x: a @ x, 3))
-                t_spmv, t_triad = np.array(t_spmv), np.array(t_triad)
-                bw_triad = 24 * TRIAD_ELEMENTS / t_triad
-                sec = float(np.median(t_spmv))
-                rows.append({
-                    "matrix": f"{name} {cells}^3", "dtype": np.dtype(dtype).name,
-                    "nnz": a.nnz, "seconds": sec, "ns_per_nnz": sec / a.nnz * 1e9,
-                    "gbs_compulsory": compulsory / sec / 1e9,
-                    "gbs_gathered": gathered / sec / 1e9,
-                    "triad_gbs": float(np.median(bw_triad)) / 1e9,
-                    "ratio_compulsory": float(np.median(compulsory / t_spmv / bw_triad)),
-                    "ratio_gathered": float(np.median(gathered / t_spmv / bw_triad))})
+                products = {"scipy": lambda a=a, x=x: a @ x,
+                            "compiled": lambda a=a, x=x: jit.matvec(a, x)}
+                for product, fn in products.items():
+                    fn()  # warm
+                    t_spmv, t_triad = [], []
+                    for _ in range(rounds):
+                        t_triad.append(median_time(triad_fn, 3))
+                        t_spmv.append(median_time(fn, 3))
+                    t_spmv, t_triad = np.array(t_spmv), np.array(t_triad)
+                    bw_triad = 24 * TRIAD_ELEMENTS / t_triad
+                    sec = float(np.median(t_spmv))
+                    rows.append({
+                        "matrix": f"{name} {cells}^3", "dtype": np.dtype(dtype).name,
+                        "product": product, "nnz": a.nnz, "seconds": sec,
+                        "ns_per_nnz": sec / a.nnz * 1e9,
+                        "gbs_compulsory": compulsory / sec / 1e9,
+                        "gbs_gathered": gathered / sec / 1e9,
+                        "triad_gbs": float(np.median(bw_triad)) / 1e9,
+                        "ratio_compulsory": float(np.median(compulsory / t_spmv / bw_triad)),
+                        "ratio_gathered": float(np.median(gathered / t_spmv / bw_triad))})
                 del a
             del ops
             gc.collect()
