@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._compiled._threads import threads, using_threads
+from ._compiled._threads import run_rows, threads
 from ._compiled.layout import row_chunks
 from ._compiled.products import dissipation_rows
 
@@ -41,8 +41,6 @@ def dissipation_values(pattern, lap_data: np.ndarray, lam: np.ndarray, out: np.n
     (nnz,) float array
         ``out``.
     """
-    bounds = row_chunks(pattern.indptr, CHUNK_PAIRS)
-    with using_threads():
-        dissipation_rows(bounds, pattern.indptr, pattern.indices, pattern.self_positions,
-                         pattern.targets, lap_data, lam, out)
+    run_rows(dissipation_rows, row_chunks(pattern.indptr, CHUNK_PAIRS), pattern.indptr,
+             pattern.indices, pattern.self_positions, pattern.targets, lap_data, lam, out)
     return out

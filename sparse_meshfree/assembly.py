@@ -22,12 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
-from ._compiled._threads import max_threads, threads, using_threads
+from ._compiled._threads import run_rows, threads
 from ._compiled.kernels import kernel_id, kernel_scales
 from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
 from ._compiled.layout import block_index_arrays, row_chunks
 from ._compiled.pairs import pack
-from ._compiled.rows import FLOAT_PARAMS, INT_PARAMS, OPERATOR_SLOTS, SCRATCH_ROWS, assemble_chunks
+from ._compiled.rows import FLOAT_PARAMS, INT_PARAMS, OPERATOR_SLOTS, SCRATCH_ROWS, assemble_rows
 from .coordinates import AXIS_TOLERANCE
 from .neighbours import index_dtype
 from .pairs import COINCIDENCE_TOLERANCE
@@ -155,14 +155,13 @@ def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, 
     first_order : bool, optional
         ``correction=1`` (per-row conditions and flags of three systems).
     n_threads : int, optional
-        Threads (default :func:`~sparse_meshfree._compiled._threads.threads`, at
-        most numba's pool).
+        Threads (default :func:`~sparse_meshfree._compiled._threads.threads`).
 
     Returns
     -------
     int
     """
-    nt = min(threads() if n_threads is None else int(n_threads), max_threads())
+    nt = threads() if n_threads is None else int(n_threads)
     per_row = 8 * 3 + (3 * 8 + 3 * 1 if first_order else 0)  # counts, chunks; conditions
     scratch = 8 * max(int(max_count), 1) * (SCRATCH_ROWS + 2 * dim) + 8 * 9 * 9 * 8
     return 32 * int(n_particles) + per_row * int(n_targets) + nt * scratch + 4096
@@ -263,16 +262,16 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     cond = np.full((3, rows_m), np.nan)
     ok = np.ones((3, rows_m), dtype=np.bool_)
     bounds = row_chunks(pattern.indptr, max_block_pairs)
-    finite = np.ones((len(bounds) - 1, len(OPERATOR_SLOTS)), dtype=np.bool_)
+    bad = 0
     per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
-    with using_threads():
-        for c0 in range(0, len(bounds) - 1, per_slab):
-            c1 = min(c0 + per_slab, len(bounds) - 1)
-            assemble_chunks(bounds[c0:c1 + 1], pattern.indptr, pattern.indices,
-                            pattern.self_positions, pattern.targets, xb, fp, ip, mono,
-                            moment_of, first, *outs, cond, ok, finite[c0:c1])
-            if progress is not None:
-                progress(int(bounds[c1]), m)
+    for c0 in range(0, len(bounds) - 1, per_slab):
+        c1 = min(c0 + per_slab, len(bounds) - 1)
+        for flags in run_rows(assemble_rows, bounds[c0:c1 + 1], pattern.indptr, pattern.indices,
+                              pattern.self_positions, pattern.targets, xb, fp, ip, mono,
+                              moment_of, first, *outs, cond, ok):
+            bad |= flags
+        if progress is not None:
+            progress(int(bounds[c1]), m)
     row_systems = None
     if first_order:
         row_systems = RowSystems({s: cond[i] for i, s in enumerate(SYSTEMS)},
@@ -296,7 +295,7 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
         mat = sparse.csr_array((outs[slot], indices, indptr), shape=shape, copy=False)
         mat.has_canonical_format = True
         out[name] = mat
-        if not finite[:, slot].all():
+        if bad & (1 << slot):
             check_finite(name, mat, pattern)
     log.info("assembled %s (compiled): %d pairs in %.3f s", ", ".join(out), nnz,
              time.perf_counter() - t0)

@@ -3,8 +3,9 @@
 Every hot loop of the library is compiled (:mod:`sparse_meshfree._compiled`):
 neighbour search, assembly, the new-lambda dissipation and the CSR product,
 each over chunks of rows on every core. This module is their public face:
-the thread count (``SPARSE_MESHFREE_THREADS``, default the usable cores),
-where the compiled code is cached, and the STREAM triad the benchmarks
+the thread count (``SPARSE_MESHFREE_THREADS``, default the usable cores), the
+row-parallel driver, where the compiled code is cached, the CSR product of
+:meth:`~sparse_meshfree.Operators.apply`, and the STREAM triad the benchmarks
 compare products with.
 """
 
@@ -14,12 +15,12 @@ import numba
 import numpy as np
 
 from ._compiled import cache_directory
-from ._compiled._threads import max_threads, threads, using_threads
+from ._compiled._threads import run_rows, threads
 from ._compiled.layout import row_chunks
-from ._compiled.products import csr_matvec, triad
+from ._compiled.products import csr_matvec
+from ._compiled.products import triad as _triad
 
-__all__ = ["cache_directory", "csr_matvec", "matvec", "max_threads", "numba", "threads",
-           "triad", "using_threads"]
+__all__ = ["cache_directory", "matvec", "numba", "run_rows", "threads", "triad"]
 
 #: Nonzeros per chunk of rows of :func:`matvec`.
 MATVEC_CHUNK = 1 << 16
@@ -43,7 +44,19 @@ def matvec(matrix, x: np.ndarray) -> np.ndarray:
     if x.shape != (matrix.shape[1],):
         raise ValueError(f"x must have shape ({matrix.shape[1]},), got {x.shape}")
     y = np.empty(matrix.shape[0], dtype=np.result_type(matrix.data, x))
-    with using_threads():
-        csr_matvec(row_chunks(matrix.indptr, MATVEC_CHUNK), matrix.indptr, matrix.indices,
-                   matrix.data, x, y)
+    run_rows(csr_matvec, row_chunks(matrix.indptr, MATVEC_CHUNK), matrix.indptr,
+             matrix.indices, matrix.data, x, y)
     return y
+
+
+def triad(a: np.ndarray, b: np.ndarray, c: np.ndarray, s: float) -> None:
+    """STREAM triad ``a = b + s c`` on every thread (the benchmarks' bandwidth reference).
+
+    Parameters
+    ----------
+    a, b, c : (n,) float arrays
+    s : float
+    """
+    n = len(a)
+    run_rows(_triad, np.linspace(0, n, 65).astype(np.int64) if n else np.zeros(1, np.int64),
+             a, b, c, s)

@@ -88,8 +88,13 @@ def test_meshfree_gradient_error_falls_with_h():
 def test_threads_from_the_environment(monkeypatch):
     monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "1")
     assert jit.threads() == 1
-    with jit.using_threads() as n:
-        assert n == 1 and jit.numba.get_num_threads() == 1
+    seen = []
+    jit.run_rows(lambda r0, r1: seen.append((r0, r1)), np.arange(0, 101, 10))
+    assert seen == [(0, 100)]  # one thread: one call over every chunk
+    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "3")
+    seen.clear()
+    jit.run_rows(lambda r0, r1: seen.append((r0, r1)), np.arange(0, 101, 10))
+    assert sorted(seen)[0][0] == 0 and sorted(seen)[-1][1] == 100 and len(seen) == 10
     monkeypatch.delenv("SPARSE_MESHFREE_THREADS")
     assert jit.threads() >= 1
     monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "two")

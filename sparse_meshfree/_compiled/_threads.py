@@ -1,18 +1,29 @@
 """Threads of the compiled loops: ``SPARSE_MESHFREE_THREADS``, else the usable cores.
 
-Every parallel loop of :mod:`sparse_meshfree._compiled` hands whole rows to
-threads (each row is computed by one thread, sequentially), so the results do
-not depend on the number of threads, bit for bit.
+Every compiled pass is a function of a range of rows that releases the GIL
+(``nogil``); :func:`run_rows` splits the rows into contiguous groups of chunks
+and calls it on a pool of Python threads (no numba parallel region: no
+threading layer to choose, and no second compilation of the pass inside one).
+Each row is computed by one thread, sequentially, so the results do not depend
+on the number of threads, bit for bit.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
-from contextlib import contextmanager
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
-import numba
+import numpy as np
 
-__all__ = ["max_threads", "threads", "using_threads"]
+__all__ = ["GROUPS_PER_THREAD", "run_rows", "threads"]
+
+#: Groups of chunks per thread (load balance against other processes on the cores).
+GROUPS_PER_THREAD = 4
+
+_lock = threading.Lock()
+_pool: ThreadPoolExecutor | None = None
 
 
 def threads() -> int:
@@ -40,21 +51,44 @@ def threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def max_threads() -> int:
-    """Threads numba's pool has (``NUMBA_NUM_THREADS``, fixed when numba starts)."""
-    return int(numba.config.NUMBA_NUM_THREADS)
+def _executor(n: int) -> ThreadPoolExecutor:
+    global _pool
+    with _lock:
+        if _pool is None or _pool._max_workers < n:
+            if _pool is not None:
+                _pool.shutdown(wait=False)
+            _pool = ThreadPoolExecutor(n, thread_name_prefix="sparse_meshfree")
+        return _pool
 
 
-@contextmanager
-def using_threads(n: int | None = None):
-    """Run the enclosed compiled loops on ``n`` threads (default :func:`threads`).
+def run_rows(fn, bounds: np.ndarray, *args, n_threads: int | None = None) -> list:
+    """Call ``fn(r0, r1, *args)`` over the row chunks ``bounds`` on every thread.
 
-    ``n`` is capped at numba's pool size; the previous count is restored on exit.
+    Parameters
+    ----------
+    fn : callable
+        A compiled (``nogil``) function of a row range ``[r0, r1)``.
+    bounds : (C + 1,) int array
+        Row chunk bounds (:func:`~sparse_meshfree._compiled.layout.row_chunks`); a
+        thread gets contiguous groups of chunks.
+    *args
+        The rest of ``fn``'s arguments.
+    n_threads : int, optional
+        Default :func:`threads`.
+
+    Returns
+    -------
+    list
+        ``fn``'s results, one per group in row order.
     """
-    n = threads() if n is None else max(1, int(n))
-    old = numba.get_num_threads()
-    numba.set_num_threads(min(n, max_threads()))
-    try:
-        yield numba.get_num_threads()
-    finally:
-        numba.set_num_threads(old)
+    nt = threads() if n_threads is None else max(1, int(n_threads))
+    chunks = len(bounds) - 1
+    groups = min(chunks, nt * GROUPS_PER_THREAD) if nt > 1 else 1
+    if groups <= 1:
+        return [fn(int(bounds[0]), int(bounds[-1]), *args)] if chunks > 0 else []
+    cuts = np.linspace(0, chunks, groups + 1).round().astype(np.int64)
+    cuts = np.unique(cuts)
+    pool = _executor(nt)
+    futures = [pool.submit(fn, int(bounds[a]), int(bounds[b]), *args)
+               for a, b in itertools.pairwise(cuts)]
+    return [f.result() for f in futures]

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ._threads import run_rows
+
 __all__ = ["allocate_pattern", "block_index_arrays", "index_dtype", "row_chunks"]
 
 
@@ -64,24 +66,23 @@ def row_chunks(indptr: np.ndarray, pairs: int) -> np.ndarray:
     return np.unique(np.concatenate([[0], cuts, [m]]).astype(np.int64))
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _fill(bounds, indptr, indices, n, present, base, out):
+@numba.njit(cache=True, nogil=True)
+def _fill(r0, r1, indptr, indices, n, present, base, out):
     nnz = indices.shape[0]
-    for ch in numba.prange(bounds.shape[0] - 1):
-        for i in range(bounds[ch], bounds[ch + 1]):
-            p0 = indptr[i]
-            cnt = indptr[i + 1] - p0
-            for br in range(present.shape[0]):
-                nb = 0
-                for bc in range(present.shape[1]):
-                    nb += present[br, bc]
-                start = base[br] * nnz + nb * p0
-                for bc in range(present.shape[1]):
-                    if present[br, bc]:
-                        shift = bc * n
-                        for p in range(cnt):
-                            out[start + p] = indices[p0 + p] + shift
-                        start += cnt
+    for i in range(r0, r1):
+        p0 = indptr[i]
+        cnt = indptr[i + 1] - p0
+        for br in range(present.shape[0]):
+            nb = 0
+            for bc in range(present.shape[1]):
+                nb += present[br, bc]
+            start = base[br] * nnz + nb * p0
+            for bc in range(present.shape[1]):
+                if present[br, bc]:
+                    shift = bc * n
+                    for p in range(cnt):
+                        out[start + p] = indices[p0 + p] + shift
+                    start += cnt
 
 
 def block_index_arrays(indptr, indices, n: int, present, itype, pairs: int = 1 << 16):
@@ -112,7 +113,7 @@ def block_index_arrays(indptr, indices, n: int, present, itype, pairs: int = 1 <
     base = np.concatenate([[0], np.cumsum(per_row)[:-1]]).astype(np.int64)
     nnz = int(indptr[-1])
     out = np.empty(int(per_row.sum()) * nnz, dtype=itype)
-    _fill(row_chunks(indptr, pairs), indptr, indices, itype(n), present, base, out)
+    run_rows(_fill, row_chunks(indptr, pairs), indptr, indices, itype(n), present, base, out)
     starts = [base[br] * nnz + per_row[br] * indptr[:-1].astype(np.int64)
               for br in range(present.shape[0])]
     ptr = np.concatenate([*starts, [len(out)]]).astype(itype)

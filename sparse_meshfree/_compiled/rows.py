@@ -3,9 +3,10 @@
 For each target row (sequentially, in one thread) :func:`assemble_rows`
 gathers the pairs, applies the correction (solving its small systems), and
 calls the writer of every requested operator, which stores the row's entries
-straight into the final CSR data arrays. :func:`assemble_chunks` runs
-contiguous chunks of rows on numba's threads; a row's entries depend only on
-the row, so the result does not depend on the thread count or the chunking.
+straight into the final CSR data arrays. It releases the GIL, and
+:func:`~sparse_meshfree._compiled._threads.run_rows` calls it on contiguous
+ranges of rows on every thread; a row's entries depend only on the row, so the
+result does not depend on the thread count or the ranges.
 """
 
 from __future__ import annotations
@@ -36,8 +37,7 @@ from .writers import (
     write_laplacian,
 )
 
-__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "assemble_chunks",
-           "assemble_rows"]
+__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "assemble_rows"]
 
 #: Order of the float parameters of :func:`assemble_rows`.
 FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
@@ -59,13 +59,13 @@ SCRATCH_ROWS = 3 + 4 + 4 + 2 * _N
 
 @numba.njit(cache=True, nogil=True)
 def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, moment_of, first,
-                  out_i, out_g, out_c, out_d, out_l, cond, ok, finite):
+                  out_i, out_g, out_c, out_d, out_l, cond, ok):
     """Rows ``[r0, r1)`` of the requested operators (an output of size 0 is not requested).
 
     ``xb`` is the ``(N, 4)`` particle array of :func:`~sparse_meshfree._compiled.pairs.pack`.
-    ``finite[s]`` is cleared when a stored entry of operator slot ``s`` is not
-    finite (or their sum overflowed). ``cond`` and ``ok`` (``(3, M)``: value,
-    gradient and Laplacian systems) are written for ``correction=1`` only.
+    ``cond`` and ``ok`` (``(3, M)``: value, gradient and Laplacian systems) are
+    written for ``correction=1`` only. Returns a bit mask: bit ``s`` is set when a
+    stored entry of operator slot ``s`` is not finite (or their sum overflowed).
     """
     nnz = indices.shape[0]
     l, s0, s1, cut2, max_cond, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
@@ -87,6 +87,7 @@ def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, 
     piv = np.empty(_N, dtype=np.int64)
     grad_s, eps = np.empty(d), np.empty(d)
     eye = np.eye(d)
+    bad = 0
     for r in range(r0, r1):
         p0 = indptr[r]
         cnt = indptr[r + 1] - p0
@@ -148,26 +149,14 @@ def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, 
                 paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
             lap[sp] = 0.0
         if want_i and not math.isfinite(write_interpolation(out_i, p0, vals, cnt, sp)):
-            finite[0] = False
+            bad |= 1
         if want_g and not math.isfinite(write_gradient(out_g, nnz, p0, d, grads, cnt, sp)):
-            finite[1] = False
+            bad |= 2
         if want_c and not math.isfinite(write_curl(out_c, nnz, p0, d, grads, cnt, sp)):
-            finite[2] = False
+            bad |= 4
         if want_d and not math.isfinite(write_divergence(out_d, p0, d, grads, cnt, sp, k,
                                                          corr == 1, ri, axis, xb, indices, tmp)):
-            finite[3] = False
+            bad |= 8
         if want_l and not math.isfinite(write_laplacian(out_l, p0, lap, cnt, sp)):
-            finite[4] = False
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def assemble_chunks(bounds, indptr, indices, self_pos, targets, xb, fp, ip, mono, moment_of,
-                    first, out_i, out_g, out_c, out_d, out_l, cond, ok, finite):
-    """:func:`assemble_rows` on the chunks ``[bounds[c], bounds[c + 1])``, over threads.
-
-    ``finite`` is ``(chunks, 5)``.
-    """
-    for ch in numba.prange(bounds.shape[0] - 1):
-        assemble_rows(bounds[ch], bounds[ch + 1], indptr, indices, self_pos, targets, xb, fp, ip,
-                      mono, moment_of, first, out_i, out_g, out_c, out_d, out_l, cond, ok,
-                      finite[ch])
+            bad |= 16
+    return bad

@@ -27,7 +27,7 @@ import math
 import numba
 import numpy as np
 
-from ._threads import using_threads
+from ._threads import run_rows
 from .layout import allocate_pattern, row_chunks
 
 __all__ = ["CellList", "cell_search", "lattice_counts", "lattice_search", "sort_row"]
@@ -95,28 +95,26 @@ def _lattice_row(t, gid, lookup, offsets, ambiguous, x, xt, cut2, out, n0):
     return n
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _lattice_counts(bounds, targets, gid, lookup, offsets, ambiguous, x, xt, cut2, counts):
+@numba.njit(cache=True, nogil=True)
+def _lattice_counts(r0, r1, targets, gid, lookup, offsets, ambiguous, x, xt, cut2, counts):
     empty = np.empty(0, dtype=lookup.dtype)
-    for ch in numba.prange(bounds.shape[0] - 1):
-        for r in range(bounds[ch], bounds[ch + 1]):
-            counts[r] = _lattice_row(targets[r], gid, lookup, offsets, ambiguous, x, xt, cut2,
-                                     empty, 0)
+    for r in range(r0, r1):
+        counts[r] = _lattice_row(targets[r], gid, lookup, offsets, ambiguous, x, xt, cut2,
+                                 empty, 0)
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _lattice_fill(bounds, targets, gid, lookup, offsets, ambiguous, x, xt, cut2, monotone,
+@numba.njit(cache=True, nogil=True)
+def _lattice_fill(r0, r1, targets, gid, lookup, offsets, ambiguous, x, xt, cut2, monotone,
                   indptr, indices, self_pos):
-    for ch in numba.prange(bounds.shape[0] - 1):
-        for r in range(bounds[ch], bounds[ch + 1]):
-            t = targets[r]
-            p0 = indptr[r]
-            n = _lattice_row(t, gid, lookup, offsets, ambiguous, x, xt, cut2, indices, p0)
-            if not monotone:
-                sort_row(indices[p0:p0 + n], n)
-            for p in range(p0, p0 + n):
-                if indices[p] == t:
-                    self_pos[r] = p
+    for r in range(r0, r1):
+        t = targets[r]
+        p0 = indptr[r]
+        n = _lattice_row(t, gid, lookup, offsets, ambiguous, x, xt, cut2, indices, p0)
+        if not monotone:
+            sort_row(indices[p0:p0 + n], n)
+        for p in range(p0, p0 + n):
+            if indices[p] == t:
+                self_pos[r] = p
 
 
 def _lattice_args(grid, points, targets):
@@ -141,8 +139,7 @@ def lattice_counts(grid, points: np.ndarray, targets: np.ndarray, cut_squared: f
     """
     args = _lattice_args(grid, points, targets)
     counts = np.empty(len(args[0]), dtype=np.int64)
-    with using_threads():
-        _lattice_counts(_row_bounds(len(counts)), *args, cut_squared, counts)
+    run_rows(_lattice_counts, _row_bounds(len(counts)), *args, cut_squared, counts)
     return counts
 
 
@@ -164,12 +161,11 @@ def lattice_search(grid, points: np.ndarray, targets: np.ndarray, cut_squared: f
     """
     args = _lattice_args(grid, points, targets)
     counts = np.empty(len(args[0]), dtype=np.int64)
-    with using_threads():
-        _lattice_counts(_row_bounds(len(counts)), *args, cut_squared, counts)
-        indptr, indices, self_pos = allocate_pattern(counts, len(points))
-        del counts
-        _lattice_fill(row_chunks(indptr, 1 << 16), *args, cut_squared, bool(grid.monotone),
-                      indptr, indices, self_pos)
+    run_rows(_lattice_counts, _row_bounds(len(counts)), *args, cut_squared, counts)
+    indptr, indices, self_pos = allocate_pattern(counts, len(points))
+    del counts
+    run_rows(_lattice_fill, row_chunks(indptr, 1 << 16), *args, cut_squared,
+             bool(grid.monotone), indptr, indices, self_pos)
     return indptr, indices, self_pos
 
 
@@ -227,34 +223,32 @@ def _cell_row(t, x3, xs, order, key, dense, start, cell_keys, col_off, col_reach
     return n
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _cell_counts(bounds, targets, x3, xs, order, key, dense, start, cell_keys, col_off,
+@numba.njit(cache=True, nogil=True)
+def _cell_counts(r0, r1, targets, x3, xs, order, key, dense, start, cell_keys, col_off,
                  col_reach, cut2, counts):
     empty = np.empty(0, dtype=order.dtype)
-    for ch in numba.prange(bounds.shape[0] - 1):
-        for r in range(bounds[ch], bounds[ch + 1]):
-            counts[r] = _cell_row(targets[r], x3, xs, order, key, dense, start, cell_keys,
-                                  col_off, col_reach, cut2, empty)
+    for r in range(r0, r1):
+        counts[r] = _cell_row(targets[r], x3, xs, order, key, dense, start, cell_keys,
+                              col_off, col_reach, cut2, empty)
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _cell_fill(bounds, targets, x3, xs, order, key, dense, start, cell_keys, col_off,
+@numba.njit(cache=True, nogil=True)
+def _cell_fill(r0, r1, targets, x3, xs, order, key, dense, start, cell_keys, col_off,
                col_reach, cut2, indptr, indices, self_pos):
     width = 0
-    for r in range(indptr.shape[0] - 1):
+    for r in range(r0, r1):
         width = max(width, indptr[r + 1] - indptr[r])
-    for ch in numba.prange(bounds.shape[0] - 1):
-        buf = np.empty(width + 1, dtype=indices.dtype)
-        for r in range(bounds[ch], bounds[ch + 1]):
-            t = targets[r]
-            p0 = indptr[r]
-            n = _cell_row(t, x3, xs, order, key, dense, start, cell_keys, col_off, col_reach,
-                          cut2, buf)
-            sort_row(buf, n)
-            for p in range(n):
-                indices[p0 + p] = buf[p]
-                if buf[p] == t:
-                    self_pos[r] = p0 + p
+    buf = np.empty(width + 1, dtype=indices.dtype)
+    for r in range(r0, r1):
+        t = targets[r]
+        p0 = indptr[r]
+        n = _cell_row(t, x3, xs, order, key, dense, start, cell_keys, col_off, col_reach,
+                      cut2, buf)
+        sort_row(buf, n)
+        for p in range(n):
+            indices[p0 + p] = buf[p]
+            if buf[p] == t:
+                self_pos[r] = p0 + p
 
 
 class CellList:
@@ -391,9 +385,8 @@ def cell_search(points: np.ndarray, targets: np.ndarray, cut_squared: float, spa
     bounds = _row_bounds(len(targets))
     args = (_padded(x), cells.sorted_x, cells.order, cells.key, cells.dense, cells.start,
             cells.cell_keys, cells.column_offsets, cells.column_reach, cut_squared)
-    with using_threads():
-        _cell_counts(bounds, targets, *args, counts)
-        indptr, indices, self_pos = allocate_pattern(counts, len(x))
-        del counts
-        _cell_fill(row_chunks(indptr, 1 << 16), targets, *args, indptr, indices, self_pos)
+    run_rows(_cell_counts, bounds, targets, *args, counts)
+    indptr, indices, self_pos = allocate_pattern(counts, len(x))
+    del counts
+    run_rows(_cell_fill, row_chunks(indptr, 1 << 16), targets, *args, indptr, indices, self_pos)
     return indptr, indices, self_pos

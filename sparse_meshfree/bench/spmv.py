@@ -49,12 +49,7 @@ def _triads(n: int):
             out += b[i:i + chunk]
 
     jit.triad(a[:16], b[:16], c[:16], s)  # compile outside the timing
-
-    def compiled_triad():
-        with jit.using_threads():
-            jit.triad(a, b, c, s)
-
-    return {"numpy": numpy_triad, "compiled": compiled_triad}
+    return {"numpy": numpy_triad, "compiled": lambda: jit.triad(a, b, c, s)}
 
 
 def triad_bandwidth(n: int = TRIAD_ELEMENTS, *, min_time: float = 1.0) -> dict:
