@@ -27,7 +27,14 @@ from ._compiled.kernels import kernel_id, kernel_scales
 from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
 from ._compiled.layout import block_index_arrays, row_chunks
 from ._compiled.pairs import pack
-from ._compiled.rows import FLOAT_PARAMS, INT_PARAMS, OPERATOR_SLOTS, SCRATCH_ROWS, assemble_rows
+from ._compiled.rows import (
+    FLOAT_PARAMS,
+    INT_PARAMS,
+    OPERATOR_SLOTS,
+    SCRATCH_ROWS,
+    first_order_rows,
+    paper_rows,
+)
 from .coordinates import AXIS_TOLERANCE
 from .neighbours import index_dtype
 from .pairs import COINCIDENCE_TOLERANCE
@@ -264,11 +271,13 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
     per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
+    common = (pattern.indptr, pattern.indices, pattern.self_positions, pattern.targets, xb, fp,
+              ip, tuple(outs))
+    rows, extra = (first_order_rows, (mono, moment_of, first, cond, ok)) if first_order else \
+        (paper_rows, ())
     for c0 in range(0, len(bounds) - 1, per_slab):
         c1 = min(c0 + per_slab, len(bounds) - 1)
-        for flags in run_rows(assemble_rows, bounds[c0:c1 + 1], pattern.indptr, pattern.indices,
-                              pattern.self_positions, pattern.targets, xb, fp, ip, mono,
-                              moment_of, first, *outs, cond, ok):
+        for flags in run_rows(rows, bounds[c0:c1 + 1], *common, *extra):
             bad |= flags
         if progress is not None:
             progress(int(bounds[c1]), m)

@@ -1,12 +1,15 @@
 """The compiled row pass: every requested operator of a range of rows, row by row.
 
-For each target row (sequentially, in one thread) :func:`assemble_rows`
-gathers the pairs, applies the correction (solving its small systems), and
-calls the writer of every requested operator, which stores the row's entries
-straight into the final CSR data arrays. It releases the GIL, and
-:func:`~sparse_meshfree._compiled._threads.run_rows` calls it on contiguous
-ranges of rows on every thread; a row's entries depend only on the row, so the
-result does not depend on the thread count or the ranges.
+For each target row (sequentially, in one thread) a row pass gathers the
+pairs, applies the correction (solving its small systems), and calls the
+writer of every requested operator (:func:`write_row`), which stores the row's
+entries straight into the final CSR data arrays. There are two passes:
+:func:`paper_rows` (the raw kernel and Shepard's, the paper's Eqs. 4-9) and
+:func:`first_order_rows` (``correction=1``, whose fallback rows use the paper's
+formulas), so that a program compiles only the one it uses. Both release the
+GIL, and :func:`~sparse_meshfree._compiled._threads.run_rows` calls them on
+contiguous ranges of rows on every thread; a row's entries depend only on the
+row, so the result does not depend on the thread count or the ranges.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ from .writers import (
     write_laplacian,
 )
 
-__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "assemble_rows"]
+__all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "first_order_rows",
+           "paper_rows", "write_row"]
 
 #: Order of the float parameters of :func:`assemble_rows`.
 FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
@@ -58,24 +62,95 @@ SCRATCH_ROWS = 3 + 4 + 4 + 2 * _N
 
 
 @numba.njit(cache=True, nogil=True)
-def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, moment_of, first,
-                  out_i, out_g, out_c, out_d, out_l, cond, ok):
-    """Rows ``[r0, r1)`` of the requested operators (an output of size 0 is not requested).
+def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, xb, indices, vals, grads, lap,
+              scratch):
+    """Every requested operator's entries of one row; bit ``s`` of the result is set when
+    operator slot ``s`` stored a non-finite entry (``outs``: the five outputs, size 0 when
+    not requested)."""
+    out_i, out_g, out_c, out_d, out_l = outs
+    bad = 0
+    if out_i.shape[0] > 0 and not math.isfinite(write_interpolation(out_i, p0, vals, cnt, sp)):
+        bad |= 1
+    if out_g.shape[0] > 0 and not math.isfinite(write_gradient(out_g, nnz, p0, d, grads, cnt,
+                                                               sp)):
+        bad |= 2
+    if out_c.shape[0] > 0 and not math.isfinite(write_curl(out_c, nnz, p0, d, grads, cnt, sp)):
+        bad |= 4
+    if out_d.shape[0] > 0 and not math.isfinite(write_divergence(
+            out_d, p0, d, grads, cnt, sp, k, consistent, ri, axis, xb, indices, scratch)):
+        bad |= 8
+    if out_l.shape[0] > 0 and not math.isfinite(write_laplacian(out_l, p0, lap, cnt, sp)):
+        bad |= 16
+    return bad
 
-    ``xb`` is the ``(N, 4)`` particle array of :func:`~sparse_meshfree._compiled.pairs.pack`.
-    ``cond`` and ``ok`` (``(3, M)``: value, gradient and Laplacian systems) are
-    written for ``correction=1`` only. Returns a bit mask: bit ``s`` is set when a
-    stored entry of operator slot ``s`` is not finite (or their sum overflowed).
+
+@numba.njit(cache=True, nogil=True)
+def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs):
+    """Rows ``[r0, r1)`` of the requested operators, raw kernel or Shepard (Eqs. 4-9).
+
+    ``xb`` is the ``(N, 4)`` particle array of :func:`~sparse_meshfree._compiled.pairs.pack`,
+    ``fp`` and ``ip`` the parameters (:data:`FLOAT_PARAMS`, :data:`INT_PARAMS`), ``outs``
+    the five outputs of :data:`OPERATOR_SLOTS` (size 0: not requested). Returns the
+    bit mask of :func:`write_row`, or-ed over the rows.
+    """
+    nnz = indices.shape[0]
+    l, s0, s1, cut2, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[5]
+    d, kid, corr, k, maxc = ip[0], ip[1], ip[2], ip[3], ip[6]
+    want_v, want_l = outs[0].shape[0] > 0, outs[4].shape[0] > 0
+    want_g = outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
+    sep = np.zeros((3, maxc))
+    r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    vals, lap, tmp = np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    grads = np.empty((d, maxc))
+    grad_s = np.zeros(d)
+    bad = 0
+    for r in range(r0, r1):
+        p0 = indptr[r]
+        cnt = indptr[r + 1] - p0
+        sp = self_pos[r] - p0
+        t = targets[r]
+        ri = xb[t, 0]
+        axis = on_axis(k, ri, axis_cut)
+        gather(p0, cnt, indices, t, xb, sep, r2, bv)
+        kernel_values(kid, cnt, r2, l, s0, s1, w, f)
+        inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp) if corr == 0 else 0.0
+        if want_v:
+            if corr < 0:
+                raw_values(cnt, bv, w, vals)
+            else:
+                shepard_values(cnt, bv, w, inv_s, vals)
+        if want_g:
+            if corr < 0:
+                raw_gradients(cnt, d, sep, bv, f, grads)
+            else:
+                shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
+        if want_l:
+            brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
+            paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
+            lap[sp] = 0.0
+        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, False, ri, axis, xb, indices, vals,
+                         grads, lap, tmp)
+    return bad
+
+
+@numba.njit(cache=True, nogil=True)
+def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, mono,
+                     moment_of, first, cond, ok):
+    """Rows ``[r0, r1)`` of the requested operators for ``correction=1``.
+
+    As :func:`paper_rows`, plus the tables of the least-squares Laplacian
+    (:func:`~sparse_meshfree._compiled.laplacians.least_squares_tables`), and ``cond``,
+    ``ok`` (``(3, M)``: the value, gradient and Laplacian systems of every row).
+    Ill-conditioned rows fall back to the Shepard value or gradient and to Eq. 8.
     """
     nnz = indices.shape[0]
     l, s0, s1, cut2, max_cond, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
-    d, kid, corr, k, scheme, exact, maxc = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5] != 0, ip[6]
-    want_i, want_g, want_c = out_i.shape[0] > 0, out_g.shape[0] > 0, out_c.shape[0] > 0
-    want_d, want_l = out_d.shape[0] > 0, out_l.shape[0] > 0
-    values = want_i or ip[7] != 0
-    laplacian = want_l or ip[9] != 0
-    renorm = corr == 1 and scheme == 1 and laplacian
-    gradients = want_g or want_c or want_d or ip[8] != 0 or renorm
+    d, kid, k, scheme, exact, maxc = ip[0], ip[1], ip[3], ip[4], ip[5] != 0, ip[6]
+    values = outs[0].shape[0] > 0 or ip[7] != 0
+    laplacian = outs[4].shape[0] > 0 or ip[9] != 0
+    renorm = scheme == 1 and laplacian
+    gradients = (outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
+                 or ip[8] != 0 or renorm)
     sep = np.zeros((3, maxc))
     r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
     vals, lap, tmp, kappa = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
@@ -85,7 +160,7 @@ def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, 
     rhs, coef = np.zeros((_N, d)), np.zeros((_N, d))
     moments = np.empty(first.shape[0])
     piv = np.empty(_N, dtype=np.int64)
-    grad_s, eps = np.empty(d), np.empty(d)
+    grad_s, eps = np.zeros(d), np.empty(d)
     eye = np.eye(d)
     bad = 0
     for r in range(r0, r1):
@@ -97,66 +172,43 @@ def assemble_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, mono, 
         axis = on_axis(k, ri, axis_cut)
         gather(p0, cnt, indices, t, xb, sep, r2, bv)
         kernel_values(kid, cnt, r2, l, s0, s1, w, f)
-        inv_s = 0.0
-        if corr == 0:
-            inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
+        inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
         if values:
-            if corr < 0:
-                raw_values(cnt, bv, w, vals)
-            elif corr == 0:
+            cv, good = first_order_values(cnt, d, sep, bv, w, l, max_cond, exact, basis, tmp,
+                                          a, rhs, coef, c, wk, vals)
+            cond[0, r], ok[0, r] = cv, good
+            if not good:
+                inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
                 shepard_values(cnt, bv, w, inv_s, vals)
-            else:
-                cv, good = first_order_values(cnt, d, sep, bv, w, l, max_cond, exact, basis,
-                                              tmp, a, rhs, coef, c, wk, vals)
-                cond[0, r], ok[0, r] = cv, good
-                if not good:
-                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-                    shepard_values(cnt, bv, w, inv_s, vals)
         grad_ok = True
         if gradients:
-            if corr < 0:
-                raw_gradients(cnt, d, sep, bv, f, grads)
-            elif corr == 0:
+            cg, grad_ok = first_order_gradients(cnt, d, sp, sep, bv, f, max_cond, exact, tmp, a,
+                                                eye, coef, c, wk, gt, grads)
+            cond[1, r], ok[1, r] = cg, grad_ok
+            if not grad_ok:
+                if inv_s == 0.0:
+                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
                 shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
-            else:
-                cg, grad_ok = first_order_gradients(cnt, d, sp, sep, bv, f, max_cond, exact,
-                                                    tmp, a, eye, coef, c, wk, gt, grads)
-                cond[1, r], ok[1, r] = cg, grad_ok
-                if not grad_ok:
-                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-                    shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
-                    shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, False, gt)
+                shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, False, gt)
         if laplacian:
-            good = False
-            if corr == 1:
-                if scheme == 0:
-                    cl, good = least_squares(
-                        cnt, d, l, l * hoop(k, ri, axis), axis_factor(k, axis), k > 0, sep, r2,
-                        bv, f, cut2, mono, moment_of, first, max_cond, exact, basis, kbasis,
-                        kappa, moments, a, rhs, coef, c, wk, lap)
-                else:
-                    cl, good = renormalised(
-                        cnt, d, hoop(k, ri, axis), axis_factor(k, axis), k > 0, sep, r2, bv, gt,
-                        grads, cut2, mono, max_cond, exact, basis, kappa, tmp, a, rhs, coef, eps,
-                        lu, wk, piv, lap)
-                    good = good and grad_ok
-                cond[2, r], ok[2, r] = cl, good
-                if not good:
+            if scheme == 0:
+                cl, good = least_squares(
+                    cnt, d, l, l * hoop(k, ri, axis), axis_factor(k, axis), k > 0, sep, r2, bv,
+                    f, cut2, mono, moment_of, first, max_cond, exact, basis, kbasis, kappa,
+                    moments, a, rhs, coef, c, wk, lap)
+            else:
+                cl, good = renormalised(
+                    cnt, d, hoop(k, ri, axis), axis_factor(k, axis), k > 0, sep, r2, bv, gt,
+                    grads, cut2, mono, max_cond, exact, basis, kappa, tmp, a, rhs, coef, eps, lu,
+                    wk, piv, lap)
+                good = good and grad_ok
+            cond[2, r], ok[2, r] = cl, good
+            if not good:  # Eq. 8 with the Shepard kernel
+                if inv_s == 0.0:
                     inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-            if not good:  # Eq. 8 (the paper's; correction=1's fallback rows)
-                brookshaw_weights(min(corr, 0), cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2,
-                                  tmp)
+                brookshaw_weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
                 paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
             lap[sp] = 0.0
-        if want_i and not math.isfinite(write_interpolation(out_i, p0, vals, cnt, sp)):
-            bad |= 1
-        if want_g and not math.isfinite(write_gradient(out_g, nnz, p0, d, grads, cnt, sp)):
-            bad |= 2
-        if want_c and not math.isfinite(write_curl(out_c, nnz, p0, d, grads, cnt, sp)):
-            bad |= 4
-        if want_d and not math.isfinite(write_divergence(out_d, p0, d, grads, cnt, sp, k,
-                                                         corr == 1, ri, axis, xb, indices, tmp)):
-            bad |= 8
-        if want_l and not math.isfinite(write_laplacian(out_l, p0, lap, cnt, sp)):
-            bad |= 16
+        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, True, ri, axis, xb, indices, vals, grads,
+                         lap, tmp)
     return bad
