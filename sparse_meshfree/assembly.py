@@ -35,6 +35,7 @@ from ._compiled.rows import (
     first_order_rows,
     paper_rows,
 )
+from ._compiled.search import SearchPlan, no_fill, read_only
 from .coordinates import AXIS_TOLERANCE
 from .neighbours import index_dtype
 from .pairs import COINCIDENCE_TOLERANCE
@@ -195,8 +196,11 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
 
     Parameters
     ----------
-    pattern : NeighbourPattern
-        Target-neighbour pairs, ``(M, N)``.
+    pattern : NeighbourPattern or SearchPlan
+        Target-neighbour pairs, ``(M, N)``; or a search whose count pass has run
+        (:func:`~sparse_meshfree.neighbours.plan_neighbours`, with the volumes):
+        its fill pass then runs inside this pass, row by row, which reads each
+        neighbour's coordinates from where the search has just read them.
     points : (N, d) float array
         Particle coordinates.
     volumes : (N,) float array
@@ -240,7 +244,15 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     dim = x.shape[1]
     nnz = pattern.nnz
     dtype = np.dtype(dtype)
-    xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
+    fused = isinstance(pattern, SearchPlan) and not pattern.filled
+    if fused:
+        if not pattern.has_volumes:
+            raise ValueError("a search plan assembled from must carry the volumes "
+                             "(plan_neighbours(..., volumes=))")
+        xb, fill = pattern.xb, pattern.fill_args()
+    else:
+        xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
+        fill = no_fill(xb, pattern.indices.dtype)
     corr_id = correction.compiled_id
     first_order = corr_id == 1
     s0, s1 = kernel_scales(kernel, dim, smoothing_length)
@@ -271,8 +283,9 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
     per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
-    common = (pattern.indptr, pattern.indices, pattern.self_positions, pattern.targets, xb, fp,
-              ip, tuple(outs))
+    common = (read_only(pattern.indptr), read_only(pattern.indices),
+              read_only(pattern.self_positions), read_only(pattern.targets), xb, fp, ip,
+              tuple(outs), fill)
     rows, extra = (first_order_rows, (mono, moment_of, first, cond, ok)) if first_order else \
         (paper_rows, ())
     for c0 in range(0, len(bounds) - 1, per_slab):
@@ -281,6 +294,8 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
             bad |= flags
         if progress is not None:
             progress(int(bounds[c1]), m)
+    if fused:
+        pattern.filled = True
     row_systems = None
     if first_order:
         row_systems = RowSystems({s: cond[i] for i, s in enumerate(SYSTEMS)},

@@ -36,11 +36,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ._compiled.layout import allocate_pattern, index_dtype, row_chunks
-from ._compiled.search import cell_search, lattice_counts, lattice_search
+from ._compiled.pairs import pack
+from ._compiled.search import SearchPlan, lattice_counts, plan_search
 from ._stencil import detect_lattice
 
 __all__ = ["EDGE_TOLERANCE", "SEARCH_METHODS", "NeighbourPattern", "estimate_pair_count",
-           "find_neighbours", "index_dtype", "search_workspace_bytes"]
+           "find_neighbours", "index_dtype", "pattern_of_plan", "plan_neighbours",
+           "search_workspace_bytes"]
 
 log = logging.getLogger(__name__)
 
@@ -180,14 +182,50 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     >>> pat.method, pat.counts.tolist(), pat.indices[:5].tolist()
     ('lattice', [2, 3, 3, 3, 2], [0, 1, 0, 1, 2])
     """
-    if method not in SEARCH_METHODS:
-        raise ValueError(f"method must be one of {list(SEARCH_METHODS)}, got {method!r}")
     if max_candidates is not None:
         warnings.warn("find_neighbours(max_candidates=) is ignored since 0.2 (the compiled "
                       "searches need no candidate blocks)", DeprecationWarning, stacklevel=2)
+    t0 = time.perf_counter()
+    plan = plan_neighbours(points, targets, radius, method=method, spacing=spacing)
+    if plan is None:
+        pattern = _kdtree_search(np.asarray(points, dtype=np.float64), np.asarray(targets),
+                                 radius, block_rows)
+    else:
+        plan.fill()
+        pattern = pattern_of_plan(plan, radius)
+    log.debug("neighbour search (%s): %d rows, %d pairs in %.3f s", pattern.method,
+              len(targets), pattern.nnz, time.perf_counter() - t0)
+    return pattern
+
+
+def plan_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
+                    method: str = "auto", spacing=None, volumes=None) -> SearchPlan | None:
+    """The count pass of a compiled search: what its fill pass (or an assembly) needs.
+
+    Parameters
+    ----------
+    points : (N, d) float array
+    targets : (M,) int array
+    radius : float
+    method : {"auto", "lattice", "cells", "kdtree"}, optional
+        As :func:`find_neighbours`.
+    spacing : float or (d,) float array, optional
+        As :func:`find_neighbours`.
+    volumes : (N,) float array, optional
+        Packed with the points, so that the first assembly pass can fill the
+        pattern row by row (:func:`~sparse_meshfree.assembly.run_pass`).
+
+    Returns
+    -------
+    SearchPlan or None
+        ``None`` for ``method="kdtree"`` (no compiled passes).
+    """
+    if method not in SEARCH_METHODS:
+        raise ValueError(f"method must be one of {list(SEARCH_METHODS)}, got {method!r}")
+    if method == "kdtree":
+        return None
     points = np.asarray(points, dtype=np.float64)
     targets = np.asarray(targets)
-    t0 = time.perf_counter()
     cut2 = _cut_squared(radius)
     grid = None
     if method in ("auto", "lattice") and spacing is not None:
@@ -195,17 +233,20 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     if method == "lattice" and grid is None:
         raise ValueError(f"method='lattice' needs points on a regular grid of spacing "
                          f"{spacing!r} (each within 1e-6 h of a grid point, one per cell)")
-    if grid is not None:
-        pattern = _finish(*lattice_search(grid, points, targets, cut2), targets, len(points),
-                          radius, "lattice")
-    elif method == "kdtree":
-        pattern = _kdtree_search(points, targets, radius, block_rows)
-    else:
-        pattern = _finish(*cell_search(points, targets, cut2, spacing), targets, len(points),
-                          radius, "cells")
-    log.debug("neighbour search (%s): %d rows, %d pairs in %.3f s", pattern.method,
-              len(targets), pattern.nnz, time.perf_counter() - t0)
-    return pattern
+    n = len(points)
+    xb = pack(points, np.zeros(n) if volumes is None else
+              np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
+    plan = plan_search(xb, points.shape[1], targets, cut2, grid=grid, spacing=spacing)
+    plan.has_volumes = volumes is not None
+    return plan
+
+
+def pattern_of_plan(plan: SearchPlan, radius: float) -> NeighbourPattern:
+    """The :class:`NeighbourPattern` of a filled :class:`SearchPlan` (read-only arrays)."""
+    if not plan.filled:
+        raise ValueError("the search plan has not been filled yet")
+    return _finish(plan.indptr, plan.indices, plan.self_positions, plan.targets,
+                   plan.shape[1], radius, plan.method)
 
 
 def _finish(indptr, indices, self_positions, targets, n, radius, method) -> NeighbourPattern:
@@ -292,7 +333,8 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
     cut2 = _cut_squared(radius)
     grid = detect_lattice(points, spacing, cut2) if spacing is not None else None
     if grid is not None:
-        return int(lattice_counts(grid, points, targets, cut2).sum()), True
+        xb = pack(points, np.zeros(len(points)))
+        return int(lattice_counts(grid, xb, targets, cut2).sum()), True
     m = len(targets)
     tree = cKDTree(points)
     r = radius * (1.0 - EDGE_TOLERANCE)

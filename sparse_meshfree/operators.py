@@ -20,6 +20,8 @@ from .neighbours import (
     NeighbourPattern,
     estimate_pair_count,
     find_neighbours,
+    pattern_of_plan,
+    plan_neighbours,
     search_workspace_bytes,
 )
 from .particles import Particles
@@ -300,9 +302,20 @@ class Operators:
             self._pattern = find_neighbours(self.particles.points, self.targets,
                                             self.support_radius, method=self.search,
                                             spacing=self.h)
-            log.info("neighbour pattern: %d targets, %d pairs (%.1f per row)",
-                     self.n_targets, self._pattern.nnz, self._pattern.nnz / self.n_targets)
+            self._log_pattern()
         return self._pattern
+
+    def _plan_search(self):
+        """The count pass of the search, for an assembly that fills the pattern (or the
+        pattern itself for the k-d tree search)."""
+        plan = plan_neighbours(self.particles.points, self.targets, self.support_radius,
+                               method=self.search, spacing=self.h,
+                               volumes=self.particles.volumes)
+        return self.pattern if plan is None else plan
+
+    def _log_pattern(self) -> None:
+        log.info("neighbour pattern: %d targets, %d pairs (%.1f per row)", self.n_targets,
+                 self._pattern.nnz, self._pattern.nnz / self.n_targets)
 
     def _check_pattern(self, pattern) -> NeighbourPattern:
         if not isinstance(pattern, NeighbourPattern):
@@ -426,10 +439,16 @@ class Operators:
         if wanted and self.memory_budget is not None:
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
-            built = assembly.assemble(self.pattern, self.particles.points, self.particles.volumes,
+            # the first assembly fills the pattern row by row (one pass for the search's
+            # fill and the operators); later ones read it
+            source = self.pattern if self._pattern is not None else self._plan_search()
+            built = assembly.assemble(source, self.particles.points, self.particles.volumes,
                                       self.kernel, self.smoothing_length, self.correction,
                                       self.coords, wanted, dtype=self.dtype,
                                       max_block_pairs=self.max_block_pairs, progress=progress)
+            if self._pattern is None:
+                self._pattern = pattern_of_plan(source, self.support_radius)
+                self._log_pattern()
             self._cache.update(built)
         self._served.update(names)
         return {name: self._cache[key] for name, key in zip(names, keys, strict=True)}

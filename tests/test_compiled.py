@@ -9,10 +9,9 @@ from cases import CASES
 
 import sparse_meshfree as sm
 from sparse_meshfree._compiled import linalg
-from sparse_meshfree._compiled.search import cell_search, lattice_search, sort_row
-from sparse_meshfree._stencil import detect_lattice
+from sparse_meshfree._compiled.search import sort_pairs
 from sparse_meshfree.assembly import run_pass
-from sparse_meshfree.neighbours import _cut_squared, find_neighbours
+from sparse_meshfree.neighbours import find_neighbours
 
 NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
 
@@ -104,34 +103,49 @@ def test_independent_of_threads(monkeypatch, correction):
             assert np.array_equal(mat.indices, other[name].indices), name
 
 
-@pytest.mark.parametrize("threads", ["1", "2"])
+def _same_pattern(a, b):
+    return all(np.array_equal(getattr(a, k), getattr(b, k))
+               for k in ("indptr", "indices", "self_positions", "targets"))
+
+
+@pytest.mark.parametrize("threads", ["1", "2", "3"])
 def test_search_independent_of_threads(monkeypatch, threads):
     monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
     pts = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 14, 0.3, seed=2).points
     tg = np.arange(len(pts))
     ref = find_neighbours(pts, tg, 3 / 14, method="kdtree")
     for spacing in (None, 1 / 14):
-        ptr, idx, selfp = cell_search(pts, tg, _cut_squared(3 / 14), spacing)
-        assert np.array_equal(ptr, ref.indptr) and np.array_equal(idx, ref.indices)
-        assert np.array_equal(selfp, ref.self_positions)
+        assert _same_pattern(ref, find_neighbours(pts, tg, 3 / 14, method="cells",
+                                                  spacing=spacing))
 
 
-@pytest.mark.parametrize("order", ["C", "permuted"])
-def test_lattice_search_matches_kdtree(order):
-    p = sm.lattice([0.0] * 3, [1.0] * 3, 0.125, ghost_layers=3)
-    pts = np.array(p.points)
-    if order == "permuted":
-        pts = pts[np.random.default_rng(0).permutation(len(pts))]
-    tg = np.flatnonzero(np.all((pts > 0) & (pts < 1), axis=1))
-    cut2 = _cut_squared(3 * 0.125)
-    ref = find_neighbours(pts, tg, 3 * 0.125, method="kdtree")
-    ptr, idx, selfp = lattice_search(detect_lattice(pts, 0.125, cut2), pts, tg, cut2)
-    assert np.array_equal(ptr, ref.indptr) and np.array_equal(idx, ref.indices)
-    assert np.array_equal(selfp, ref.self_positions)
+@pytest.mark.parametrize("cloud", ["lattice", "permuted lattice", "jittered", "random"])
+@pytest.mark.parametrize("correction", [0, 1])
+def test_first_assembly_fills_the_pattern(cloud, correction):
+    """The fused fill (pattern found by the first assembly) equals search-then-assemble."""
+    h = 1 / 10
+    p = sm.lattice([0.0] * 3, [1.0] * 3, h, ghost_layers=3)
+    pts, vol = np.array(p.points), np.array(p.volumes)
+    rng = np.random.default_rng(1)
+    if cloud == "permuted lattice":
+        pts = pts[rng.permutation(len(pts))]
+    elif cloud == "jittered":
+        pts = pts + rng.uniform(-0.3 * h, 0.3 * h, pts.shape)
+    elif cloud == "random":
+        pts = rng.uniform(-0.3, 1.3, pts.shape)
+    targets = np.flatnonzero(np.all((pts > 0) & (pts < 1), axis=1))
+    fused = sm.Operators(pts, vol, h=h, delta=1.5, targets=targets, correction=correction)
+    mats = fused.assemble(*NAMES)  # no pattern yet: the pass fills it
+    split = sm.Operators(pts, vol, h=h, delta=1.5, targets=targets, correction=correction)
+    assert _same_pattern(fused.pattern, split.pattern)
+    assert fused.pattern.method == ("lattice" if "lattice" in cloud else "cells")
+    for name, mat in split.assemble(*NAMES).items():
+        assert np.array_equal(mat.data, mats[name].data), name
+        assert np.array_equal(mat.indices, mats[name].indices), name
 
 
 @pytest.mark.parametrize("kind", ["sorted", "nearly", "reversed", "random"])
-def test_sort_row(kind):
+def test_sort_pairs(kind):
     rng = np.random.default_rng(4)
     a = np.arange(200, dtype=np.int32) * 3
     if kind == "nearly":
@@ -140,9 +154,10 @@ def test_sort_row(kind):
         a = a[::-1].copy()
     elif kind == "random":
         rng.shuffle(a)
-    b = a.copy()
-    sort_row(b, 150)
-    assert np.array_equal(b[:150], np.sort(a[:150])) and np.array_equal(b[150:], a[150:])
+    keys, vals = a.copy(), -a.copy()
+    sort_pairs(keys, vals, 150)
+    assert np.array_equal(keys[:150], np.sort(a[:150])) and np.array_equal(keys[150:], a[150:])
+    assert np.array_equal(vals, -keys)
 
 
 def _spd(n, rng, spread):

@@ -57,18 +57,16 @@ def least_squares_tables(dim: int) -> tuple[np.ndarray, ...]:
 
 
 @numba.njit(cache=True, nogil=True)
-def paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, brook, out):
-    """Eq. 8 off-diagonal entries ``-2 1Omega_ij K_ij`` from the Brookshaw weights ``brook``.
-
-    The neighbours' radii (radial systems) are read from ``xb[indices[p0 + p], 0]``.
-    """
+def paper_weights(cnt, k, d, ri, axis, sep, r2, rj, brook, out):
+    """Eq. 8 off-diagonal entries ``-2 1Omega_ij K_ij`` from the Brookshaw weights ``brook``
+    (``rj``: the neighbours' radii, radial systems)."""
     if k == 0:
         for p in range(cnt):
             out[p] = -2.0 * brook[p]
         return
     for p in range(cnt):
         e1 = sep[0, p] * sep[0, p] / r2[p] if r2[p] > 0.0 else 0.0
-        rho = ratio(ri, xb[indices[p0 + p], 0], axis)
+        rho = ratio(ri, rj[p], axis)
         out[p] = -2.0 * (brook[p] * brookshaw_factor(k, rho, e1, d, axis))
 
 

@@ -73,35 +73,43 @@ def total(a, cnt):
 
 
 @numba.njit(cache=True, nogil=True)
-def gather(p0, cnt, indices, t, xb, sep, r2, bv):
-    """Pairs of the row with neighbours ``indices[p0:p0 + cnt]`` and target ``t``.
+def gather(off, cnt, idx, t, xb, xn, k, sep, r2, bv, rj):
+    """Pairs of the row of target ``t`` with neighbours ``xn[idx[off:off + cnt]]``.
 
     Parameters
     ----------
-    p0, cnt : int
-        First pair and neighbour count of the row.
-    indices : (nnz,) int array
-        Neighbour pattern columns.
+    off, cnt : int
+        First entry of the row in ``idx`` and its neighbour count.
+    idx : int array
+        Rows of the neighbours in ``xn`` (the pattern's columns, or the positions a
+        search has just read them from).
     t : int
         Target particle.
     xb : (N, 4) float array
-        Particles (:func:`pack`).
+        Particles (:func:`pack`), for the target.
+    xn : (N, 4) float array
+        Particles the neighbours are read from (``xb``, or ``xb`` in another order).
+    k : int
+        Metric exponent (``rj`` is filled only when ``k > 0``).
     sep : (3, >= cnt) float array
         Out: ``r_ij = x_i - x_j`` (zero rows for the padded axes).
-    r2, bv : (>= cnt,) float arrays
-        Out: ``|r_ij|^2`` (summed axis by axis) and ``b_j``.
+    r2, bv, rj : (>= cnt,) float arrays
+        Out: ``|r_ij|^2`` (summed axis by axis), ``b_j`` and (radial) ``xi_1j``.
     """
     t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
     for p in range(cnt):
-        j = indices[p0 + p]
-        v0 = t0 - xb[j, 0]
-        v1 = t1 - xb[j, 1]
-        v2 = t2 - xb[j, 2]
+        j = idx[off + p]
+        v0 = t0 - xn[j, 0]
+        v1 = t1 - xn[j, 1]
+        v2 = t2 - xn[j, 2]
         sep[0, p] = v0
         sep[1, p] = v1
         sep[2, p] = v2
         r2[p] = v0 * v0 + v1 * v1 + v2 * v2
-        bv[p] = xb[j, 3]
+        bv[p] = xn[j, 3]
+    if k > 0:
+        for p in range(cnt):
+            rj[p] = xn[idx[off + p], 0]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -32,6 +32,7 @@ from .kernels import kernel_values
 from .laplacians import least_squares, paper_weights, renormalised
 from .metric import axis_factor, hoop, on_axis
 from .pairs import gather, shepard_sums
+from .search import STORED, fill_row
 from .writers import (
     write_curl,
     write_divergence,
@@ -57,13 +58,12 @@ _N = 9
 
 #: Scratch arrays of one row's length per thread, beside ``2 d`` gradient rows: separations
 #: (3), distances, volumes, kernel values and factors, values, Laplacian, two temporaries,
-#: and the two bases of the small systems (``2 * _N``).
-SCRATCH_ROWS = 3 + 4 + 4 + 2 * _N
+#: neighbour radii, the fill's two index buffers, and the two bases of the small systems.
+SCRATCH_ROWS = 3 + 4 + 4 + 1 + 2 + 2 * _N
 
 
 @numba.njit(cache=True, nogil=True)
-def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, xb, indices, vals, grads, lap,
-              scratch):
+def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, rj, vals, grads, lap, scratch):
     """Every requested operator's entries of one row; bit ``s`` of the result is set when
     operator slot ``s`` stored a non-finite entry (``outs``: the five outputs, size 0 when
     not requested)."""
@@ -77,7 +77,7 @@ def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, xb, indices, v
     if out_c.shape[0] > 0 and not math.isfinite(write_curl(out_c, nnz, p0, d, grads, cnt, sp)):
         bad |= 4
     if out_d.shape[0] > 0 and not math.isfinite(write_divergence(
-            out_d, p0, d, grads, cnt, sp, k, consistent, ri, axis, xb, indices, scratch)):
+            out_d, p0, d, grads, cnt, sp, k, consistent, ri, axis, rj, scratch)):
         bad |= 8
     if out_l.shape[0] > 0 and not math.isfinite(write_laplacian(out_l, p0, lap, cnt, sp)):
         bad |= 16
@@ -85,13 +85,17 @@ def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, xb, indices, v
 
 
 @numba.njit(cache=True, nogil=True)
-def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs):
+def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fill):
     """Rows ``[r0, r1)`` of the requested operators, raw kernel or Shepard (Eqs. 4-9).
 
     ``xb`` is the ``(N, 4)`` particle array of :func:`~sparse_meshfree._compiled.pairs.pack`,
     ``fp`` and ``ip`` the parameters (:data:`FLOAT_PARAMS`, :data:`INT_PARAMS`), ``outs``
-    the five outputs of :data:`OPERATOR_SLOTS` (size 0: not requested). Returns the
-    bit mask of :func:`write_row`, or-ed over the rows.
+    the five outputs of :data:`OPERATOR_SLOTS` (size 0: not requested). ``fill`` is
+    :meth:`~sparse_meshfree._compiled.search.SearchPlan.fill_args` of a search whose
+    fill pass runs here, row by row, into its ``indices`` and ``self_positions``
+    (which the pattern arguments are read-only views of), or
+    :func:`~sparse_meshfree._compiled.search.no_fill` when the pattern is given.
+    Returns the bit mask of :func:`write_row`, or-ed over the rows.
     """
     nnz = indices.shape[0]
     l, s0, s1, cut2, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[5]
@@ -100,18 +104,25 @@ def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs):
     want_g = outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
     sep = np.zeros((3, maxc))
     r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
-    vals, lap, tmp = np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    vals, lap, tmp, rj = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
     grads = np.empty((d, maxc))
     grad_s = np.zeros(d)
     bad = 0
+    source, arrays, xn, cut2s, fill_indices, fill_self = fill
+    cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0 = indptr[r]
-        cnt = indptr[r + 1] - p0
-        sp = self_pos[r] - p0
         t = targets[r]
+        if source == STORED:
+            cnt, idx, off, xr = indptr[r + 1] - p0, indices, p0, xb
+        else:
+            cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices,
+                           fill_self, cols, where)
+            idx, off, xr = where, 0, xn
+        sp = self_pos[r] - p0
         ri = xb[t, 0]
         axis = on_axis(k, ri, axis_cut)
-        gather(p0, cnt, indices, t, xb, sep, r2, bv)
+        gather(off, cnt, idx, t, xb, xr, k, sep, r2, bv, rj)
         kernel_values(kid, cnt, r2, l, s0, s1, w, f)
         inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp) if corr == 0 else 0.0
         if want_v:
@@ -126,15 +137,15 @@ def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs):
                 shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
         if want_l:
             brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
-            paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
+            paper_weights(cnt, k, d, ri, axis, sep, r2, rj, tmp, lap)
             lap[sp] = 0.0
-        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, False, ri, axis, xb, indices, vals,
-                         grads, lap, tmp)
+        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, False, ri, axis, rj, vals, grads, lap,
+                         tmp)
     return bad
 
 
 @numba.njit(cache=True, nogil=True)
-def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, mono,
+def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fill, mono,
                      moment_of, first, cond, ok):
     """Rows ``[r0, r1)`` of the requested operators for ``correction=1``.
 
@@ -154,6 +165,7 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     sep = np.zeros((3, maxc))
     r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
     vals, lap, tmp, kappa = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    rj = np.empty(maxc)
     grads, gt = np.empty((d, maxc)), np.empty((d, maxc))
     basis, kbasis = np.empty((_N, maxc)), np.empty((_N, maxc))
     a, c, wk, lu = np.empty((_N, _N)), np.empty((_N, _N)), np.empty((_N, _N)), np.empty((_N, _N))
@@ -163,14 +175,21 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     grad_s, eps = np.zeros(d), np.empty(d)
     eye = np.eye(d)
     bad = 0
+    source, arrays, xn, cut2s, fill_indices, fill_self = fill
+    cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0 = indptr[r]
-        cnt = indptr[r + 1] - p0
-        sp = self_pos[r] - p0
         t = targets[r]
+        if source == STORED:
+            cnt, idx, off, xr = indptr[r + 1] - p0, indices, p0, xb
+        else:
+            cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices,
+                           fill_self, cols, where)
+            idx, off, xr = where, 0, xn
+        sp = self_pos[r] - p0
         ri = xb[t, 0]
         axis = on_axis(k, ri, axis_cut)
-        gather(p0, cnt, indices, t, xb, sep, r2, bv)
+        gather(off, cnt, idx, t, xb, xr, k, sep, r2, bv, rj)
         kernel_values(kid, cnt, r2, l, s0, s1, w, f)
         inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
         if values:
@@ -207,8 +226,8 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
                 if inv_s == 0.0:
                     inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
                 brookshaw_weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
-                paper_weights(cnt, k, d, ri, axis, sep, r2, xb, indices, p0, tmp, lap)
+                paper_weights(cnt, k, d, ri, axis, sep, r2, rj, tmp, lap)
             lap[sp] = 0.0
-        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, True, ri, axis, xb, indices, vals, grads,
-                         lap, tmp)
+        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, True, ri, axis, rj, vals, grads, lap,
+                         tmp)
     return bad

@@ -4,7 +4,8 @@ Both searches write the final CSR arrays of the pattern directly: a count
 pass gives the neighbours of every row (so ``indptr``), a fill pass writes
 each row's sorted columns and its self position. The criterion and the
 arithmetic are those of :mod:`sparse_meshfree.neighbours` (``|r_ij|^2 <
-cut^2``, ``r_ij`` summed axis by axis), so every search gives the same pattern.
+cut^2``, ``r_ij`` summed axis by axis; coordinates are padded with zeros to
+three axes, which adds exact zeros), so every search gives the same pattern.
 
 * Lattice (:class:`~sparse_meshfree._stencil.LatticeGrid`): one integer
   stencil, a table look-up per candidate, computed distances only at the
@@ -12,6 +13,11 @@ cut^2``, ``r_ij`` summed axis by axis), so every search gives the same pattern.
 * Cells (:class:`CellList`): particles sorted by cell; a target's candidates
   are, per column of cells along the fastest axis, one contiguous range of the
   sorted particles, trimmed to the cells the support can reach.
+
+A :class:`SearchPlan` runs the count pass and holds what the fill pass needs;
+the fill runs alone (:meth:`SearchPlan.fill`) or row by row inside the first
+assembly pass (:func:`fill_row`), which then reads each neighbour's coordinates
+from where the search has just read them.
 
 Rows come out sorted without sorting when the particle numbering follows the
 cells' order (lattices, jittered lattices in C or Fortran order: the cell
@@ -30,150 +36,76 @@ import numpy as np
 from ._threads import run_rows
 from .layout import allocate_pattern, row_chunks
 
-__all__ = ["CellList", "cell_search", "lattice_counts", "lattice_search", "sort_row"]
+__all__ = ["CellList", "SearchPlan", "fill_row", "lattice_counts", "no_fill", "plan_search",
+           "read_only", "sort_pairs"]
 
 #: Rows per chunk of the count passes.
 COUNT_ROWS = 4096
 
+#: Fill sources of the row passes: a stored pattern, the cell list, the lattice stencil.
+STORED, CELLS, LATTICE = 0, 1, 2
+
+#: Dense cell table only while it is at most this many cells per particle.
+MAX_CELLS_PER_POINT = 8.0
+
 
 @numba.njit(cache=True, nogil=True)
-def sort_row(buf, n):
-    """Sort ``buf[:n]`` in place: insertion sort, a quicksort once it is far from sorted."""
+def sort_pairs(keys, vals, n):
+    """Sort ``keys[:n]`` in place, permuting ``vals[:n]`` alike.
+
+    Insertion sort while the row is nearly sorted (the usual case), a quicksort
+    of the keys once it has moved more than ``8 n`` entries. Keys are distinct,
+    so the result does not depend on the method.
+    """
     moves = 0
     for i in range(1, n):
-        v = buf[i]
+        k, v = keys[i], vals[i]
         j = i - 1
-        while j >= 0 and buf[j] > v:
-            buf[j + 1] = buf[j]
+        while j >= 0 and keys[j] > k:
+            keys[j + 1] = keys[j]
+            vals[j + 1] = vals[j]
             j -= 1
             moves += 1
-        buf[j + 1] = v
+        keys[j + 1] = k
+        vals[j + 1] = v
         if moves > 8 * n:
-            buf[:n].sort()
+            perm = np.argsort(keys[:n], kind="quicksort")
+            keys[:n] = keys[:n][perm]
+            vals[:n] = vals[:n][perm]
             return
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _distance2(x, t, y, q):
-    """``|x_t - y_q|^2`` summed axis by axis (``x`` rows are points, ``y`` columns)."""
-    s = 0.0
-    for a in range(x.shape[1]):
-        v = x[t, a] - y[a, q]
-        s += v * v
-    return s
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
 def _keep(t0, t1, t2, y, q, cut2):
-    """``|x_t - y_q|^2 < cut2`` for 3-padded coordinates (``y`` is ``(3, N)``).
-
-    The sum runs axis by axis as in :func:`_distance2`: padded axes add ``0.0``,
-    which changes no bit.
-    """
-    v0 = t0 - y[0, q]
-    v1 = t1 - y[1, q]
-    v2 = t2 - y[2, q]
+    """``|x_t - y_q|^2 < cut2`` for 3-padded coordinates (``y`` is ``(N, >= 3)``)."""
+    v0 = t0 - y[q, 0]
+    v1 = t1 - y[q, 1]
+    v2 = t2 - y[q, 2]
     return v0 * v0 + v1 * v1 + v2 * v2 < cut2
 
 
 # -- lattice --------------------------------------------------------------------
 @numba.njit(cache=True, nogil=True)
-def _lattice_row(t, gid, lookup, offsets, ambiguous, x, xt, cut2, out, n0):
-    """Neighbours of particle ``t`` on the lattice, in stencil order, into ``out[n0:]``
-    (``out`` of size 0: count only). Returns the count."""
+def _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, out):
+    """Neighbours of particle ``t`` on the lattice, in stencil order, into ``out``
+    (size 0: count only). Returns the count."""
     n = 0
     g = gid[t]
+    fill = out.shape[0] > 0
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
     for s in range(offsets.shape[0]):
         c = lookup[g + offsets[s]]
         if c < 0:
             continue
-        if ambiguous[s] and not _distance2(x, t, xt, c) < cut2:
+        if ambiguous[s] and not _keep(t0, t1, t2, xb, c, cut2):
             continue
-        if out.shape[0] > 0:
-            out[n0 + n] = c
+        if fill:
+            out[n] = c
         n += 1
     return n
 
 
-@numba.njit(cache=True, nogil=True)
-def _lattice_counts(r0, r1, targets, gid, lookup, offsets, ambiguous, x, xt, cut2, counts):
-    empty = np.empty(0, dtype=lookup.dtype)
-    for r in range(r0, r1):
-        counts[r] = _lattice_row(targets[r], gid, lookup, offsets, ambiguous, x, xt, cut2,
-                                 empty, 0)
-
-
-@numba.njit(cache=True, nogil=True)
-def _lattice_fill(r0, r1, targets, gid, lookup, offsets, ambiguous, x, xt, cut2, monotone,
-                  indptr, indices, self_pos):
-    for r in range(r0, r1):
-        t = targets[r]
-        p0 = indptr[r]
-        n = _lattice_row(t, gid, lookup, offsets, ambiguous, x, xt, cut2, indices, p0)
-        if not monotone:
-            sort_row(indices[p0:p0 + n], n)
-        for p in range(p0, p0 + n):
-            if indices[p] == t:
-                self_pos[r] = p
-
-
-def _lattice_args(grid, points, targets):
-    x = np.ascontiguousarray(points, dtype=np.float64)
-    return (np.asarray(targets, dtype=np.int64), grid.gid, grid.lookup, grid.offsets,
-            np.asarray(grid.ambiguous, dtype=np.bool_), x, x.T)
-
-
-def _row_bounds(m: int) -> np.ndarray:
-    return np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
-
-
-def lattice_counts(grid, points: np.ndarray, targets: np.ndarray, cut_squared: float):
-    """(M,) int64 array: neighbours of each target on the lattice (self included).
-
-    Parameters
-    ----------
-    grid : LatticeGrid
-    points : (N, d) float array
-    targets : (M,) int array
-    cut_squared : float
-    """
-    args = _lattice_args(grid, points, targets)
-    counts = np.empty(len(args[0]), dtype=np.int64)
-    run_rows(_lattice_counts, _row_bounds(len(counts)), *args, cut_squared, counts)
-    return counts
-
-
-def lattice_search(grid, points: np.ndarray, targets: np.ndarray, cut_squared: float):
-    """Pattern arrays of the lattice search (see :mod:`sparse_meshfree._stencil`).
-
-    Parameters
-    ----------
-    grid : LatticeGrid
-    points : (N, d) float array
-    targets : (M,) int array
-    cut_squared : float
-
-    Returns
-    -------
-    indptr : (M + 1,) int array
-    indices : (nnz,) int array
-    self_positions : (M,) int array
-    """
-    args = _lattice_args(grid, points, targets)
-    counts = np.empty(len(args[0]), dtype=np.int64)
-    run_rows(_lattice_counts, _row_bounds(len(counts)), *args, cut_squared, counts)
-    indptr, indices, self_pos = allocate_pattern(counts, len(points))
-    del counts
-    run_rows(_lattice_fill, row_chunks(indptr, 1 << 16), *args, cut_squared,
-             bool(grid.monotone), indptr, indices, self_pos)
-    return indptr, indices, self_pos
-
-
 # -- cells --------------------------------------------------------------------------
-#: Dense cell table only while it is at most this many cells per particle.
-MAX_CELLS_PER_POINT = 8.0
-
-
 @numba.njit(cache=True, nogil=True)
 def _counting_sort(keys, n_cells, order, start):
     """Stable sort of ``keys`` (in ``[0, n_cells)``): ``order`` and the cell starts."""
@@ -199,23 +131,23 @@ def _span(dense, start, cell_keys, klo, khi):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cell_row(t, x3, xs, order, key, dense, start, cell_keys, col_off, col_reach, cut2, buf):
-    """Neighbours of particle ``t`` in cell order into ``buf`` (size 0: count only).
+def _cell_row(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
+    """Neighbours of particle ``t`` as positions in cell order into ``out`` (size 0: count).
 
-    ``x3`` and ``xs`` are the coordinates padded to 3 axes, ``(3, N)``, in particle
-    and in cell order. With a buffer every candidate is stored and kept by
-    advancing the count (no unpredictable branch); ``buf`` needs one spare slot.
+    ``xb`` and ``xs`` are the packed particles in particle and in cell order. With a
+    buffer every candidate is stored and kept by advancing the count (no
+    unpredictable branch); ``out`` needs one spare slot.
     """
-    t0, t1, t2 = x3[0, t], x3[1, t], x3[2, t]
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
     kt = key[t]
     n = 0
-    fill = buf.shape[0] > 0
+    fill = out.shape[0] > 0
     for c in range(col_off.shape[0]):
         mid = kt + col_off[c]
         lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
         if fill:
             for q in range(lo, hi):
-                buf[n] = order[q]
+                out[n] = q
                 n += _keep(t0, t1, t2, xs, q, cut2)
         else:
             for q in range(lo, hi):
@@ -223,32 +155,63 @@ def _cell_row(t, x3, xs, order, key, dense, start, cell_keys, col_off, col_reach
     return n
 
 
+# -- both -----------------------------------------------------------------------------
 @numba.njit(cache=True, nogil=True)
-def _cell_counts(r0, r1, targets, x3, xs, order, key, dense, start, cell_keys, col_off,
-                 col_reach, cut2, counts):
+def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
+    """Neighbours of the rows ``[r0, r1)`` (self included)."""
+    order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
+        ambiguous, _ = arrays
     empty = np.empty(0, dtype=order.dtype)
     for r in range(r0, r1):
-        counts[r] = _cell_row(targets[r], x3, xs, order, key, dense, start, cell_keys,
-                              col_off, col_reach, cut2, empty)
+        t = targets[r]
+        if source == CELLS:
+            counts[r] = _cell_row(t, xb, xs, key, dense[0], start, cell_keys, col_off,
+                                  col_reach, cut2, empty)
+        else:
+            counts[r] = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, empty)
 
 
 @numba.njit(cache=True, nogil=True)
-def _cell_fill(r0, r1, targets, x3, xs, order, key, dense, start, cell_keys, col_off,
-               col_reach, cut2, indptr, indices, self_pos):
-    width = 0
+def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where):
+    """Row ``r`` of the pattern: its sorted columns (``indices``, and ``cols``) and self position.
+
+    ``where`` receives, for each neighbour in column order, its row in the array
+    the search read it from (the packed particles in cell order for the cell list,
+    in particle order for the lattice), so that the assembly can read it again
+    from the cache. Returns the neighbour count.
+    """
+    order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
+        ambiguous, monotone = arrays
+    t = targets[r]
+    if source == CELLS:
+        n = _cell_row(t, xb, xs, key, dense[0], start, cell_keys, col_off, col_reach, cut2,
+                      where)
+        for p in range(n):
+            cols[p] = order[where[p]]
+        sort_pairs(cols, where, n)
+    else:
+        n = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, cols)
+        for p in range(n):
+            where[p] = cols[p]
+        if not monotone[0]:
+            sort_pairs(cols, where, n)
+    p0 = indptr[r]
+    for p in range(n):
+        indices[p0 + p] = cols[p]
+        if cols[p] == t:
+            self_pos[r] = p0 + p
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_rows(r0, r1, source, targets, xb, arrays, cut2, indptr, indices, self_pos):
+    width = 1
     for r in range(r0, r1):
         width = max(width, indptr[r + 1] - indptr[r])
-    buf = np.empty(width + 1, dtype=indices.dtype)
+    cols = np.empty(width + 1, dtype=indices.dtype)
+    where = np.empty(width + 1, dtype=indices.dtype)
     for r in range(r0, r1):
-        t = targets[r]
-        p0 = indptr[r]
-        n = _cell_row(t, x3, xs, order, key, dense, start, cell_keys, col_off, col_reach,
-                      cut2, buf)
-        sort_row(buf, n)
-        for p in range(n):
-            indices[p0 + p] = buf[p]
-            if buf[p] == t:
-                self_pos[r] = p0 + p
+        fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where)
 
 
 class CellList:
@@ -256,7 +219,10 @@ class CellList:
 
     Parameters
     ----------
-    points : (N, d) float array
+    xb : (N, 4) float array
+        Packed particles (:func:`~sparse_meshfree._compiled.pairs.pack`).
+    dim : int
+        Number of coordinates d (the first ``d`` columns of ``xb``).
     cut : float
         Cut-off radius: pairs closer than it are neighbours.
     spacing : float, optional
@@ -271,8 +237,8 @@ class CellList:
         the numbering runs).
     order : (N,) int array
         Particles sorted by cell (index order within a cell).
-    sorted_x : (3, N) float array
-        Coordinates in :attr:`order`, padded with zeros to three axes.
+    sorted_xb : (N, 4) float array
+        The packed particles in :attr:`order`.
     dense : bool
         The cell table ``start`` has an entry per cell (else per occupied cell,
         found by binary search in ``cell_keys``).
@@ -283,8 +249,8 @@ class CellList:
         cells it reaches each way.
     """
 
-    def __init__(self, points: np.ndarray, cut: float, spacing=None):
-        x = np.asarray(points, dtype=np.float64)
+    def __init__(self, xb: np.ndarray, dim: int, cut: float, spacing=None):
+        x = xb[:, :dim]
         n, d = x.shape
         size = cut / 3.0
         if spacing is not None and np.ndim(spacing) == 0 and cut / 4.0 <= spacing <= cut:
@@ -316,7 +282,7 @@ class CellList:
             self.order = np.argsort(self.key, kind="stable").astype(itype)
             self.cell_keys, first = np.unique(self.key[self.order], return_index=True)
             self.start = np.r_[first, n].astype(itype)
-        self.sorted_x = _padded(x[self.order])
+        self.sorted_xb = xb[self.order]
         slack = 8.0 * np.finfo(np.float64).eps * float(np.abs(x).max(initial=0.0) + 1e-300)
         self.column_offsets, self.column_reach = _columns(d, reach, size, cut, slack, strides)
 
@@ -324,7 +290,7 @@ class CellList:
     def nbytes(self) -> int:
         """Bytes of the arrays held."""
         return sum(a.nbytes for a in (self.key, self.order, self.start, self.cell_keys,
-                                      self.sorted_x, self.column_offsets, self.column_reach))
+                                      self.sorted_xb, self.column_offsets, self.column_reach))
 
 
 def _slowest_first(x: np.ndarray) -> np.ndarray:
@@ -353,40 +319,154 @@ def _columns(d, reach, size, cut, slack, strides):
     return (lead @ strides[:-1]).astype(np.int64), np.minimum(dz, reach).astype(np.int64)
 
 
-def _padded(x: np.ndarray) -> np.ndarray:
-    """``(3, N)`` coordinates: ``x.T`` and zero rows for the missing axes."""
-    out = np.zeros((3, len(x)))
-    out[: x.shape[1]] = x.T
-    return out
+def _row_bounds(m: int) -> np.ndarray:
+    return np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
 
 
-def cell_search(points: np.ndarray, targets: np.ndarray, cut_squared: float, spacing=None):
-    """Pattern arrays of the cell-list search.
+class SearchPlan:
+    """A neighbour search with its count pass done: the pattern's arrays, to be filled.
+
+    Made by :func:`plan_search`. :meth:`fill` writes the columns (or the first
+    assembly pass does, row by row: :func:`fill_row`); :attr:`filled` says whether
+    that has happened.
+
+    Attributes
+    ----------
+    method : str
+        ``"lattice"`` or ``"cells"``.
+    source : int
+        :data:`LATTICE` or :data:`CELLS` (the fill source of the row passes).
+    xb : (N, 4) float array
+        The packed particles.
+    neighbours_xb : (N, 4) float array
+        The array the fill reads neighbours from (``where`` of :func:`fill_row`
+        indexes it).
+    arrays : tuple
+        The search's arrays, in the order :func:`fill_row` takes them.
+    indptr, indices, self_positions : int arrays
+        The pattern (``indptr`` final; the others once filled).
+    filled : bool
+        The fill pass has run.
+    has_volumes : bool
+        ``xb`` carries the particle volumes (an assembly pass may fill the pattern).
+    """
+
+    def __init__(self, method, source, targets, xb, neighbours_xb, arrays, cut_squared,
+                 counts):
+        self.method, self.source = method, source
+        self.xb, self.neighbours_xb, self.arrays = xb, neighbours_xb, arrays
+        self.cut_squared = float(cut_squared)
+        self.indptr, self.indices, self.self_positions = allocate_pattern(counts, len(xb))
+        self.targets = np.asarray(targets, dtype=self.indices.dtype)
+        self.filled = False
+        self.has_volumes = False
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(M, N)``."""
+        return (len(self.indptr) - 1, len(self.xb))
+
+    @property
+    def nnz(self) -> int:
+        """Number of pairs."""
+        return int(self.indptr[-1])
+
+    @property
+    def counts(self) -> np.ndarray:
+        """(M,) int array: neighbours per target (self included)."""
+        return np.diff(self.indptr)
+
+    def fill_args(self) -> tuple:
+        """The ``fill`` argument of the row passes, which then fill the pattern:
+        ``(source, arrays, neighbours_xb, cut_squared, indices, self_positions)``."""
+        return (self.source, self.arrays, self.neighbours_xb, self.cut_squared, self.indices,
+                self.self_positions)
+
+    def fill(self, pairs: int = 1 << 16) -> None:
+        """Write the pattern's columns and self positions (the fill pass, every core)."""
+        if not self.filled:
+            run_rows(_fill_rows, row_chunks(self.indptr, pairs), self.source, self.targets,
+                     self.xb, self.arrays, self.cut_squared, self.indptr, self.indices,
+                     self.self_positions)
+            self.filled = True
+
+
+def _arrays(xb, cells=None, grid=None):
+    """The fill arrays of :func:`fill_row` (placeholders of the same types for the other
+    search, or both)."""
+    itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
+    none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
+    out = [none_i, np.empty((0, 4)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
+           none_k, none_i, none_k, np.empty(0, dtype=np.bool_), np.array([True])]
+    if cells is not None:
+        out[:8] = (cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
+                   cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach)
+    if grid is not None:
+        out[8:] = (grid.gid, grid.lookup.astype(itype, copy=False), grid.offsets,
+                   np.asarray(grid.ambiguous, dtype=np.bool_), np.array([bool(grid.monotone)]))
+    return tuple(out)
+
+
+def no_fill(xb: np.ndarray, itype) -> tuple:
+    """The ``fill`` argument of the row passes when the pattern is given (no search)."""
+    none = np.zeros(1, dtype=itype)
+    return (STORED, _arrays(xb), xb, 0.0, none, none)
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (the row passes take the pattern so, whoever owns it)."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: float, *,
+                grid=None, spacing=None) -> SearchPlan:
+    """Count the neighbours of every target: a :class:`SearchPlan` ready to fill.
 
     Parameters
     ----------
-    points : (N, d) float array
+    xb : (N, 4) float array
+        Packed particles (:func:`~sparse_meshfree._compiled.pairs.pack`).
+    dim : int
+        Number of coordinates d.
     targets : (M,) int array
     cut_squared : float
-        Pairs with ``|r_ij|^2 < cut_squared`` are kept.
+        Pairs with ``|r_ij|^2 < cut_squared`` are neighbours.
+    grid : LatticeGrid, optional
+        The particles' lattice: the stencil search (else the cell list).
     spacing : float, optional
         See :class:`CellList`.
 
     Returns
     -------
-    indptr : (M + 1,) int array
-    indices : (nnz,) int array
-    self_positions : (M,) int array
+    SearchPlan
     """
-    x = np.ascontiguousarray(points, dtype=np.float64)
-    cells = CellList(x, math.sqrt(cut_squared), spacing)
+    targets = np.asarray(targets, dtype=np.int64)
+    if grid is not None:
+        method, source, nxb, arrays = "lattice", LATTICE, xb, _arrays(xb, grid=grid)
+    else:
+        cells = CellList(xb, dim, math.sqrt(cut_squared), spacing)
+        method, source, nxb, arrays = "cells", CELLS, cells.sorted_xb, _arrays(xb, cells=cells)
+    counts = np.empty(len(targets), dtype=np.int64)
+    run_rows(_count_rows, _row_bounds(len(targets)), source, targets, xb, arrays, cut_squared,
+             counts)
+    return SearchPlan(method, source, targets, xb, nxb, arrays, cut_squared, counts)
+
+
+def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float):
+    """(M,) int64 array: neighbours of each target on the lattice (self included).
+
+    Parameters
+    ----------
+    grid : LatticeGrid
+    xb : (N, 4) float array
+        Packed particles.
+    targets : (M,) int array
+    cut_squared : float
+    """
     targets = np.asarray(targets, dtype=np.int64)
     counts = np.empty(len(targets), dtype=np.int64)
-    bounds = _row_bounds(len(targets))
-    args = (_padded(x), cells.sorted_x, cells.order, cells.key, cells.dense, cells.start,
-            cells.cell_keys, cells.column_offsets, cells.column_reach, cut_squared)
-    run_rows(_cell_counts, bounds, targets, *args, counts)
-    indptr, indices, self_pos = allocate_pattern(counts, len(x))
-    del counts
-    run_rows(_cell_fill, row_chunks(indptr, 1 << 16), targets, *args, indptr, indices, self_pos)
-    return indptr, indices, self_pos
+    run_rows(_count_rows, _row_bounds(len(targets)), LATTICE, targets, xb,
+             _arrays(xb, grid=grid), cut_squared, counts)
+    return counts

@@ -53,13 +53,13 @@ def write_gradient(out, nnz, p0, d, grads, cnt, sp):
 
 
 @numba.njit(cache=True, nogil=True)
-def write_divergence(out, p0, d, grads, cnt, sp, k, consistent, ri, axis, xb, indices, scratch):
+def write_divergence(out, p0, d, grads, cnt, sp, k, consistent, ri, axis, rj, scratch):
     """Eq. 7 (``consistent=False``) or the exact metric of ``correction=1``.
 
     Block ``a`` of the single block row: ``G_a,ij`` and ``-sum_j G_a,ij`` on the
     diagonal; the radial block ``a = 0`` of a radial system is weighted per pair
-    by ``rho^k`` (Eq. 11; ``1 + k`` on the axis; the neighbours' radii are
-    ``xb[indices[p0 + p], 0]``) and on the diagonal by the axis factor, or
+    by ``rho^k`` (Eq. 11; ``1 + k`` on the axis; ``rj`` the neighbours' radii)
+    and on the diagonal by the axis factor, or
     (consistent) by the axis factor throughout plus the hoop term ``k / xi_1i``
     on the diagonal.
     """
@@ -70,8 +70,8 @@ def write_divergence(out, p0, d, grads, cnt, sp, k, consistent, ri, axis, xb, in
         if a == 0 and k > 0:
             axis_f = axis_factor(k, axis)
             for p in range(cnt):
-                fac = axis_f if consistent else divergence_factor(
-                    k, ratio(ri, xb[indices[p0 + p], 0], axis), axis)
+                fac = axis_f if consistent else divergence_factor(k, ratio(ri, rj[p], axis),
+                                                                  axis)
                 scratch[p] = grads[0, p] * fac
             add = add * axis_f + (hoop(k, ri, axis) if consistent else 0.0)
             s += put(out, start, scratch, cnt, sp, add, 1.0)
