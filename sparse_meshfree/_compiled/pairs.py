@@ -73,22 +73,22 @@ def total(a, cnt):
 
 
 @numba.njit(cache=True, nogil=True)
-def gather(off, cnt, idx, t, xb, xn, k, sep, r2, bv, rj):
-    """Pairs of the row of target ``t`` with neighbours ``xn[idx[off:off + cnt]]``.
+def gather(off, cnt, idx, t, xb, xs, k, sep, r2, bv, rj):
+    """Pairs of the row of target ``t`` with neighbours ``idx[off:off + cnt]``.
 
     Parameters
     ----------
     off, cnt : int
         First entry of the row in ``idx`` and its neighbour count.
     idx : int array
-        Rows of the neighbours in ``xn`` (the pattern's columns, or the positions a
-        search has just read them from).
+        The neighbours: rows of ``xb`` (the pattern's columns), or columns of
+        ``xs`` (where a search has just read them) when ``xs`` is not empty.
     t : int
         Target particle.
     xb : (N, 4) float array
-        Particles (:func:`pack`), for the target.
-    xn : (N, 4) float array
-        Particles the neighbours are read from (``xb``, or ``xb`` in another order).
+        Particles (:func:`pack`).
+    xs : (4, N) or (4, 0) float array
+        The columns of the particles in another order, or empty.
     k : int
         Metric exponent (``rj`` is filled only when ``k > 0``).
     sep : (3, >= cnt) float array
@@ -97,19 +97,29 @@ def gather(off, cnt, idx, t, xb, xn, k, sep, r2, bv, rj):
         Out: ``|r_ij|^2`` (summed axis by axis), ``b_j`` and (radial) ``xi_1j``.
     """
     t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    if xs.shape[1] > 0:
+        for p in range(cnt):
+            j = idx[off + p]
+            _pair(p, t0 - xs[0, j], t1 - xs[1, j], t2 - xs[2, j], xs[3, j], sep, r2, bv)
+        if k > 0:
+            for p in range(cnt):
+                rj[p] = xs[0, idx[off + p]]
+        return
     for p in range(cnt):
         j = idx[off + p]
-        v0 = t0 - xn[j, 0]
-        v1 = t1 - xn[j, 1]
-        v2 = t2 - xn[j, 2]
-        sep[0, p] = v0
-        sep[1, p] = v1
-        sep[2, p] = v2
-        r2[p] = v0 * v0 + v1 * v1 + v2 * v2
-        bv[p] = xn[j, 3]
+        _pair(p, t0 - xb[j, 0], t1 - xb[j, 1], t2 - xb[j, 2], xb[j, 3], sep, r2, bv)
     if k > 0:
         for p in range(cnt):
-            rj[p] = xn[idx[off + p], 0]
+            rj[p] = xb[idx[off + p], 0]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pair(p, v0, v1, v2, b, sep, r2, bv):
+    sep[0, p] = v0
+    sep[1, p] = v1
+    sep[2, p] = v2
+    r2[p] = v0 * v0 + v1 * v1 + v2 * v2
+    bv[p] = b
 
 
 @numba.njit(cache=True, nogil=True)

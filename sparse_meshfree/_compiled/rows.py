@@ -108,21 +108,22 @@ def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fil
     grads = np.empty((d, maxc))
     grad_s = np.zeros(d)
     bad = 0
-    source, arrays, xn, cut2s, fill_indices, fill_self = fill
+    source, arrays, cut2s, fill_indices, fill_self = fill
+    xs = arrays[1]  # the cell list's sorted columns (empty for the other sources)
     cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0 = indptr[r]
         t = targets[r]
         if source == STORED:
-            cnt, idx, off, xr = indptr[r + 1] - p0, indices, p0, xb
+            cnt = indptr[r + 1] - p0
+            gather(p0, cnt, indices, t, xb, xs, k, sep, r2, bv, rj)
         else:
             cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices,
                            fill_self, cols, where)
-            idx, off, xr = where, 0, xn
+            gather(0, cnt, where, t, xb, xs, k, sep, r2, bv, rj)
         sp = self_pos[r] - p0
         ri = xb[t, 0]
         axis = on_axis(k, ri, axis_cut)
-        gather(off, cnt, idx, t, xb, xr, k, sep, r2, bv, rj)
         kernel_values(kid, cnt, r2, l, s0, s1, w, f)
         inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp) if corr == 0 else 0.0
         if want_v:
@@ -175,21 +176,22 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     grad_s, eps = np.zeros(d), np.empty(d)
     eye = np.eye(d)
     bad = 0
-    source, arrays, xn, cut2s, fill_indices, fill_self = fill
+    source, arrays, cut2s, fill_indices, fill_self = fill
+    xs = arrays[1]  # the cell list's sorted columns (empty for the other sources)
     cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0 = indptr[r]
         t = targets[r]
         if source == STORED:
-            cnt, idx, off, xr = indptr[r + 1] - p0, indices, p0, xb
+            cnt = indptr[r + 1] - p0
+            gather(p0, cnt, indices, t, xb, xs, k, sep, r2, bv, rj)
         else:
             cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices,
                            fill_self, cols, where)
-            idx, off, xr = where, 0, xn
+            gather(0, cnt, where, t, xb, xs, k, sep, r2, bv, rj)
         sp = self_pos[r] - p0
         ri = xb[t, 0]
         axis = on_axis(k, ri, axis_cut)
-        gather(off, cnt, idx, t, xb, xr, k, sep, r2, bv, rj)
         kernel_values(kid, cnt, r2, l, s0, s1, w, f)
         inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
         if values:

@@ -77,7 +77,17 @@ def sort_pairs(keys, vals, n):
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _keep(t0, t1, t2, y, q, cut2):
-    """``|x_t - y_q|^2 < cut2`` for 3-padded coordinates (``y`` is ``(N, >= 3)``)."""
+    """``|x_t - y_q|^2 < cut2`` for 3-padded coordinates, ``y`` by columns (``(>= 3, N)``:
+    the candidate loops over a range of ``q`` vectorise)."""
+    v0 = t0 - y[0, q]
+    v1 = t1 - y[1, q]
+    v2 = t2 - y[2, q]
+    return v0 * v0 + v1 * v1 + v2 * v2 < cut2
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _keep_row(t0, t1, t2, y, q, cut2):
+    """:func:`_keep` for ``y`` by rows (``(N, >= 3)``, the packed particles)."""
     v0 = t0 - y[q, 0]
     v1 = t1 - y[q, 1]
     v2 = t2 - y[q, 2]
@@ -97,7 +107,7 @@ def _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, out):
         c = lookup[g + offsets[s]]
         if c < 0:
             continue
-        if ambiguous[s] and not _keep(t0, t1, t2, xb, c, cut2):
+        if ambiguous[s] and not _keep_row(t0, t1, t2, xb, c, cut2):
             continue
         if fill:
             out[n] = c
@@ -131,27 +141,36 @@ def _span(dense, start, cell_keys, klo, khi):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cell_row(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
-    """Neighbours of particle ``t`` as positions in cell order into ``out`` (size 0: count).
+def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2):
+    """Neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
+    columns in cell order, ``(4, N)``)."""
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    kt = key[t]
+    n = 0
+    for c in range(col_off.shape[0]):
+        mid = kt + col_off[c]
+        lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
+        for q in range(lo, hi):
+            n += _keep(t0, t1, t2, xs, q, cut2)
+    return n
 
-    ``xb`` and ``xs`` are the packed particles in particle and in cell order. With a
-    buffer every candidate is stored and kept by advancing the count (no
-    unpredictable branch); ``out`` needs one spare slot.
+
+@numba.njit(cache=True, nogil=True)
+def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
+    """:func:`_cell_count`, the neighbours' positions in cell order stored in ``out``.
+
+    Every candidate is stored and kept by advancing the count (no unpredictable
+    branch); ``out`` needs one spare slot.
     """
     t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
     kt = key[t]
     n = 0
-    fill = out.shape[0] > 0
     for c in range(col_off.shape[0]):
         mid = kt + col_off[c]
         lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
-        if fill:
-            for q in range(lo, hi):
-                out[n] = q
-                n += _keep(t0, t1, t2, xs, q, cut2)
-        else:
-            for q in range(lo, hi):
-                n += _keep(t0, t1, t2, xs, q, cut2)
+        for q in range(lo, hi):
+            out[n] = q
+            n += _keep(t0, t1, t2, xs, q, cut2)
     return n
 
 
@@ -165,8 +184,8 @@ def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
     for r in range(r0, r1):
         t = targets[r]
         if source == CELLS:
-            counts[r] = _cell_row(t, xb, xs, key, dense[0], start, cell_keys, col_off,
-                                  col_reach, cut2, empty)
+            counts[r] = _cell_count(t, xb, xs, key, dense[0], start, cell_keys, col_off,
+                                    col_reach, cut2)
         else:
             counts[r] = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, empty)
 
@@ -175,17 +194,17 @@ def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
 def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where):
     """Row ``r`` of the pattern: its sorted columns (``indices``, and ``cols``) and self position.
 
-    ``where`` receives, for each neighbour in column order, its row in the array
-    the search read it from (the packed particles in cell order for the cell list,
-    in particle order for the lattice), so that the assembly can read it again
-    from the cache. Returns the neighbour count.
+    ``where`` receives, for each neighbour in column order, its position in the
+    array the search read it from (the columns of the packed particles in cell
+    order for the cell list, ``(4, N)``; the packed particles for the lattice), so
+    that the assembly can read it again from the cache. Returns the neighbour count.
     """
     order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
         ambiguous, monotone = arrays
     t = targets[r]
     if source == CELLS:
-        n = _cell_row(t, xb, xs, key, dense[0], start, cell_keys, col_off, col_reach, cut2,
-                      where)
+        n = _cell_fill(t, xb, xs, key, dense[0], start, cell_keys, col_off, col_reach, cut2,
+                       where)
         for p in range(n):
             cols[p] = order[where[p]]
         sort_pairs(cols, where, n)
@@ -237,8 +256,8 @@ class CellList:
         the numbering runs).
     order : (N,) int array
         Particles sorted by cell (index order within a cell).
-    sorted_xb : (N, 4) float array
-        The packed particles in :attr:`order`.
+    sorted_xb : (4, N) float array
+        The columns of the packed particles, in :attr:`order`.
     dense : bool
         The cell table ``start`` has an entry per cell (else per occupied cell,
         found by binary search in ``cell_keys``).
@@ -282,7 +301,7 @@ class CellList:
             self.order = np.argsort(self.key, kind="stable").astype(itype)
             self.cell_keys, first = np.unique(self.key[self.order], return_index=True)
             self.start = np.r_[first, n].astype(itype)
-        self.sorted_xb = xb[self.order]
+        self.sorted_xb = np.ascontiguousarray(xb[self.order].T)
         slack = 8.0 * np.finfo(np.float64).eps * float(np.abs(x).max(initial=0.0) + 1e-300)
         self.column_offsets, self.column_reach = _columns(d, reach, size, cut, slack, strides)
 
@@ -338,9 +357,6 @@ class SearchPlan:
         :data:`LATTICE` or :data:`CELLS` (the fill source of the row passes).
     xb : (N, 4) float array
         The packed particles.
-    neighbours_xb : (N, 4) float array
-        The array the fill reads neighbours from (``where`` of :func:`fill_row`
-        indexes it).
     arrays : tuple
         The search's arrays, in the order :func:`fill_row` takes them.
     indptr, indices, self_positions : int arrays
@@ -351,10 +367,9 @@ class SearchPlan:
         ``xb`` carries the particle volumes (an assembly pass may fill the pattern).
     """
 
-    def __init__(self, method, source, targets, xb, neighbours_xb, arrays, cut_squared,
-                 counts):
+    def __init__(self, method, source, targets, xb, arrays, cut_squared, counts):
         self.method, self.source = method, source
-        self.xb, self.neighbours_xb, self.arrays = xb, neighbours_xb, arrays
+        self.xb, self.arrays = xb, arrays
         self.cut_squared = float(cut_squared)
         self.indptr, self.indices, self.self_positions = allocate_pattern(counts, len(xb))
         self.targets = np.asarray(targets, dtype=self.indices.dtype)
@@ -378,9 +393,8 @@ class SearchPlan:
 
     def fill_args(self) -> tuple:
         """The ``fill`` argument of the row passes, which then fill the pattern:
-        ``(source, arrays, neighbours_xb, cut_squared, indices, self_positions)``."""
-        return (self.source, self.arrays, self.neighbours_xb, self.cut_squared, self.indices,
-                self.self_positions)
+        ``(source, arrays, cut_squared, indices, self_positions)``."""
+        return (self.source, self.arrays, self.cut_squared, self.indices, self.self_positions)
 
     def fill(self, pairs: int = 1 << 16) -> None:
         """Write the pattern's columns and self positions (the fill pass, every core)."""
@@ -396,7 +410,7 @@ def _arrays(xb, cells=None, grid=None):
     search, or both)."""
     itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
     none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
-    out = [none_i, np.empty((0, 4)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
+    out = [none_i, np.empty((4, 0)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
            none_k, none_i, none_k, np.empty(0, dtype=np.bool_), np.array([True])]
     if cells is not None:
         out[:8] = (cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
@@ -410,7 +424,7 @@ def _arrays(xb, cells=None, grid=None):
 def no_fill(xb: np.ndarray, itype) -> tuple:
     """The ``fill`` argument of the row passes when the pattern is given (no search)."""
     none = np.zeros(1, dtype=itype)
-    return (STORED, _arrays(xb), xb, 0.0, none, none)
+    return (STORED, _arrays(xb), 0.0, none, none)
 
 
 def read_only(a: np.ndarray) -> np.ndarray:
@@ -444,14 +458,14 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
     """
     targets = np.asarray(targets, dtype=np.int64)
     if grid is not None:
-        method, source, nxb, arrays = "lattice", LATTICE, xb, _arrays(xb, grid=grid)
+        method, source, arrays = "lattice", LATTICE, _arrays(xb, grid=grid)
     else:
         cells = CellList(xb, dim, math.sqrt(cut_squared), spacing)
-        method, source, nxb, arrays = "cells", CELLS, cells.sorted_xb, _arrays(xb, cells=cells)
+        method, source, arrays = "cells", CELLS, _arrays(xb, cells=cells)
     counts = np.empty(len(targets), dtype=np.int64)
     run_rows(_count_rows, _row_bounds(len(targets)), source, targets, xb, arrays, cut_squared,
              counts)
-    return SearchPlan(method, source, targets, xb, nxb, arrays, cut_squared, counts)
+    return SearchPlan(method, source, targets, xb, arrays, cut_squared, counts)
 
 
 def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float):
