@@ -187,7 +187,7 @@ def test_condition_numbers_match_numpy(n):
 def test_solve_decides_as_the_exact_rule(exact):
     """The certified bound never changes a decision: usable iff condition <= max_condition."""
     rng = np.random.default_rng(9)
-    c, w, lu = np.empty((9, 9)), np.empty((9, 9)), np.empty((9, 9))
+    c, w, lu = np.empty((11, 9)), np.empty((9, 9)), np.empty((9, 9))
     piv = np.empty(9, dtype=np.int64)
     x = np.zeros((9, 1))
     for n in (3, 6, 9):

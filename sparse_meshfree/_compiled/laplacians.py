@@ -87,18 +87,15 @@ def least_squares(cnt, d, l, hoop_l, axis_f, radial, sep, r2, bv, f, cut2, mono,
     ``kappa_ij = 2 l^2 b_j (d_ij . grad_i W_ij) / max(|d_ij|^2, cut^2)``, ``p(d) =
     [d / l, d_c d_e / l^2]``, ``A_i = sum_j kappa p p^T``, ``t_i = [l m_i, 2 (I_k)]``
     (``hoop_l = l k / xi_1i``, ``axis_f`` the axis factor). ``basis`` and
-    ``kbasis`` are ``(>= n, >= cnt)`` scratch, ``moments`` ``(>= K,)``. Returns
-    ``(condition, ok)``; ``out`` (also scratch) holds the weights only where ok.
+    ``kbasis`` are ``(9, >= cnt)`` scratch whose rows beyond ``n`` stay zero,
+    ``coef`` ``(9, >= 1)`` likewise, ``moments`` ``(>= K,)``. Returns
+    ``(condition, ok)``; ``out`` holds the weights only where ok.
     """
     q = mono.shape[0]
     n = d + q
-    for p in range(cnt):
-        out[p] = 0.0
-    for e in range(d):
-        for p in range(cnt):
-            out[p] += (-sep[e, p]) * (f[p] * sep[e, p])
-    for p in range(cnt):
-        kappa[p] = (2.0 * l * l) * bv[p] * (out[p] / max(r2[p], cut2))
+    ll2 = 2.0 * l * l
+    for p in range(cnt):  # d_ij . grad_i W_ij = -F_ij |r_ij|^2
+        kappa[p] = ll2 * bv[p] * (-(f[p] * r2[p]) / max(r2[p], cut2))
     inv_l = 1.0 / l
     for e in range(d):
         for p in range(cnt):
@@ -121,15 +118,15 @@ def least_squares(cnt, d, l, hoop_l, axis_f, radial, sep, r2, bv, f, cut2, mono,
     _second_targets(mono, axis_f, rhs[d:], 0)
     cond, ok = solve_symmetric(a, n, rhs, coef, 1, max_condition, exact, c, wk)
     if ok:
-        for p in range(cnt):
-            out[p] = 0.0
-        for u in range(n):
-            cu = coef[u, 0]
-            for p in range(cnt):
-                out[p] += cu * basis[u, p]
+        # kappa_ij (p_ij . coef) / l^2 = kbasis_ij . coef / l^2, the nine terms in one pass
+        # (rows of kbasis and entries of coef beyond n are zero)
         inv_ll = 1.0 / (l * l)
+        c0, c1, c2, c3, c4 = coef[0, 0], coef[1, 0], coef[2, 0], coef[3, 0], coef[4, 0]
+        c5, c6, c7, c8 = coef[5, 0], coef[6, 0], coef[7, 0], coef[8, 0]
         for p in range(cnt):
-            out[p] = kappa[p] * out[p] * inv_ll
+            out[p] = (c0 * kbasis[0, p] + c1 * kbasis[1, p] + c2 * kbasis[2, p]
+                      + c3 * kbasis[3, p] + c4 * kbasis[4, p] + c5 * kbasis[5, p]
+                      + c6 * kbasis[6, p] + c7 * kbasis[7, p] + c8 * kbasis[8, p]) * inv_ll
     return cond, ok
 
 

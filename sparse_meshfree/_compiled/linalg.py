@@ -129,54 +129,72 @@ def general_condition(a, n, w):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cholesky(a, n, c):
-    """Lower Cholesky factor of ``a[:n, :n]`` into ``c``; False unless positive definite."""
+def _cholesky(a, n, c, inv, scale):
+    """Cholesky factor of the equilibrated ``S a S`` (``S = diag(scale)``, ``scale_i =
+    a_ii^-1/2``) into ``c``, the reciprocals of its diagonal into ``inv``; False unless
+    positive definite. Equilibration keeps the solve accurate where the moments of
+    different degrees differ in scale."""
     for j in range(n):
-        s = a[j, j]
+        if not a[j, j] > 0.0 or not math.isfinite(a[j, j]):
+            return False
+        scale[j] = 1.0 / math.sqrt(a[j, j])
+    for j in range(n):
+        s = a[j, j] * scale[j] * scale[j]
         for k in range(j):
             s -= c[j, k] * c[j, k]
         if not s > 0.0 or not math.isfinite(s):
             return False
         d = math.sqrt(s)
         c[j, j] = d
+        r = 1.0 / d
+        inv[j] = r
         for i in range(j + 1, n):
-            s = a[i, j]
+            s = a[i, j] * scale[i] * scale[j]
             for k in range(j):
                 s -= c[i, k] * c[j, k]
-            c[i, j] = s / d
+            c[i, j] = s * r
     return True
 
 
 @numba.njit(cache=True, nogil=True)
-def _cholesky_bound(a, n, c, y):
-    """``max(tr A, 1) tr A^-1`` (``tr A^-1 = |C^-1|_F^2``) from the Cholesky factor ``c``."""
+def _cholesky_bound(a, n, c, inv, scale, y):
+    """An upper bound of the condition number of ``a`` from the factor of ``S a S``.
+
+    ``lam_max(a) <= tr a`` and ``lam_min(a) >= lam_min(S a S) / max_i scale_i^2 >=
+    1 / (tr (S a S)^-1 max_i scale_i^2)``, with ``tr (S a S)^-1 = |C^-1|_F^2``.
+    """
     trace = 0.0
+    big = 0.0
     for i in range(n):
         trace += a[i, i]
+        big = max(big, scale[i] * scale[i])
     inv_trace = 0.0
     for k in range(n):
         for i in range(k, n):
             s = 1.0 if i == k else 0.0
             for m in range(k, i):
                 s -= c[i, m] * y[m]
-            y[i] = s / c[i, i]
+            y[i] = s * inv[i]
             inv_trace += y[i] * y[i]
-    return max(trace, 1.0) * inv_trace
+    return max(trace, 1.0) * inv_trace * big
 
 
 @numba.njit(cache=True, nogil=True)
-def _cholesky_solve(c, n, b, x, m):
+def _cholesky_solve(c, n, inv, scale, b, x, m):
+    """Solve ``a x = b`` for ``m`` right-hand sides: ``x = S (S a S)^-1 S b``."""
     for r in range(m):
         for i in range(n):
-            s = b[i, r]
+            s = b[i, r] * scale[i]
             for k in range(i):
                 s -= c[i, k] * x[k, r]
-            x[i, r] = s / c[i, i]
+            x[i, r] = s * inv[i]
         for i in range(n - 1, -1, -1):
             s = x[i, r]
             for k in range(i + 1, n):
                 s -= c[k, i] * x[k, r]
-            x[i, r] = s / c[i, i]
+            x[i, r] = s * inv[i]
+        for i in range(n):
+            x[i, r] *= scale[i]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -195,25 +213,31 @@ def solve_symmetric(a, n, b, x, m, max_condition, exact, c, w):
     max_condition : float
     exact : bool
         Compute the exact condition number even where the bound certifies the row.
-    c, w : (>= n, >= n) float arrays
-        Scratch (factor and Jacobi copy); ``w[0]`` also serves as a vector.
+    c : (>= n + 2, >= n) float array
+        Scratch: the factor, then the reciprocals of its diagonal and the
+        equilibration in rows ``n`` and ``n + 1``.
+    w : (>= n, >= n) float array
+        Scratch (the Jacobi copy); ``w[0]`` also serves as a vector.
 
     Returns
     -------
     condition : float
-        The condition number (NaN where the row was certified by the bound only).
+        The condition number of ``a`` (NaN where the row was certified by the bound only).
     ok : bool
     """
-    factored = _cholesky(a, n, c)
+    if c.shape[0] < n + 2:
+        raise ValueError("solve_symmetric needs a factor scratch of n + 2 rows")
+    inv, scale = c[n], c[n + 1]
+    factored = _cholesky(a, n, c, inv, scale)
     if factored and not exact:
-        if _cholesky_bound(a, n, c, w[0]) <= max_condition:
-            _cholesky_solve(c, n, b, x, m)
+        if _cholesky_bound(a, n, c, inv, scale, w[0]) <= max_condition:
+            _cholesky_solve(c, n, inv, scale, b, x, m)
             return np.nan, True
     cond = symmetric_condition(a, n, w)
     if not factored:  # not positive definite in floating point: singular in practice
         return (cond if cond > max_condition else np.inf), False
     if cond <= max_condition:
-        _cholesky_solve(c, n, b, x, m)
+        _cholesky_solve(c, n, inv, scale, b, x, m)
         return cond, True
     return cond, False
 

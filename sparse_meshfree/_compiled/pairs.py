@@ -7,8 +7,9 @@ writer of the row reads. Particles are read from one ``(N, 4)`` array
 ``[xi_1, xi_2, xi_3, b]`` (coordinates padded with zeros to three axes, so
 that a neighbour is one cache line and the loops have a fixed trip count;
 the padded axes add exact zeros). Loops run over the pairs innermost, and
-row sums are :func:`dot` products with four partial sums, so that they
-vectorise; their order depends only on the row, never on the thread.
+row sums are :func:`dot` products whose summation the compiler may reassociate
+into vector lanes: their order is fixed by the compiled code and the row's
+length, never by the thread.
 """
 
 from __future__ import annotations
@@ -38,38 +39,26 @@ def pack(points: np.ndarray, volumes: np.ndarray) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
 def dot(a, b, cnt):
-    """``sum_p a[p] b[p]`` over ``p < cnt`` with four partial sums (vectorises)."""
-    s0 = s1 = s2 = s3 = 0.0
-    p = 0
-    while p + 4 <= cnt:
-        s0 += a[p] * b[p]
-        s1 += a[p + 1] * b[p + 1]
-        s2 += a[p + 2] * b[p + 2]
-        s3 += a[p + 3] * b[p + 3]
-        p += 4
-    while p < cnt:
-        s0 += a[p] * b[p]
-        p += 1
-    return (s0 + s1) + (s2 + s3)
+    """``sum_p a[p] b[p]`` over ``p < cnt``, the summation reassociated into vector lanes.
+
+    The order of the partial sums is fixed by the compiled code and ``cnt`` alone, so the
+    result is the same on every thread; it may differ from a sequential sum by rounding.
+    """
+    s = 0.0
+    for p in range(cnt):
+        s += a[p] * b[p]
+    return s
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
 def total(a, cnt):
-    """``sum_p a[p]`` over ``p < cnt`` with four partial sums (as :func:`dot`)."""
-    s0 = s1 = s2 = s3 = 0.0
-    p = 0
-    while p + 4 <= cnt:
-        s0 += a[p]
-        s1 += a[p + 1]
-        s2 += a[p + 2]
-        s3 += a[p + 3]
-        p += 4
-    while p < cnt:
-        s0 += a[p]
-        p += 1
-    return (s0 + s1) + (s2 + s3)
+    """``sum_p a[p]`` over ``p < cnt`` (reassociated as :func:`dot`)."""
+    s = 0.0
+    for p in range(cnt):
+        s += a[p]
+    return s
 
 
 @numba.njit(cache=True, nogil=True)

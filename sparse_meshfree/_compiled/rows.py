@@ -168,8 +168,9 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     vals, lap, tmp, kappa = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
     rj = np.empty(maxc)
     grads, gt = np.empty((d, maxc)), np.empty((d, maxc))
-    basis, kbasis = np.empty((_N, maxc)), np.empty((_N, maxc))
-    a, c, wk, lu = np.empty((_N, _N)), np.empty((_N, _N)), np.empty((_N, _N)), np.empty((_N, _N))
+    basis, kbasis = np.zeros((_N, maxc)), np.zeros((_N, maxc))
+    a, c, wk, lu = np.empty((_N, _N)), np.empty((_N + 2, _N)), np.empty((_N, _N)), \
+        np.empty((_N, _N))
     rhs, coef = np.zeros((_N, d)), np.zeros((_N, d))
     moments = np.empty(first.shape[0])
     piv = np.empty(_N, dtype=np.int64)
