@@ -1,0 +1,15 @@
+"""Scale-out: the operators of a particle set spread over MPI ranks, on PETSc.
+
+Run under ``mpiexec -n P``; every rank passes its own particles to
+:class:`DistributedOperators`, which repartitions them in space (recursive
+coordinate bisection), exchanges a halo, assembles each rank's rows with the
+serial :class:`~sparse_meshfree.operators.Operators` and returns PETSc MPIAIJ
+matrices. Needs mpi4py and petsc4py, which are not dependencies of the package
+(``bash tools/mpi.sh setup``; see ``docs/scale-out.md``): importing this
+package works without them, constructing anything does not.
+"""
+
+from ._imports import missing
+from .operators import DistributedOperators
+
+__all__ = ["DistributedOperators", "missing"]

@@ -1,0 +1,147 @@
+"""Rank-local CSR blocks to PETSc MPIAIJ matrices, and back to the serial numbering.
+
+A rank's block of an operator is the ``csr_array`` its local
+:class:`~sparse_meshfree.operators.Operators` returns: rows its own targets,
+component-major (row ``a m + i``), columns its local particles (own and halo),
+component-major (column ``b n + j``). PETSc wants the rank's rows in global
+numbering, here interleaved by component: global row ``c t + a`` for target
+number ``t`` and component ``a`` of ``c``, global column ``e p + b`` for column
+number ``p`` and component ``b`` of ``e``. :class:`BlockPattern` holds that
+renumbering for one local pattern and fills any number of matrices of it:
+preallocated exactly (``d_nnz``/``o_nnz`` counted from the pattern), so PETSc
+allocates once and never mallocs during assembly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._imports import petsc
+
+__all__ = ["BlockPattern", "Layout"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How an operator's rows and columns are numbered.
+
+    Attributes
+    ----------
+    row_components : int
+        ``c``: values per target in the rows (1, or d for the gradient, 1/3 for the curl).
+    col_components : int
+        ``e``: values per column entity (1, or d for divergence and curl).
+    columns : str
+        ``"particles"`` (every particle, ghosts included) or ``"targets"``
+        (the unknowns of a reduced system).
+    """
+
+    row_components: int = 1
+    col_components: int = 1
+    columns: str = "particles"
+
+
+class BlockPattern:
+    """One rank's rows of an operator, renumbered for PETSc, for a fixed local pattern.
+
+    Parameters
+    ----------
+    indptr : (c*m + 1,) int array
+    indices : (nnz,) int array
+        The local CSR structure (rows ``a m + i``, columns ``b n_local + j``).
+    layout : Layout
+    column_numbers : (n_local,) int array
+        Global number of each local column entity (particle or target number).
+    row_range : (int, int)
+        This rank's targets ``[t0, t1)`` in the global row numbering.
+    column_range : (int, int)
+        This rank's own column entities ``[p0, p1)``.
+    shape : (int, int)
+        Global ``(M, n_columns)`` before components.
+    comm : petsc4py.PETSc.Comm
+    """
+
+    def __init__(self, indptr, indices, layout: Layout, column_numbers, row_range, column_range,
+                 shape, comm):
+        PETSc = petsc()
+        self.layout, self.comm = layout, comm
+        c, e = layout.row_components, layout.col_components
+        t0, t1 = row_range
+        p0, p1 = column_range
+        m = t1 - t0
+        n_local = len(column_numbers)
+        indptr = np.asarray(indptr, dtype=np.int64)
+        if len(indptr) != c * m + 1:
+            raise ValueError(f"local block has {len(indptr) - 1} rows, expected {c * m}")
+        # interleave the row components: new row i c + a is old row a m + i
+        old = (np.arange(c)[None, :] * m + np.arange(m)[:, None]).ravel()
+        counts = np.diff(indptr)[old]
+        self.indptr = np.zeros(c * m + 1, dtype=PETSc.IntType)
+        np.cumsum(counts, out=self.indptr[1:])
+        nnz = int(self.indptr[-1])
+        # position in the local data of each PETSc entry (row ranges moved as blocks)
+        self.source = np.arange(nnz, dtype=np.int64) + np.repeat(
+            indptr[old] - self.indptr[:-1], counts)
+        cols = np.asarray(indices, dtype=np.int64)[self.source]
+        block, j = np.divmod(cols, n_local) if e > 1 else (0, cols)
+        numbers = np.asarray(column_numbers, dtype=np.int64)[j]
+        if nnz and numbers.min() < 0:
+            raise ValueError("a column of the local block has no global number (a halo "
+                             "particle that is not a target in a targets-column layout)")
+        global_cols = e * numbers + block
+        self.indices = global_cols.astype(PETSc.IntType)
+        in_diag = (global_cols >= e * p0) & (global_cols < e * p1)
+        cum = np.concatenate([[0], np.cumsum(in_diag)])
+        self.d_nnz = (cum[self.indptr[1:]] - cum[self.indptr[:-1]]).astype(PETSc.IntType)
+        self.o_nnz = (counts - self.d_nnz).astype(PETSc.IntType)
+        self.sizes = ((c * m, c * shape[0]), (e * (p1 - p0), e * shape[1]))
+
+    @property
+    def nnz(self) -> int:
+        """Entries of this rank's rows."""
+        return int(self.indptr[-1])
+
+    def create(self, data: np.ndarray):
+        """A new assembled MPIAIJ matrix with the local entries ``data`` (collective).
+
+        Parameters
+        ----------
+        data : (nnz,) float array
+            Entries in the local CSR order.
+
+        Returns
+        -------
+        petsc4py.PETSc.Mat
+            Preallocated exactly; ``getInfo()["mallocs"] == 0``.
+        """
+        PETSc = petsc()
+        mat = PETSc.Mat().create(comm=self.comm)
+        mat.setSizes(self.sizes)
+        mat.setBlockSizes(self.layout.row_components, self.layout.col_components)
+        mat.setType(PETSc.Mat.Type.AIJ)
+        mat.setPreallocationNNZ((self.d_nnz, self.o_nnz))
+        mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+        mat.setAttr("sparse_meshfree.layout", self.layout)
+        return self.fill(mat, data)
+
+    def fill(self, mat, data: np.ndarray):
+        """Overwrite the entries of a matrix made by :meth:`create` (same pattern; collective).
+
+        Parameters
+        ----------
+        mat : petsc4py.PETSc.Mat
+        data : (nnz,) float array
+            Entries in the local CSR order.
+
+        Returns
+        -------
+        petsc4py.PETSc.Mat
+            ``mat``.
+        """
+        PETSc = petsc()
+        values = np.ascontiguousarray(np.asarray(data, dtype=PETSc.ScalarType)[self.source])
+        mat.setValuesCSR(self.indptr, self.indices, values, addv=PETSc.InsertMode.INSERT_VALUES)
+        mat.assemble()
+        return mat
