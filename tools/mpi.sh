@@ -43,6 +43,8 @@ environment() {
     export NUMBA_NUM_THREADS=1 SPARSE_MESHFREE_THREADS=1
     # shared-memory transport only: no network interfaces are probed
     export OMPI_MCA_btl="self,vader" OMPI_MCA_btl_vader_single_copy_mechanism=none
+    # ranks waiting in MPI yield the core (more ranks than cores: --oversubscribe)
+    export OMPI_MCA_mpi_yield_when_idle=1
     export PATH="$VENV/bin:$PATH"
 }
 
@@ -87,11 +89,26 @@ run_tests() {
     local n
     for n in "${RANKS[@]}"; do
         echo "== tests/distributed on $n rank(s)"
-        # every rank runs the same tests (rank 0 reports, tests/distributed/conftest.py);
-        # a rank that fails makes mpiexec fail; a hang is cut after 15 minutes
-        timeout 900 mpiexec --oversubscribe -n "$n" \
-            python -m pytest -q -p no:cacheprovider tests/distributed "$@"
+        # every rank runs the same tests; rank 0 reports, the others only their failures
+        # (tests/distributed/conftest.py); a hang is cut after 15 minutes
+        timeout 900 mpiexec --oversubscribe -n "$n" bash "$ROOT/tools/mpi.sh" _rank_pytest \
+            -q -p no:cacheprovider tests/distributed "$@"
     done
+}
+
+rank_pytest() {
+    local rank="${OMPI_COMM_WORLD_RANK:-0}" log status=0
+    if [ "$rank" -eq 0 ]; then
+        exec python -m pytest "$@"
+    fi
+    log="$(mktemp)"
+    python -m pytest "$@" >"$log" 2>&1 || status=$?
+    if [ "$status" -ne 0 ]; then
+        echo "== rank $rank failed (exit $status):"
+        tail -n 60 "$log"
+    fi
+    rm -f "$log"
+    return "$status"
 }
 
 cmd="${1:-}"
@@ -99,6 +116,7 @@ cmd="${1:-}"
 case "$cmd" in
     setup) setup ;;
     test) run_tests "$@" ;;
+    _rank_pytest) rank_pytest "$@" ;;
     exec) need_venv; environment; cd "$ROOT"; exec mpiexec --oversubscribe "$@" ;;
     run) need_venv; environment; exec "$@" ;;
     env) environment
