@@ -125,9 +125,11 @@ def bisection_owners(comm, points: np.ndarray, weights: np.ndarray,
         # the weights to balance (counts where a group has no weight)
         w = weights[by_group]
         totals = np.zeros(ng)
-        comm.Allreduce(np.bincount(gsorted, w, minlength=ng), totals, op=MPI.SUM)
+        comm.Allreduce(np.bincount(gsorted, w, minlength=ng).astype(np.float64), totals,
+                       op=MPI.SUM)
         w = np.where(totals[gsorted] > 0, w, 1.0)
-        comm.Allreduce(np.bincount(gsorted, w, minlength=ng), totals, op=MPI.SUM)
+        comm.Allreduce(np.bincount(gsorted, w, minlength=ng).astype(np.float64), totals,
+                       op=MPI.SUM)
         k = groups[:, 1] - groups[:, 0]
         target = totals * (k // 2) / k
         # local particles sorted by (group, key, serial); prefix sums of their weights

@@ -20,7 +20,7 @@ class Case:
     targets: np.ndarray
 
 def pieces(n: int, size: int, seed: int, *, empty_rank: int | None = None) -> list[np.ndarray]:
-    """A random split of ``range(n)`` into ``size`` pieces of random sizes (the same on every rank)."""
+    """A random split of ``range(n)`` into ``size`` pieces of random sizes (alike on all ranks)."""
     rng = np.random.default_rng(seed)
     perm = rng.permutation(n)
     cuts = np.sort(rng.integers(0, n + 1, size - 1))

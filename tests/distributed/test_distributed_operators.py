@@ -12,9 +12,9 @@ from sparse_meshfree.distributed import missing
 if missing():
     pytest.skip(missing(), allow_module_level=True)
 
-from _mpi_helpers import Case, compare_csr, pieces, verdict  # noqa: E402
+from _mpi_helpers import Case, compare_csr, pieces, verdict
 
-from sparse_meshfree.distributed import DistributedOperators  # noqa: E402
+from sparse_meshfree.distributed import DistributedOperators
 
 OPERATORS = ("interpolation", "gradient", "curl", "divergence", "laplacian", "dissipation")
 
