@@ -36,11 +36,11 @@ import time
 import numpy as np
 from scipy import sparse
 
-from .._validation import as_float_array, positive_scalar
-from ..assembly import OPERATOR_NAMES, curl_components
 from ..coordinates import get_coordinate_system
 from ..kernels import get_kernel
 from ..operators import Operators
+from ..registry import get_operator
+from ..validation import as_float_array, positive_scalar
 from ._imports import mpi, petsc
 from .exchange import Halo, alltoall, gather_records
 from .matrices import BlockPattern, Layout
@@ -451,10 +451,8 @@ class DistributedOperators:
 
     # -- assembly ---------------------------------------------------------------
     def _layout(self, name: str) -> Layout:
-        d = self.dim
-        rows = {"gradient": d, "curl": curl_components(d) if name == "curl" else 1}
-        cols = {"curl": d, "divergence": d}
-        return Layout(rows.get(name, 1), cols.get(name, 1), "particles")
+        rows, cols, _ = get_operator(name).blocks(self.dim)
+        return Layout(rows, cols, "particles")
 
     def _block_pattern(self, layout: Layout, local: sparse.csr_array | None) -> BlockPattern:
         if layout not in self._patterns:
@@ -484,12 +482,10 @@ class DistributedOperators:
             Cached: a second call returns the same matrices (do not change them in
             place; ``mat.copy()`` first).
         """
-        for name in names:
-            if not isinstance(name, str) or name not in OPERATOR_NAMES:
-                raise ValueError(f"unknown operator {name!r}; choose from {list(OPERATOR_NAMES)}")
-            if name == "curl":
-                curl_components(self.dim)
-        keys = ["laplacian" if n == "dissipation" else n for n in names]
+        specs = [get_operator(name) for name in names]
+        for spec in specs:
+            spec.check_dim(self.dim)
+        keys = [spec.piece or spec.name for spec in specs]
         wanted = [k for k in dict.fromkeys(keys) if k not in self._mats]
         if wanted:
             t0 = time.perf_counter()

@@ -143,12 +143,13 @@ def _particles(scene: Scene, h: float) -> Particles:
             raise SceneError(f"discretisation.h: {exc}") from None
     path = scene.resolve(src["file"])
     with _open_npz(path, "particles.file") as z:
-        missing = [k for k in ("points", "volumes") if k not in z]
+        missing = [k for k in ("points", "volumes") if k not in z.files]
         if missing:
             raise SceneError(f"particles.file: {path} has no array {missing[0]!r} "
                              f"(needs points, volumes, optional interior)")
         points, volumes = (_npz_array(z, k, path, "particles.file") for k in ("points", "volumes"))
-        interior = _npz_array(z, "interior", path, "particles.file") if "interior" in z else None
+        interior = _npz_array(z, "interior", path, "particles.file") if "interior" in z.files \
+            else None
     if interior is not None:
         if interior.dtype != bool and not np.isin(interior, (0, 1)).all():
             raise SceneError(f"particles.file: 'interior' in {path} must be booleans (or 0/1), "
@@ -201,7 +202,8 @@ def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
         return np.stack([ns.evaluate(e, f"{where}[{c}]") for c, e in enumerate(spec)], axis=1)
     path = scene.resolve(spec["file"])
     with _open_npz(path, f"{where}.file") as z:
-        if spec["key"] not in z:
+        # z.files, not z: numpy < 1.25 answers "key in z" by loading the array
+        if spec["key"] not in z.files:
             raise SceneError(f"{where}.key: {spec['key']!r} is not in {path}; "
                              f"allowed: {', '.join(z.files)}")
         a = _npz_array(z, spec["key"], path, where)
