@@ -22,14 +22,16 @@ import sparse_meshfree as sm
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "sparse_meshfree"
 
-#: Each layer and the layers it may import (core <- solvers <- paper, scenes <- cli, bench).
+#: Each layer and the layers it may import (core <- solvers <- distributed, paper, scenes <-
+#: cli, bench; scenes run distributed under mpiexec).
 ALLOWED = {
     "core": {"core"},
     "solvers": {"core", "solvers"},
+    "distributed": {"core", "solvers", "distributed"},
     "paper": {"core", "solvers", "paper"},
-    "scenes": {"core", "solvers", "scenes"},
-    "cli": {"core", "solvers", "paper", "scenes", "cli", "bench"},
-    "bench": {"core", "solvers", "paper", "scenes", "bench"},
+    "scenes": {"core", "solvers", "distributed", "scenes"},
+    "cli": {"core", "solvers", "distributed", "paper", "scenes", "cli", "bench"},
+    "bench": {"core", "solvers", "distributed", "paper", "scenes", "bench"},
 }
 FACE = {"sparse_meshfree", "sparse_meshfree._moved", "sparse_meshfree.__main__"}
 
@@ -124,7 +126,7 @@ def test_private_names_stay_in_their_layer():
     assert not bad, "\n".join(sorted(set(bad)))
 
 
-@pytest.mark.parametrize("name", ["solvers", "paper", "scenes", "cli", "bench"])
+@pytest.mark.parametrize("name", ["solvers", "distributed", "paper", "scenes", "cli", "bench"])
 def test_layers_are_packages(name):
     module = importlib.import_module(f"sparse_meshfree.{name}")
     assert hasattr(module, "__path__") and module.__doc__

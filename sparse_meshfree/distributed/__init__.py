@@ -9,7 +9,7 @@ matrices. Needs mpi4py and petsc4py, which are not dependencies of the package
 package works without them, constructing anything does not.
 """
 
-from ._imports import missing
+from ..solvers.petsc import missing
 from .operators import DistributedOperators
 
 __all__ = ["DistributedOperators", "missing"]

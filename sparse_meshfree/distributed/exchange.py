@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._imports import mpi
+from ..solvers.petsc import mpi_module as mpi
 
 __all__ = ["Halo", "alltoall", "gather_records"]
 

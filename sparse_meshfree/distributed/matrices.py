@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._imports import petsc
+from ..solvers.petsc import petsc_module as petsc
 
 __all__ = ["BlockPattern", "Layout"]
 

@@ -40,8 +40,9 @@ from ..coordinates import get_coordinate_system
 from ..kernels import get_kernel
 from ..operators import Operators
 from ..registry import get_operator
+from ..solvers.petsc import mpi_module as mpi
+from ..solvers.petsc import petsc_module as petsc
 from ..validation import as_float_array, positive_scalar
-from ._imports import mpi, petsc
 from .exchange import Halo, alltoall, gather_records
 from .matrices import BlockPattern, Layout
 from .partition import bisection_owners

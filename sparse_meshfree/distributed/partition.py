@@ -90,7 +90,7 @@ def bisection_owners(comm, points: np.ndarray, weights: np.ndarray,
         gives its first ``k // 2`` ranks the smallest prefix of the order
         ``(coordinate, serial)`` whose weight reaches ``W (k // 2) / k``.
     """
-    from ._imports import mpi
+    from ..solvers.petsc import mpi_module as mpi
     MPI = mpi()
     n, d = points.shape
     weights = np.asarray(weights, dtype=np.float64)

@@ -8,7 +8,9 @@
 * :mod:`~sparse_meshfree.solvers.properties`: what a solver needs to know about a
   matrix (symmetry, signs, dominance);
 * backends: :mod:`~sparse_meshfree.solvers.amg` (pyamg, the default),
-  :mod:`~sparse_meshfree.solvers.direct` (SuperLU);
+  :mod:`~sparse_meshfree.solvers.direct` (SuperLU),
+  :mod:`~sparse_meshfree.solvers.petsc` (PETSc KSP with GAMG or hypre; petsc4py is
+  imported only when it is used);
 * :func:`solve`: one call from ``A, b`` to ``x, report``.
 
 This layer imports the core only; nothing in the core imports it.
@@ -28,6 +30,7 @@ from .base import (
 from .blackbox import solve
 from .boundary import BoundaryConditions, ColumnMap, mirror_images
 from .direct import DirectSolver, direct_solve
+from .petsc import PETScSolver
 from .properties import SYMMETRY_TOL, ZERO_ROW_SUM, MatrixProperties, matrix_properties
 
 __all__ = [
@@ -43,6 +46,7 @@ __all__ = [
     "ConvergenceWarning",
     "DirectSolver",
     "MatrixProperties",
+    "PETScSolver",
     "SolveReport",
     "Solver",
     "backend_names",

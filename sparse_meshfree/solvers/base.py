@@ -6,13 +6,17 @@ solution and a :class:`SolveReport`; a solve changes nothing in the solver,
 so one set-up serves any number of right-hand sides. Backends are found by
 name through :func:`make_solver`:
 
-========== ===============================================================
-``auto``   pyamg smoothed aggregation, CG or flexible GMRES chosen from the
-           matrix (:class:`~sparse_meshfree.solvers.amg.AMGSolver`)
-``cg``     pyamg smoothed aggregation + conjugate gradients
-``gmres``  pyamg nonsymmetric smoothed aggregation + flexible GMRES
-``direct`` SuperLU (:class:`~sparse_meshfree.solvers.direct.DirectSolver`)
-========== ===============================================================
+=============== ==========================================================
+``auto``        pyamg smoothed aggregation, CG or flexible GMRES chosen from
+                the matrix (:class:`~sparse_meshfree.solvers.amg.AMGSolver`)
+``cg``          pyamg smoothed aggregation + conjugate gradients
+``gmres``       pyamg nonsymmetric smoothed aggregation + flexible GMRES
+``direct``      SuperLU (:class:`~sparse_meshfree.solvers.direct.DirectSolver`)
+``petsc``       PETSc KSP: CG + GAMG or GMRES + GAMG chosen from the matrix
+                (:class:`~sparse_meshfree.solvers.petsc.PETScSolver`; needs
+                petsc4py, and takes distributed ``PETSc.Mat`` matrices too)
+``petsc-hypre`` the same with hypre BoomerAMG
+=============== ==========================================================
 
 A new backend is one module defining a class with this protocol, and one
 entry in :data:`BACKENDS` (or a :func:`register_backend` call).
@@ -181,6 +185,8 @@ BACKENDS: dict[str, tuple[str, str, dict]] = {
     "cg": ("amg", "AMGSolver", {"method": "cg"}),
     "gmres": ("amg", "AMGSolver", {"method": "gmres"}),
     "direct": ("direct", "DirectSolver", {}),
+    "petsc": ("petsc", "PETScSolver", {"preconditioner": "gamg"}),
+    "petsc-hypre": ("petsc", "PETScSolver", {"preconditioner": "hypre"}),
 }
 
 _REGISTERED: dict = {}
