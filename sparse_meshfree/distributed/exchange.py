@@ -14,7 +14,7 @@ import numpy as np
 
 from ..solvers.petsc import mpi_module as mpi
 
-__all__ = ["Halo", "alltoall", "gather_records"]
+__all__ = ["Halo", "alltoall", "collective", "gather_records"]
 
 
 def _displacements(counts: np.ndarray) -> np.ndarray:
@@ -157,3 +157,29 @@ def gather_records(comm, records: np.ndarray, root: int = 0) -> np.ndarray | Non
         if comm.rank == root else None
     comm.Gatherv(records.view(np.uint8), recv, root=root)
     return out
+
+
+def collective(comm, what: str, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` on every rank; if it raised on any rank, raise on all.
+
+    A ``ValueError`` or ``TypeError`` on one rank (a bad argument, a boundary rule
+    that claims nothing) would otherwise leave the other ranks waiting in their
+    next collective call. The failing rank re-raises its own exception; the others
+    raise ``ValueError`` naming the first failing rank and its message.
+
+    Returns
+    -------
+    What ``fn`` returned on this rank.
+    """
+    try:
+        result, error = fn(*args, **kwargs), None
+    except (ValueError, TypeError) as exc:
+        result, error = None, exc
+    failed = comm.allgather(None if error is None else f"{type(error).__name__}: {error}")
+    bad = [(rank, msg) for rank, msg in enumerate(failed) if msg is not None]
+    if bad:
+        if error is not None:
+            raise error
+        rank, msg = bad[0]
+        raise ValueError(f"{what} failed on rank {rank}: {msg}")
+    return result

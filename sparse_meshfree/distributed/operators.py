@@ -43,7 +43,7 @@ from ..registry import get_operator
 from ..solvers.petsc import mpi_module as mpi
 from ..solvers.petsc import petsc_module as petsc
 from ..validation import as_float_array, positive_scalar
-from .exchange import Halo, alltoall, gather_records
+from .exchange import Halo, alltoall, collective, gather_records
 from .matrices import BlockPattern, Layout
 from .partition import bisection_owners
 
@@ -56,22 +56,6 @@ def _record_dtype(d: int) -> np.dtype:
     """A particle on the move: coordinates, volume, serial index and serial row (-1: none)."""
     return np.dtype([("x", np.float64, (d,)), ("b", np.float64), ("id", np.int64),
                      ("row", np.int64), ("p", np.int64), ("t", np.int64)])
-
-
-def _collective(comm, what: str, fn, *args, **kwargs):
-    """Run ``fn`` on every rank; if it raised on any, raise on all (no rank is left waiting)."""
-    try:
-        result, error = fn(*args, **kwargs), None
-    except (ValueError, TypeError) as exc:
-        result, error = None, exc
-    failed = comm.allgather(None if error is None else f"{type(error).__name__}: {error}")
-    bad = [(rank, msg) for rank, msg in enumerate(failed) if msg is not None]
-    if bad:
-        if error is not None:
-            raise error
-        rank, msg = bad[0]
-        raise ValueError(f"{what} failed on rank {rank}: {msg}")
-    return result
 
 
 def _nothing(*args, **kwargs):
@@ -182,7 +166,7 @@ class DistributedOperators:
         self.petsc_comm = PETSc.Comm(comm)
         self.timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        pts, vol, tg = _collective(comm, "checking the arguments", self._check_input, points,
+        pts, vol, tg = collective(comm, "checking the arguments", self._check_input, points,
                                    volumes, h, delta, coords, kernel, targets)
         self.h, self.delta = float(h), float(delta)
         self.coords_name = get_coordinate_system(coords).name
@@ -225,7 +209,7 @@ class DistributedOperators:
         self._local_records = local
         self._local_targets = np.searchsorted(local["id"], owned["id"][target_order])
         # this rank's rows: the serial assembler on its own and halo particles
-        self.local: Operators | None = _collective(
+        self.local: Operators | None = collective(
             comm, "building the local operators", Operators if len(target_order) else _nothing,
             local["x"], local["b"], h=self.h, delta=self.delta, coords=coords, kernel=kernel,
             correction=correction, targets=self._local_targets, search=search)
@@ -483,18 +467,10 @@ class DistributedOperators:
             Cached: a second call returns the same matrices (do not change them in
             place; ``mat.copy()`` first).
         """
-        specs = [get_operator(name) for name in names]
-        for spec in specs:
-            spec.check_dim(self.dim)
-        keys = [spec.piece or spec.name for spec in specs]
+        keys = self._keys(names)
         wanted = [k for k in dict.fromkeys(keys) if k not in self._mats]
         if wanted:
-            t0 = time.perf_counter()
-            built = _collective(self.comm, "assembling " + ", ".join(wanted),
-                                _nothing if self.local is None else self.local.assemble,
-                                *wanted) or {}
-            self.timings["assemble"] = self.timings.get("assemble", 0.0) + \
-                time.perf_counter() - t0
+            built = self._assemble_local(wanted)
             t0 = time.perf_counter()
             for key in wanted:
                 local = built.get(key)
@@ -502,6 +478,22 @@ class DistributedOperators:
                 self._mats[key] = block.create(np.zeros(0) if local is None else local.data)
             self.timings["petsc"] = self.timings.get("petsc", 0.0) + time.perf_counter() - t0
         return {name: self._mats[key] for name, key in zip(names, keys, strict=True)}
+
+    def _keys(self, names) -> list[str]:
+        """The matrix each name is assembled as (the dissipation: the Laplacian)."""
+        specs = [get_operator(name) for name in names]
+        for spec in specs:
+            spec.check_dim(self.dim)
+        return [spec.piece or spec.name for spec in specs]
+
+    def _assemble_local(self, keys) -> dict:
+        """The local Operators' matrices ``keys`` (one pass; collective error handling)."""
+        t0 = time.perf_counter()
+        built = collective(self.comm, "assembling " + ", ".join(keys),
+                           _nothing if self.local is None else self.local.assemble,
+                           *keys) or {}
+        self.timings["assemble"] = self.timings.get("assemble", 0.0) + time.perf_counter() - t0
+        return built
 
     def interpolation(self):
         """Eq. 4 as a PETSc matrix.
@@ -572,17 +564,9 @@ class DistributedOperators:
         -------
         (M, N) petsc4py.PETSc.Mat
         """
-        self.assemble("dissipation")
-        if np.ndim(lam) == 0 and not isinstance(lam, (str, bytes)) and lam is not None \
-                and not isinstance(lam, petsc().Vec):
-            lam = np.full(self.n_owned, float(lam))
-        lam = self._owned_array(lam, self.n_owned, "lam")
-        lam_local = self.halo.update(lam)
-        local = _collective(self.comm, "the dissipation",
-                            _nothing if self.local is None else self.local.dissipation,
-                            lam_local)
+        local = self.local_block("dissipation", lam=lam)
         data = np.zeros(0) if local is None else local.data
-        block = self._patterns[self._layout("laplacian")]
+        block = self._block_pattern(self._layout("laplacian"), local)  # the Laplacian's
         if out is not None:
             if out.getAttr("sparse_meshfree.dissipation") != id(self):
                 raise ValueError("out must be a matrix returned by this object's dissipation()")
@@ -590,6 +574,55 @@ class DistributedOperators:
         mat = block.create(data)
         mat.setAttr("sparse_meshfree.dissipation", id(self))
         return mat
+
+    def local_block(self, name: str, *, lam=None) -> sparse.csr_array | None:
+        """This rank's rows of operator ``name`` as the local ``Operators`` returns them.
+
+        Collective (the dissipation updates the halo of ``lam``). Rows are the owned
+        targets (component-major), columns the local particles (own and halo, in
+        serial order); None on a rank without targets.
+
+        Parameters
+        ----------
+        name : str
+        lam : float, (n_owned,) float array or petsc4py.PETSc.Vec, optional
+            The dissipation's lambda at the owned particles.
+
+        Returns
+        -------
+        csr_array or None
+        """
+        key = self._keys([name])[0]
+        block = self._assemble_local([key]).get(key)
+        if name != "dissipation":
+            return block
+        if lam is None:
+            raise ValueError("the dissipation needs lam")
+        if np.ndim(lam) == 0 and not isinstance(lam, (str, bytes, petsc().Vec)):
+            lam = np.full(self.n_owned, float(lam))
+        lam_local = self.halo.update(self._owned_array(lam, self.n_owned, "lam"))
+        return collective(self.comm, "the dissipation",
+                          _nothing if self.local is None else self.local.dissipation,
+                          lam_local)
+
+    def column_map(self, rules):
+        """Boundary conditions: ``rules`` applied to every rank's columns (collective).
+
+        Parameters
+        ----------
+        rules : callable
+            ``rules(bc)`` adds rules to a
+            :class:`~sparse_meshfree.solvers.boundary.BoundaryConditions` and returns
+            it, e.g. ``lambda bc: bc.symmetry_axis().dirichlet(0.0)``; values are
+            numbers or callables of points. The targets are the unknowns.
+
+        Returns
+        -------
+        DistributedColumnMap
+            ``reduce(name, rhs, lam=None, scale=1.0)`` gives the PETSc system.
+        """
+        from .boundary import DistributedColumnMap
+        return DistributedColumnMap(self, rules)
 
     # -- back to the serial numbering ---------------------------------------------
     def _serial_columns(self, layout: Layout, numbers: np.ndarray) -> np.ndarray:

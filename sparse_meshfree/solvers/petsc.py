@@ -105,7 +105,7 @@ class PETScSolver:
     matrix : (M, M) sparse matrix or petsc4py.PETSc.Mat
         A scipy matrix is solved in this process (``PETSc.COMM_SELF``); a PETSc
         matrix on its own communicator (any number of ranks).
-    method : {"auto", "cg", "gmres"}, optional
+    krylov : {"auto", "cg", "gmres"}, optional
         ``"auto"``: CG for a symmetric matrix with a one-signed diagonal, GMRES
         otherwise.
     preconditioner : {"gamg", "hypre", "jacobi"}, optional
@@ -133,10 +133,11 @@ class PETScSolver:
         report.method, report.converged          # ('cg+hypre', True)
     """
 
-    def __init__(self, matrix, *, method: str = "auto", preconditioner: str = "gamg",
+    def __init__(self, matrix, *, krylov: str = "auto", preconditioner: str = "gamg",
                  options: dict | None = None):
-        if not isinstance(method, str) or method not in ("auto", "cg", "gmres"):
-            raise ValueError(f"method must be 'auto', 'cg' or 'gmres', got {method!r}")
+        if not isinstance(krylov, str) or krylov not in ("auto", "cg", "gmres"):
+            raise ValueError(f"krylov must be 'auto', 'cg' or 'gmres', got {krylov!r}")
+        method = krylov
         if preconditioner not in PRECONDITIONERS:
             raise ValueError(f"preconditioner must be one of {list(PRECONDITIONERS)}, got "
                              f"{preconditioner!r}")
@@ -162,7 +163,7 @@ class PETScSolver:
         if method == "auto":
             method = "cg" if symmetric and sign != 0 else "gmres"
         if method == "cg" and sign == 0:
-            raise ValueError("method='cg' needs a diagonal of one sign (a definite matrix)")
+            raise ValueError("krylov='cg' needs a diagonal of one sign (a definite matrix)")
         self.method, self.preconditioner = method, preconditioner
         self._sign = -1.0 if sign < 0 else 1.0
         if self._sign < 0:
