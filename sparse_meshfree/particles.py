@@ -124,7 +124,8 @@ def _per_axis(name: str, value, d: int) -> np.ndarray:
     return a
 
 
-def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian") -> Particles:
+def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian",
+            part=None) -> Particles:
     """Cell-centred lattice of the paper: ``x_i = lower + (i + 1/2) h`` on each axis.
 
     Parameters
@@ -140,12 +141,16 @@ def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian"
         layers give every in-domain particle a full support.
     coords : str, optional
         Coordinate system of the points.
+    part : (int, int), optional
+        ``(k, count)``: only the ``k``-th of ``count`` contiguous, nearly equal
+        ranges of the points (``numpy.array_split`` of the order below), e.g. one
+        MPI rank's share, so that no process builds the whole lattice.
 
     Returns
     -------
     Particles
-        N = prod(n_a + 2 * ghost_layers) points, ordered C-style with the first
-        axis slowest.
+        N = prod(n_a + 2 * ghost_layers) points (or the part's), ordered C-style
+        with the first axis slowest.
 
     Examples
     --------
@@ -154,6 +159,8 @@ def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian"
     [-0.125, 0.125, 0.375, 0.625, 0.875, 1.125]
     >>> p.interior.tolist()
     [False, True, True, True, True, False]
+    >>> lattice([0.0], [1.0], 0.25, ghost_layers=1, part=(1, 2)).points[:, 0].tolist()
+    [0.625, 0.875, 1.125]
     """
     lo = _as_corner("lower", lower)
     d = lo.size
@@ -167,6 +174,16 @@ def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian"
     with np.errstate(over="ignore"):
         cells = (hi - lo) / h
     total = math.prod(float(c) + 2 * g for c in cells)
+    first, stop = 0, None
+    if part is not None:
+        k, count = (nonnegative_int("part", v) for v in part)
+        if count < 1 or k >= count:
+            raise ValueError(f"part must be (k, count) with 0 <= k < count, got {part!r}")
+        if total <= MAX_LATTICE_POINTS:
+            base, extra = divmod(int(total), count)
+            first = k * base + min(k, extra)
+            stop = first + base + (k < extra)
+            total = float(stop - first)
     need = 3.0 * 8 * d * total  # the points and the meshgrid temporaries
     if not (total <= MAX_LATTICE_POINTS and need <= _physical_memory()):
         raise ValueError(
@@ -185,9 +202,16 @@ def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian"
     axes = [lo[a] + (np.arange(-g, n[a] + g) + 0.5) * h for a in range(d)]
     inside_axes = [(np.arange(-g, n[a] + g) >= 0) & (np.arange(-g, n[a] + g) < n[a])
                    for a in range(d)]
-    grid = np.meshgrid(*axes, indexing="ij")
-    points = np.stack([x.ravel() for x in grid], axis=1)
-    inside = np.logical_and.reduce(
-        [m.ravel() for m in np.meshgrid(*inside_axes, indexing="ij")]
-    )
+    if part is None:
+        grid = np.meshgrid(*axes, indexing="ij")
+        points = np.stack([x.ravel() for x in grid], axis=1)
+        inside = np.logical_and.reduce(
+            [m.ravel() for m in np.meshgrid(*inside_axes, indexing="ij")]
+        )
+    else:  # the same points, picked by their C-order index
+        index = np.unravel_index(np.arange(first, stop), [len(x) for x in axes])
+        points = np.stack([axes[a][index[a]] for a in range(d)], axis=1)
+        inside = np.logical_and.reduce([inside_axes[a][index[a]] for a in range(d)])
+        if len(points) == 0:
+            raise ValueError(f"part {part!r} of a lattice of {stop} particles is empty")
     return Particles(points, h**d, coords=coords, interior=inside, h=h)

@@ -19,7 +19,7 @@ from ..solvers.boundary import BoundaryConditions
 from .namespace import Namespace
 from .schema import SceneError
 
-__all__ = ["solve_problem"]
+__all__ = ["boundary_rules", "problem_result", "problem_terms", "solve_problem"]
 
 
 def _point_function(ns_factory, text, where):
@@ -29,6 +29,93 @@ def _point_function(ns_factory, text, where):
         return ns_factory(points).evaluate(text, where)
 
     return values
+
+
+def boundary_rules(scene):
+    """The scene's boundary rules as ``rules(bc) -> bc`` for any particle set.
+
+    Zero flux at the axis (radial systems), Neumann walls, then Dirichlet values on
+    every remaining ghost (``boundary.dirichlet``, default the exact solution);
+    values are expressions evaluated at the ghosts' points.
+
+    Returns
+    -------
+    callable
+    """
+    pr = scene.problem
+    bnd = pr["boundary"]
+
+    def ns_at(points):
+        return Namespace(scene, points)
+
+    def rules(bc):
+        if bnd["axis"] == "symmetry":
+            bc.symmetry_axis()
+        for k, wall in enumerate(bnd["neumann"] or []):
+            flux = 0.0 if wall["flux"] is None else \
+                _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
+            bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
+        if bc.unclaimed.any():
+            bc.dirichlet(_point_function(ns_at, bnd["dirichlet"] or pr["exact"],
+                                         "problem.boundary.dirichlet"))
+        return bc
+
+    return rules
+
+
+def problem_terms(scene, fields, namespace):
+    """The operator of the scene's problem, its conductivity, and the source expression.
+
+    Parameters
+    ----------
+    scene : Scene
+    fields : dict of str to array
+        The scene's fields at the particles ``namespace`` describes.
+    namespace : Namespace
+        Coordinates and parameters at those particles.
+
+    Returns
+    -------
+    name : str
+        ``"laplacian"`` or ``"dissipation"`` (the system is ``-operator u = source``).
+    lam : array or None
+        The conductivity at those particles (heat).
+    source : tuple of str
+        ``(expression, scene key)`` of the right-hand side.
+    """
+    pr = scene.problem
+    if pr["type"] == "poisson":
+        return "laplacian", None, (pr["source"], "problem.source")
+    lam_key = pr["conductivity"]
+    lam = fields[lam_key] if lam_key in fields else \
+        namespace.evaluate(lam_key, "problem.conductivity")
+    return "dissipation", lam, (pr["heat_source"], "problem.heat_source")
+
+
+def problem_result(scene, u, report, target_points) -> dict:
+    """What :func:`solve_problem` returns, from a solution at the targets and its report.
+
+    Parameters
+    ----------
+    scene : Scene
+    u : (M,) float array
+    report : SolveReport
+    target_points : (M, d) float array
+
+    Returns
+    -------
+    dict
+    """
+    pr = scene.problem
+    out = {"solution": u, "exact": None, "error": None, "max_error": None,
+           "iterations": report.iterations, "converged": bool(report.converged),
+           "relative_residual": float(report.relative_residual), "method": report.method,
+           "setup_seconds": float(report.setup_time), "solve_seconds": float(report.solve_time)}
+    if pr["exact"] is not None:
+        exact = Namespace(scene, target_points).evaluate(pr["exact"], "problem.exact")
+        err = np.abs(u - exact)
+        out.update(exact=exact, error=float(err.mean()), max_error=float(err.max()))
+    return out
 
 
 def solve_problem(scene, ops, particles, fields, namespace) -> dict:
@@ -52,47 +139,16 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         None, ``iterations``, ``converged``, ``relative_residual``, ``method``,
         ``setup_seconds``, ``solve_seconds``.
     """
-    pr = scene.problem
-    bnd = pr["boundary"]
-
-    def ns_at(points):
-        return Namespace(scene, points)
-
-    if pr["type"] == "poisson":
-        matrix = -ops.laplacian()
-        rhs_text, rhs_where = pr["source"], "problem.source"
-    else:
-        lam_key = pr["conductivity"]
-        lam = fields[lam_key] if lam_key in fields else \
-            namespace.evaluate(lam_key, "problem.conductivity")
-        matrix = -ops.dissipation(lam)
-        rhs_text, rhs_where = pr["heat_source"], "problem.heat_source"
+    name, lam, (rhs_text, rhs_where) = problem_terms(scene, fields, namespace)
+    matrix = -(ops.laplacian() if name == "laplacian" else ops.dissipation(lam))
     inner = np.asarray(particles.points)[ops.targets]
-    rhs = ns_at(inner).evaluate(rhs_text, rhs_where)
-    bc = BoundaryConditions(particles)
-    if bnd["axis"] == "symmetry":
-        bc.symmetry_axis()
-    for k, wall in enumerate(bnd["neumann"] or []):
-        flux = 0.0 if wall["flux"] is None else \
-            _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
-        bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
-    dirichlet = bnd["dirichlet"] or pr["exact"]
-    if bc.unclaimed.any():
-        bc.dirichlet(_point_function(ns_at, dirichlet, "problem.boundary.dirichlet"))
-    cmap = bc.column_map()
+    rhs = Namespace(scene, inner).evaluate(rhs_text, rhs_where)
+    cmap = boundary_rules(scene)(BoundaryConditions(particles)).column_map()
     a, b = cmap.reduce(matrix, rhs)
-    sol = pr["solver"]
+    sol = scene.problem["solver"]
     try:
         solver = make_solver(a, sol["method"])
     except ValueError as exc:  # singular, or not solvable by AMG: name the scene's table
         raise SceneError(f"problem: {exc}") from None
     u, report = solver.solve(b, tol=sol["tol"], maxiter=sol["maxiter"], on_failure="warn")
-    out = {"solution": u, "exact": None, "error": None, "max_error": None,
-           "iterations": report.iterations, "converged": bool(report.converged),
-           "relative_residual": float(report.relative_residual), "method": report.method,
-           "setup_seconds": float(report.setup_time), "solve_seconds": float(report.solve_time)}
-    if pr["exact"] is not None:
-        exact = ns_at(inner).evaluate(pr["exact"], "problem.exact")
-        err = np.abs(u - exact)
-        out.update(exact=exact, error=float(err.mean()), max_error=float(err.max()))
-    return out
+    return problem_result(scene, u, report, inner)

@@ -131,14 +131,16 @@ def _jsonable(d):
     return out
 
 
-def _particles(scene: Scene, h: float) -> Particles:
+def _particles(scene: Scene, h: float, part=None) -> Particles:
+    """The particles of one level; ``part=(k, count)``: the ``k``-th of ``count`` ranges."""
     src = scene.particles
     if src["source"] == "lattice":
         g = src.get("ghost_layers")
         if g is None:
             g = math.ceil(get_kernel(scene.kernel).radius * scene.delta) + 1
         try:
-            return lattice(scene.lower, scene.upper, h, ghost_layers=g, coords=scene.coords)
+            return lattice(scene.lower, scene.upper, h, ghost_layers=g, coords=scene.coords,
+                           part=part)
         except ValueError as exc:
             raise SceneError(f"discretisation.h: {exc}") from None
     path = scene.resolve(src["file"])
@@ -158,6 +160,10 @@ def _particles(scene: Scene, h: float) -> Particles:
     if points.ndim != 2 or points.shape[1] != scene.dim:
         raise SceneError(f"particles.file: points in {path} must have shape (N, {scene.dim}), "
                          f"got {points.shape}")
+    if part is not None:  # a file is read whole; each rank keeps its range
+        keep = np.array_split(np.arange(len(points)), part[1])[part[0]]
+        points, volumes = points[keep], volumes[keep] if np.ndim(volumes) else volumes
+        interior = None if interior is None else interior[keep]
     try:
         return Particles(points, volumes, coords=scene.coords, interior=interior, h=h)
     except (ValueError, TypeError) as exc:
@@ -193,7 +199,8 @@ def _npz_array(z, key: str, path: Path, where: str) -> np.ndarray:
         raise SceneError(f"{where}: array {key!r} in {path} cannot be read ({exc})") from None
 
 
-def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
+def _field_values(scene: Scene, name: str, ns: Namespace, rows=None, n_rows=None) -> np.ndarray:
+    """A field at the namespace's points; file fields hold ``n_rows`` values, ``rows`` taken."""
     spec = scene.fields[name]
     where = f"fields.{name}"
     if isinstance(spec, str):
@@ -211,12 +218,13 @@ def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
             raise SceneError(f"{where}: array {spec['key']!r} in {path} must hold real numbers, "
                              f"got dtype {a.dtype}")
         a = a.astype(float)
-    if a.shape not in ((ns.n,), (ns.n, scene.dim)):
-        raise SceneError(f"{where}: array {spec['key']!r} must have shape ({ns.n},) or "
-                         f"({ns.n}, {scene.dim}), got {a.shape}")
+    n = ns.n if n_rows is None else n_rows
+    if a.shape not in ((n,), (n, scene.dim)):
+        raise SceneError(f"{where}: array {spec['key']!r} must have shape ({n},) or "
+                         f"({n}, {scene.dim}), got {a.shape}")
     if not np.isfinite(a).all():
         raise SceneError(f"{where}: array {spec['key']!r} is not finite everywhere")
-    return a
+    return a if rows is None else a[rows]
 
 
 def _error(value, exact):
@@ -224,6 +232,55 @@ def _error(value, exact):
     err = error_norm(value, exact)
     scale = max_magnitude(exact)
     return err, (err / scale if scale > 0 else None)
+
+
+def _output_entry(out, value, ns_t) -> dict:
+    """An output's value at the targets, its exact value and errors (``LevelResult.outputs``)."""
+    entry = {"value": value, "exact": None, "error": None, "relative_error": None}
+    if out.exact is not None:
+        ex = out.exact if isinstance(out.exact, list) else [out.exact]
+        exact = np.stack([ns_t.evaluate(e, f"outputs.{out.name}.exact") for e in ex], axis=1)
+        exact = exact[:, 0] if value.ndim == 1 else exact
+        entry["exact"] = exact
+        entry["error"], entry["relative_error"] = _error(value, exact)
+    return entry
+
+
+def _orders(scene, levels_h, levels) -> dict:
+    """Observed orders (least-squares slopes) of every output and the solution."""
+    orders = {}
+    for out in scene.outputs:
+        errs = [lv.outputs[out.name]["error"] for lv in levels]
+        if all(e is not None for e in errs):
+            orders[out.name] = _slope(levels_h, errs)
+    if scene.problem is not None and all(lv.problem.get("error") is not None for lv in levels):
+        orders["solution"] = _slope(levels_h, [lv.problem["error"] for lv in levels])
+    return orders
+
+
+def _finish(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk) -> SceneResult:
+    """The SceneResult of the levels run, with its files written (``out_dir=False``: none)."""
+    result = SceneResult(
+        scene=scene,
+        assembled=tuple(n for n in OPERATOR_NAMES if n in assembled),
+        loaded=tuple(n for n in OPERATOR_NAMES if n in loaded and n not in assembled),
+        skipped=tuple(n for n in OPERATOR_NAMES if n not in assembled and n not in loaded),
+        levels=levels, orders=_orders(scene, levels_h, levels), files=[],
+    )
+    if out_dir is not False:
+        from .output import write_results
+
+        directory = Path(out_dir or scene.output.get("directory") or Path("results") / scene.name)
+        result.files = write_results(
+            result, directory,
+            plots=scene.output.get("plots", True) if plots is None else plots,
+            vtk=scene.output.get("vtk", False) if vtk is None else vtk)
+    return result
+
+
+def _levels(scene, h) -> list[float]:
+    """The resolutions to run: the scene's, or the override ``h``."""
+    return scene.h if h is None else (list(h) if np.ndim(h) else [float(h)])
 
 
 def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
@@ -265,7 +322,7 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     -------
     SceneResult
     """
-    levels_h = scene.h if h is None else (list(h) if np.ndim(h) else [float(h)])
+    levels_h = _levels(scene, h)
     needed = scene.operators_needed
     say = progress or (lambda msg: None)
     levels, assembled, loaded = [], set(), set()
@@ -298,41 +355,10 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         ns_t = Namespace(scene, np.asarray(particles.points)[lv.targets])
         fields = {name: _field_values(scene, name, ns_all) for name in scene.fields}
         for out in scene.outputs:
-            value = _apply(ops, out, fields, ns_all)
-            entry = {"value": value, "exact": None, "error": None, "relative_error": None}
-            if out.exact is not None:
-                ex = out.exact if isinstance(out.exact, list) else [out.exact]
-                exact = np.stack([ns_t.evaluate(e, f"outputs.{out.name}.exact") for e in ex],
-                                 axis=1)
-                exact = exact[:, 0] if value.ndim == 1 else exact
-                entry["exact"] = exact
-                entry["error"], entry["relative_error"] = _error(value, exact)
-            lv.outputs[out.name] = entry
+            lv.outputs[out.name] = _output_entry(out, _apply(ops, out, fields, ns_all), ns_t)
         if scene.problem is not None:
             lv.problem = solve_problem(scene, ops, particles, fields, ns_all)
         if (save_operators_to or cache) and k == len(levels_h) - 1:
             save_operators(ops, save_operators_to or cache, names=needed)
         levels.append(lv)
-    orders = {}
-    for out in scene.outputs:
-        errs = [lv.outputs[out.name]["error"] for lv in levels]
-        if all(e is not None for e in errs):
-            orders[out.name] = _slope(levels_h, errs)
-    if scene.problem is not None and all(lv.problem.get("error") is not None for lv in levels):
-        orders["solution"] = _slope(levels_h, [lv.problem["error"] for lv in levels])
-    result = SceneResult(
-        scene=scene,
-        assembled=tuple(n for n in OPERATOR_NAMES if n in assembled),
-        loaded=tuple(n for n in OPERATOR_NAMES if n in loaded and n not in assembled),
-        skipped=tuple(n for n in OPERATOR_NAMES if n not in assembled and n not in loaded),
-        levels=levels, orders=orders, files=[],
-    )
-    if out_dir is not False:
-        from .output import write_results
-
-        directory = Path(out_dir or scene.output.get("directory") or Path("results") / scene.name)
-        result.files = write_results(
-            result, directory,
-            plots=scene.output.get("plots", True) if plots is None else plots,
-            vtk=scene.output.get("vtk", False) if vtk is None else vtk)
-    return result
+    return _finish(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk)
