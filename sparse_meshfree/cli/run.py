@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -27,7 +28,25 @@ def register(sub) -> None:
                    help="save the last level's assembled operators to this .npz")
     p.add_argument("--summary-json", type=Path, default=None,
                    help='write {"assembled": [...], "skipped": [...], ...} here')
+    p.add_argument("--distributed", action="store_true",
+                   help="run on MPI ranks with PETSc (automatic under mpiexec -n P, P > 1; "
+                        "needs mpi4py and petsc4py: docs/scale-out.md)")
     p.set_defaults(func=run)
+
+
+#: Environment variables in which MPI launchers give the number of ranks.
+_MPI_SIZE = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS")
+
+
+def under_mpiexec() -> bool:
+    """True when launched by ``mpiexec -n P`` with ``P > 1`` (read from the environment)."""
+    for key in _MPI_SIZE:
+        try:
+            if int(os.environ.get(key, "1")) > 1:
+                return True
+        except ValueError:
+            continue
+    return False
 
 
 def _mib(nbytes):
@@ -37,12 +56,27 @@ def _mib(nbytes):
 def run(args) -> int:
     """Run the scene and print what was assembled and skipped."""
     scene = load_scene(args.scene)
+    options = dict(h=args.h, out_dir=args.out, plots=not args.no_plots,
+                   vtk=True if args.vtk else None,
+                   progress=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
+    if args.distributed or under_mpiexec():
+        from ..scenes.distributed import run_scene_distributed
+        from ..solvers.petsc import mpi_module
+
+        if args.save_operators:
+            print("--save-operators is not available in a distributed run", file=sys.stderr)
+            return 2
+        comm = mpi_module().COMM_WORLD
+        if comm.rank == 0:
+            print(f"distributed: {comm.size} MPI ranks, PETSc solves")
+        result = run_scene_distributed(scene, comm=comm, **options)
+        if result is None:  # not rank 0: rank 0 prints and writes
+            return 0
+    else:
+        result = run_scene(scene, save_operators_to=args.save_operators, **options)
     print(f"scene {scene.name!r}: {scene.dim}D {scene.coords}, delta={scene.delta:g}, "
           f"kernel={scene.kernel}, correction={scene.correction}")
     print(f"needs: {', '.join(scene.operators_needed)}")
-    result = run_scene(scene, h=args.h, out_dir=args.out, plots=not args.no_plots,
-                       vtk=True if args.vtk else None, save_operators_to=args.save_operators,
-                       progress=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
     for lv in result.levels:
         print(f"h={lv.h:g}: N={lv.particles.n}, M={len(lv.targets)}, neighbour search "
               f"{lv.neighbour_seconds:.3f} s, assembly {lv.assembly_seconds:.3f} s")

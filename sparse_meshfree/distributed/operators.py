@@ -575,6 +575,39 @@ class DistributedOperators:
         mat.setAttr("sparse_meshfree.dissipation", id(self))
         return mat
 
+    def apply(self, name: str, field, lam=None):
+        """Operator ``name`` applied to a field at the owned particles (collective).
+
+        Parameters
+        ----------
+        name : str
+        field : (n_owned,) or (n_owned, d) float array
+            Scalar or vector field in the distributed particle order.
+        lam : float, (n_owned,) float array or petsc4py.PETSc.Vec, optional
+            The dissipation's lambda.
+
+        Returns
+        -------
+        petsc4py.PETSc.Vec
+            The target layout, with the operator's components interleaved
+            (:meth:`gather_vector` gives ``(M,)`` or ``(M, c)`` in serial order).
+        """
+        spec = get_operator(name)
+        field = self._owned_array(field, self.n_owned, "field")
+        want = (self.n_owned,) if spec.input_rank == 0 else (self.n_owned, self.dim)
+        if field.shape != want:
+            raise ValueError(f"the {name} acts on a field of shape {want} here, got "
+                             f"{field.shape}")
+        mat = self.dissipation(lam) if spec.parameter else self.assemble(name)[name]
+        x = self.vector(field)
+        y = mat.createVecLeft()
+        mat.mult(x, y)
+        y.setAttr("sparse_meshfree.layout", ("targets", spec.components(self.dim)))
+        x.destroy()
+        if spec.parameter:
+            mat.destroy()
+        return y
+
     def local_block(self, name: str, *, lam=None) -> sparse.csr_array | None:
         """This rank's rows of operator ``name`` as the local ``Operators`` returns them.
 

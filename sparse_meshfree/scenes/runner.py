@@ -30,7 +30,8 @@ from .problems import solve_problem
 from .schema import Scene, SceneError
 from .storage import load_operators, save_operators
 
-__all__ = ["LevelResult", "SceneResult", "run_scene"]
+__all__ = ["LevelResult", "SceneResult", "field_values", "level_particles", "output_entry",
+           "resolutions", "run_scene", "scene_result"]
 
 log = logging.getLogger(__name__)
 
@@ -131,7 +132,7 @@ def _jsonable(d):
     return out
 
 
-def _particles(scene: Scene, h: float, part=None) -> Particles:
+def level_particles(scene: Scene, h: float, part=None) -> Particles:
     """The particles of one level; ``part=(k, count)``: the ``k``-th of ``count`` ranges."""
     src = scene.particles
     if src["source"] == "lattice":
@@ -199,7 +200,7 @@ def _npz_array(z, key: str, path: Path, where: str) -> np.ndarray:
         raise SceneError(f"{where}: array {key!r} in {path} cannot be read ({exc})") from None
 
 
-def _field_values(scene: Scene, name: str, ns: Namespace, rows=None, n_rows=None) -> np.ndarray:
+def field_values(scene: Scene, name: str, ns: Namespace, rows=None, n_rows=None) -> np.ndarray:
     """A field at the namespace's points; file fields hold ``n_rows`` values, ``rows`` taken."""
     spec = scene.fields[name]
     where = f"fields.{name}"
@@ -234,7 +235,7 @@ def _error(value, exact):
     return err, (err / scale if scale > 0 else None)
 
 
-def _output_entry(out, value, ns_t) -> dict:
+def output_entry(out, value, ns_t) -> dict:
     """An output's value at the targets, its exact value and errors (``LevelResult.outputs``)."""
     entry = {"value": value, "exact": None, "error": None, "relative_error": None}
     if out.exact is not None:
@@ -258,7 +259,7 @@ def _orders(scene, levels_h, levels) -> dict:
     return orders
 
 
-def _finish(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk) -> SceneResult:
+def scene_result(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk) -> SceneResult:
     """The SceneResult of the levels run, with its files written (``out_dir=False``: none)."""
     result = SceneResult(
         scene=scene,
@@ -278,7 +279,7 @@ def _finish(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk) -> 
     return result
 
 
-def _levels(scene, h) -> list[float]:
+def resolutions(scene, h) -> list[float]:
     """The resolutions to run: the scene's, or the override ``h``."""
     return scene.h if h is None else (list(h) if np.ndim(h) else [float(h)])
 
@@ -322,13 +323,13 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     -------
     SceneResult
     """
-    levels_h = _levels(scene, h)
+    levels_h = resolutions(scene, h)
     needed = scene.operators_needed
     say = progress or (lambda msg: None)
     levels, assembled, loaded = [], set(), set()
     cache = scene.resolve(scene.cache) if scene.cache else None
     for k, hk in enumerate(levels_h):
-        particles = _particles(scene, hk)
+        particles = level_particles(scene, hk)
         ops = Operators.from_particles(particles, h=hk, delta=scene.delta, kernel=scene.kernel,
                                        correction=scene.correction)
         lv = LevelResult(h=hk, particles=particles, targets=np.asarray(ops.targets))
@@ -353,12 +354,12 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         loaded.update(got)
         ns_all = Namespace(scene, np.asarray(particles.points))
         ns_t = Namespace(scene, np.asarray(particles.points)[lv.targets])
-        fields = {name: _field_values(scene, name, ns_all) for name in scene.fields}
+        fields = {name: field_values(scene, name, ns_all) for name in scene.fields}
         for out in scene.outputs:
-            lv.outputs[out.name] = _output_entry(out, _apply(ops, out, fields, ns_all), ns_t)
+            lv.outputs[out.name] = output_entry(out, _apply(ops, out, fields, ns_all), ns_t)
         if scene.problem is not None:
             lv.problem = solve_problem(scene, ops, particles, fields, ns_all)
         if (save_operators_to or cache) and k == len(levels_h) - 1:
             save_operators(ops, save_operators_to or cache, names=needed)
         levels.append(lv)
-    return _finish(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk)
+    return scene_result(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk)
