@@ -7,10 +7,10 @@ with the weight (the number of targets) split in the same ratio, until every
 group is one rank. Each cut is exact: particles are ordered by ``(coordinate,
 serial index)``, so ties (a lattice plane) are split by index and the result
 does not depend on how the particles were spread over the ranks. A cut is
-found by bisection on the integer image of the coordinate (64 steps at most)
-and then on the serial index, each step one ``Allreduce`` of one number per
-group, on local data sorted once per level: ``O(log P)`` levels of
-``O(n log n)`` local work and ``O(100)`` small reductions.
+found by a 64-way search on the integer image of the coordinate (11 steps at
+most) and then on the serial index, each step one ``Allreduce`` of 63 numbers
+per group, on local data sorted once per level: ``O(log P)`` levels of
+``O(n log n)`` local work and about 20 small reductions.
 """
 
 from __future__ import annotations
@@ -46,24 +46,32 @@ def ordered_keys(x: np.ndarray) -> np.ndarray:
     return np.where(u >= 0, u, np.int64(-1) - (u & np.int64(_INT64_MAX)))
 
 
+#: Probes per group and search step: each step narrows the bracket ``PROBES + 1``-fold with
+#: one ``Allreduce`` (a 64-bit key range in 11 steps, not 64).
+PROBES = 63
+
+
 def _bisect(comm, mpi, low, high, count_at_most, target):
     """Per group, the smallest integer ``v`` in ``(low, high]`` with ``count_at_most(v) >= target``.
 
-    ``low`` and ``high`` are Python ints per group with ``W(low) < target <= W(high)``.
+    ``low`` and ``high`` are Python ints per group with ``W(low) < target <= W(high)``; they
+    are the same on every rank (they follow from reduced counts), so every rank stops
+    at the same step.
     """
     low, high = list(low), list(high)
-    while True:
-        active = [g for g in range(len(low)) if high[g] - low[g] > 1]
-        if not comm.allreduce(len(active), op=mpi.MAX):
-            return high
-        mid = [lo + (hi - lo) // 2 for lo, hi in zip(low, high, strict=True)]
-        w = np.zeros(len(low))
-        comm.Allreduce(count_at_most(mid), w, op=mpi.SUM)
-        for g in active:
-            if w[g] >= target[g]:
-                high[g] = mid[g]
-            else:
-                low[g] = mid[g]
+    while any(hi - lo > 1 for lo, hi in zip(low, high, strict=True)):
+        probes = [[lo + (hi - lo) * (j + 1) // (PROBES + 1) for lo, hi in
+                   zip(low, high, strict=True)] for j in range(PROBES)]
+        w = np.zeros((PROBES, len(low)))
+        comm.Allreduce(np.array([count_at_most(p) for p in probes], dtype=np.float64), w,
+                       op=mpi.SUM)
+        for g in range(len(low)):
+            for j in range(PROBES):  # probes ascend: the first one that reaches the target
+                if w[j, g] >= target[g]:
+                    high[g] = min(high[g], probes[j][g])
+                    break
+                low[g] = max(low[g], probes[j][g])
+    return high
 
 
 def bisection_owners(comm, points: np.ndarray, weights: np.ndarray,
