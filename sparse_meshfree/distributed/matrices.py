@@ -81,10 +81,12 @@ class BlockPattern:
         self.indptr = np.zeros(c * m + 1, dtype=PETSc.IntType)
         np.cumsum(counts, out=self.indptr[1:])
         nnz = int(self.indptr[-1])
-        # position in the local data of each PETSc entry (row ranges moved as blocks)
-        self.source = np.arange(nnz, dtype=np.int64) + np.repeat(
+        # position in the local data of each PETSc entry (row ranges moved as blocks;
+        # None: the local order, one component per row)
+        self.source = None if c == 1 else np.arange(nnz, dtype=np.int64) + np.repeat(
             indptr[old] - self.indptr[:-1], counts)
-        cols = np.asarray(indices, dtype=np.int64)[self.source]
+        cols = np.asarray(indices, dtype=np.int64)
+        cols = cols if self.source is None else cols[self.source]
         block, j = np.divmod(cols, n_local) if e > 1 else (0, cols)
         numbers = np.asarray(column_numbers, dtype=np.int64)[j]
         if nnz and numbers.min() < 0:
@@ -93,8 +95,11 @@ class BlockPattern:
         global_cols = e * numbers + block
         self.indices = global_cols.astype(PETSc.IntType)
         in_diag = (global_cols >= e * p0) & (global_cols < e * p1)
-        cum = np.concatenate([[0], np.cumsum(in_diag)])
-        self.d_nnz = (cum[self.indptr[1:]] - cum[self.indptr[:-1]]).astype(PETSc.IntType)
+        self.d_nnz = np.zeros(c * m, dtype=PETSc.IntType)
+        full = counts > 0
+        if full.any():
+            self.d_nnz[full] = np.add.reduceat(in_diag, self.indptr[:-1][full],
+                                               dtype=PETSc.IntType)
         self.o_nnz = (counts - self.d_nnz).astype(PETSc.IntType)
         self.sizes = ((c * m, c * shape[0]), (e * (p1 - p0), e * shape[1]))
 
@@ -141,7 +146,8 @@ class BlockPattern:
             ``mat``.
         """
         PETSc = petsc()
-        values = np.ascontiguousarray(np.asarray(data, dtype=PETSc.ScalarType)[self.source])
+        values = np.asarray(data, dtype=PETSc.ScalarType)
+        values = np.ascontiguousarray(values if self.source is None else values[self.source])
         mat.setValuesCSR(self.indptr, self.indices, values, addv=PETSc.InsertMode.INSERT_VALUES)
         mat.assemble()
         return mat
