@@ -25,6 +25,7 @@ how to get it (``bash tools/mpi.sh setup``). :func:`petsc_module` and
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import sys
 import time
@@ -66,27 +67,26 @@ def missing() -> str | None:
     return None
 
 
+def _import(package: str, module: str):
+    """``package.module`` imported; ImportError with the install hint when it is missing."""
+    try:
+        top = importlib.import_module(package)
+    except ImportError as exc:
+        raise ImportError(f"sparse_meshfree needs {package} here ({exc}); install "
+                          f"{HOW_TO_INSTALL}") from None
+    if package == "petsc4py" and "petsc4py.PETSc" not in sys.modules:
+        top.init()
+    return importlib.import_module(f"{package}.{module}")
+
+
 def mpi_module():
     """``mpi4py.MPI``; ImportError with the install hint when it is missing."""
-    try:
-        from mpi4py import MPI
-    except ImportError as exc:
-        raise ImportError(f"sparse_meshfree needs mpi4py here ({exc}); install "
-                          f"{HOW_TO_INSTALL}") from None
-    return MPI
+    return _import("mpi4py", "MPI")
 
 
 def petsc_module():
     """``petsc4py.PETSc``, initialised; ImportError with the install hint when it is missing."""
-    try:
-        import petsc4py
-    except ImportError as exc:
-        raise ImportError(f"sparse_meshfree needs petsc4py here ({exc}); install "
-                          f"{HOW_TO_INSTALL}") from None
-    if "petsc4py.PETSc" not in sys.modules:
-        petsc4py.init()
-    from petsc4py import PETSc
-    return PETSc
+    return _import("petsc4py", "PETSc")
 
 
 def _diagonal_signs(PETSc, mat) -> tuple[float, float]:

@@ -2,22 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-
-@dataclass
-class Case:
-    """A particle set with its operator parameters (the fields of ``tests/conftest.py``'s)."""
-
-    name: str
-    points: np.ndarray
-    volumes: np.ndarray
-    h: float
-    delta: float
-    coords: str
-    targets: np.ndarray
 
 def pieces(n: int, size: int, seed: int, *, empty_rank: int | None = None) -> list[np.ndarray]:
     """A random split of ``range(n)`` into ``size`` pieces of random sizes (alike on all ranks)."""

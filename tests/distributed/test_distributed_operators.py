@@ -12,7 +12,8 @@ from sparse_meshfree.distributed import missing
 if missing():
     pytest.skip(missing(), allow_module_level=True)
 
-from _mpi_helpers import Case, compare_csr, pieces, verdict
+from _mpi_helpers import compare_csr, pieces, verdict
+from cases import Case
 
 from sparse_meshfree.distributed import DistributedOperators
 

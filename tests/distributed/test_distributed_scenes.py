@@ -22,16 +22,16 @@ from sparse_meshfree.scenes.distributed import run_scene_distributed
 from sparse_meshfree.scenes.runner import run_scene
 from sparse_meshfree.scenes.schema import load_scene
 
+
+def _scene(name: str, coords: str, extra: str = "") -> str:
+    """The head of a two-level 2D scene on [0, 1] x [0, 0.5]."""
+    return (f'name = "{name}"\n[domain]\ncoords = "{coords}"\nlower = [0.0, 0.0]\n'
+            f'upper = [1.0, 0.5]\n[discretisation]\nh = [0.0625, 0.03125]\n'
+            f'delta = 1.5217376244\n{extra}')
+
+
 SCENES = {
-    "outputs-and-heat-rz": '''
-name = "heat_rz_small"
-[domain]
-coords = "cylindrical"
-lower = [0.0, 0.0]
-upper = [1.0, 0.5]
-[discretisation]
-h = [0.0625, 0.03125]
-delta = 1.5217376244
+    "outputs-and-heat-rz": _scene("heat_rz_small", "cylindrical") + '''
 [fields]
 lam = "1 + r**2/2 + sin(2*pi*z)/4"
 f = "cos(r) * exp(z)"
@@ -61,16 +61,7 @@ exact = "cos(r)"
 tol = 1e-12
 maxiter = 400
 ''',
-    "poisson-2d-consistent": '''
-name = "poisson_small"
-[domain]
-coords = "cartesian"
-lower = [0.0, 0.0]
-upper = [1.0, 0.5]
-[discretisation]
-h = [0.0625, 0.03125]
-delta = 1.5217376244
-correction = 1
+    "poisson-2d-consistent": _scene("poisson_small", "cartesian", "correction = 1\n") + '''
 [fields]
 f = "x**2 * y"
 [[outputs]]
