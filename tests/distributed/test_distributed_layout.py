@@ -177,3 +177,20 @@ def test_errors_are_raised_on_every_rank(comm):
     with pytest.raises(ValueError, match="no rank passed a target"):
         DistributedOperators(p.points[mine], p.volumes[mine], h=0.1, delta=1.5,
                              targets=np.zeros(len(mine), dtype=bool), comm=comm)
+
+
+def test_owners_do_not_depend_on_the_input_split(comm):
+    """The same particles in the same serial order, split at other places: the same owners."""
+    p = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 20, ghost_layers=3)
+    owners = []
+    for cuts in (np.linspace(0, p.n, comm.size + 1).astype(int),
+                 np.concatenate([[0], np.sort(np.random.default_rng(9).integers(
+                     0, p.n, comm.size - 1)), [p.n]])):
+        mine = np.arange(cuts[comm.rank], cuts[comm.rank + 1])
+        ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h, delta=1.5,
+                                   targets=p.interior[mine], comm=comm)
+        owner = np.full(p.n, -1)
+        for rank, ids in enumerate(comm.allgather(ops.serial_index)):
+            owner[ids] = rank
+        owners.append(owner)
+    assert (owners[0] >= 0).all() and np.array_equal(owners[0], owners[1])
