@@ -133,7 +133,19 @@ def _jsonable(d):
 
 
 def level_particles(scene: Scene, h: float, part=None) -> Particles:
-    """The particles of one level; ``part=(k, count)``: the ``k``-th of ``count`` ranges."""
+    """The particles of one level of a scene.
+
+    Parameters
+    ----------
+    scene : Scene
+    h : float
+    part : (int, int), optional
+        ``(k, count)``: only the ``k``-th of ``count`` contiguous ranges (one MPI rank's).
+
+    Returns
+    -------
+    Particles
+    """
     src = scene.particles
     if src["source"] == "lattice":
         g = src.get("ghost_layers")
@@ -201,7 +213,23 @@ def _npz_array(z, key: str, path: Path, where: str) -> np.ndarray:
 
 
 def field_values(scene: Scene, name: str, ns: Namespace, rows=None, n_rows=None) -> np.ndarray:
-    """A field at the namespace's points; file fields hold ``n_rows`` values, ``rows`` taken."""
+    """A scene field at the namespace's points.
+
+    Parameters
+    ----------
+    scene : Scene
+    name : str
+    ns : Namespace
+        The points (``(n, d)``) expressions are evaluated at.
+    rows : (n,) int array, optional
+        For a field read from a file: the rows to take (default all).
+    n_rows : int, optional
+        For a field read from a file: the rows it must have (default ``ns.n``).
+
+    Returns
+    -------
+    (n,) or (n, d) float array
+    """
     spec = scene.fields[name]
     where = f"fields.{name}"
     if isinstance(spec, str):
@@ -236,7 +264,20 @@ def _error(value, exact):
 
 
 def output_entry(out, value, ns_t) -> dict:
-    """An output's value at the targets, its exact value and errors (``LevelResult.outputs``)."""
+    """One entry of ``LevelResult.outputs``: the value, its exact value and errors.
+
+    Parameters
+    ----------
+    out : Output
+    value : (M,) or (M, c) float array
+        The output at the targets.
+    ns_t : Namespace
+        The targets' points.
+
+    Returns
+    -------
+    dict
+    """
     entry = {"value": value, "exact": None, "error": None, "relative_error": None}
     if out.exact is not None:
         ex = out.exact if isinstance(out.exact, list) else [out.exact]
@@ -260,7 +301,21 @@ def _orders(scene, levels_h, levels) -> dict:
 
 
 def scene_result(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk) -> SceneResult:
-    """The SceneResult of the levels run, with its files written (``out_dir=False``: none)."""
+    """The :class:`SceneResult` of the levels run, with its files written.
+
+    Parameters
+    ----------
+    scene : Scene
+    levels_h : list of float
+    levels : list of LevelResult
+    assembled, loaded : set of str
+    out_dir, plots, vtk
+        As in :func:`run_scene` (``out_dir=False`` writes nothing).
+
+    Returns
+    -------
+    SceneResult
+    """
     result = SceneResult(
         scene=scene,
         assembled=tuple(n for n in OPERATOR_NAMES if n in assembled),
@@ -280,7 +335,12 @@ def scene_result(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk
 
 
 def resolutions(scene, h) -> list[float]:
-    """The resolutions to run: the scene's, or the override ``h``."""
+    """The resolutions to run: the scene's, or the override ``h`` (a float or a list).
+
+    Returns
+    -------
+    list of float
+    """
     return scene.h if h is None else (list(h) if np.ndim(h) else [float(h)])
 
 
