@@ -21,7 +21,6 @@ import argparse
 import json
 import math
 import resource
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -52,17 +51,19 @@ def measure(cells: int, delta: float, repeats: int) -> dict:
     steps = []
     for _ in range(repeats):
         comm.barrier()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ops = DistributedOperators(part.points, part.volumes, h=h, delta=delta,
                                    targets=part.interior, comm=comm)
         lap = ops.laplacian()
+        cpu = time.process_time() - c0
         comm.barrier()
         total = time.perf_counter() - t0
-        steps.append({**ops.timings, "total": total})
+        steps.append({**ops.timings, "total": total, "cpu": cpu})
         if len(steps) < repeats:
             lap.destroy()
             del ops
-    out["assembly"] = {k: statistics.median(s[k] for s in steps) for k in steps[0]}
+    # the fastest repeat: on a shared machine other work only ever adds time
+    out["assembly"] = min(steps, key=lambda s: s["total"])
     out["assembly_runs"] = [s["total"] for s in steps]
     info = lap.getInfo(lap.InfoType.LOCAL)
     out.update(n_particles=ops.n_particles, n_targets=ops.n_targets, n_owned=ops.n_owned,
@@ -123,19 +124,20 @@ def report(paths: list[Path]) -> str:
                  f"delta = {first['delta']}, N = {first['n_particles']:,} particles with ghosts, "
                  f"M = {first['n_targets']:,} unknowns, {first['global_nnz']:,} Laplacian "
                  f"nonzeros ({first['global_nnz'] / first['n_targets']:.1f} a row).\n")
-    lines.append("**Assembly** (DistributedOperators + laplacian(): seconds, slowest rank, median "
-                 "of the repeats):\n")
+    lines.append("**Assembly** (DistributedOperators + laplacian(): wall seconds of the slowest "
+                 "rank in the fastest of the repeats, and CPU seconds of the busiest rank):\n")
     lines.append(_row(["ranks", "repartition", "halo", "local Operators", "PETSc Mat",
-                       "total", "speed-up", "mallocs"]))
-    lines.append(_row(["---"] * 8))
+                       "total", "speed-up", "CPU s", "CPU speed-up", "mallocs"]))
+    lines.append(_row(["---"] * 10))
     base = None
     for p in sorted(runs):
         worst = {k: max(r["assembly"].get(k, 0.0) for r in runs[p])
-                 for k in ("partition", "halo", "assemble", "petsc", "total")}
-        base = worst["total"] if base is None else base
+                 for k in ("partition", "halo", "assemble", "petsc", "total", "cpu")}
+        base = (worst["total"], worst["cpu"]) if base is None else base
         lines.append(_row([str(p)] + [f"{worst[k]:.2f}" for k in
                                       ("partition", "halo", "assemble", "petsc", "total")]
-                          + [f"{base / worst['total']:.2f}x",
+                          + [f"{base[0] / worst['total']:.2f}x", f"{worst['cpu']:.2f}",
+                             f"{base[1] / worst['cpu']:.2f}x",
                              str(runs[p][0]["mallocs"])]))
     lines.append("\n**Per rank** (particles owned and halo, Laplacian rows and nonzeros, peak "
                  "resident memory: at start, after assembly, after the solves):\n")
@@ -214,7 +216,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=48, help="interior particles per axis")
     ap.add_argument("--delta", type=float, default=1.5)
-    ap.add_argument("--repeats", type=int, default=3, help="assemblies (median reported)")
+    ap.add_argument("--repeats", type=int, default=3, help="assemblies (the fastest reported)")
     ap.add_argument("--json", type=Path, help="write every rank's figures here (rank 0)")
     ap.add_argument("--report", type=Path, nargs="+", help="print the tables of these runs")
     args = ap.parse_args(argv)

@@ -168,6 +168,12 @@ class DistributedOperators:
         t0 = time.perf_counter()
         pts, vol, tg = collective(comm, "checking the arguments", self._check_input, points,
                                    volumes, h, delta, coords, kernel, targets)
+        mine = (pts.shape[1], float(h), float(delta), get_coordinate_system(coords).name,
+                get_kernel(kernel).name, repr(correction))
+        others = comm.allgather(mine)
+        if any(o != mine for o in others):
+            raise ValueError(f"every rank must pass the same dimension, h, delta, coords, kernel "
+                             f"and correction; got {sorted(set(others))}")
         self.h, self.delta = float(h), float(delta)
         self.coords_name = get_coordinate_system(coords).name
         self.kernel = get_kernel(kernel)

@@ -194,3 +194,13 @@ def test_owners_do_not_depend_on_the_input_split(comm):
             owner[ids] = rank
         owners.append(owner)
     assert (owners[0] >= 0).all() and np.array_equal(owners[0], owners[1])
+
+
+def test_ranks_must_agree_on_the_parameters(comm):
+    p = sm.lattice([0.0, 0.0], [1.0, 0.5], 0.1, ghost_layers=2)
+    mine = np.array_split(np.arange(p.n), comm.size)[comm.rank]
+    if comm.size == 1:
+        pytest.skip("needs two ranks that disagree")
+    delta = 1.5 if comm.rank else 1.6
+    with pytest.raises(ValueError, match="same dimension, h, delta"):
+        DistributedOperators(p.points[mine], p.volumes[mine], h=0.1, delta=delta, comm=comm)
