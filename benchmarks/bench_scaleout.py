@@ -5,6 +5,7 @@ Run it once per rank count, then make the tables of ``docs/scale-out.md`` from t
     bash tools/mpi.sh exec -n 1 python benchmarks/bench_scaleout.py --cells 64 --json p1.json
     bash tools/mpi.sh exec -n 2 python benchmarks/bench_scaleout.py --cells 64 --json p2.json
     bash tools/mpi.sh run python benchmarks/bench_scaleout.py --report p1.json p2.json
+    bash tools/mpi.sh run python benchmarks/bench_scaleout.py --calibrate --cells 52
 
 Each rank builds only its range of the lattice (``lattice(part=...)``), so no process ever
 holds every particle. Per rank it records the time of each step of the assembly (repartition,
@@ -106,6 +107,40 @@ def measure(cells: int, delta: float, repeats: int) -> dict:
                            "operator_complexity": report.operator_complexity}
     out["solves"] = solves
     return out
+
+
+def _serial_assembly(cells: int, delta: float, core) -> float:
+    """Seconds of one serial Laplacian assembly (search done before), pinned to ``core``."""
+    import os
+
+    import sparse_meshfree as sm
+
+    if core is not None:
+        os.sched_setaffinity(0, {core})
+    p = sm.lattice([0.0] * 3, [1.0] * 3, 1.0 / cells, ghost_layers=math.ceil(2 * delta))
+    ops = sm.Operators.from_particles(p, delta=delta)
+    _ = ops.pattern
+    t0 = time.perf_counter()
+    ops.laplacian()
+    return time.perf_counter() - t0
+
+
+def calibrate(cells: int, delta: float) -> str:
+    """What two cores give here now: one serial assembly alone, then two at once (no MPI).
+
+    Two independent processes that do not communicate at all; their slowdown against one
+    alone is the parallel capacity the machine offers at that moment (other users' load,
+    shared memory bandwidth), the ceiling of any 2-rank speed-up measured then.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    alone = _serial_assembly(cells, delta, None)
+    with ProcessPoolExecutor(2) as pool:
+        both = list(pool.map(_serial_assembly, [cells, cells], [delta, delta], [0, 1]))
+    ceiling = 2 * alone / max(both)
+    return (f"serial assembly of the {cells}^3 Laplacian: {alone:.2f} s alone, "
+            f"{both[0]:.2f} s and {both[1]:.2f} s as two processes at once on cores 0 and 1: "
+            f"two cores give {ceiling:.2f}x one core's throughput here now")
 
 
 def _row(cells):
@@ -219,7 +254,13 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="assemblies (the fastest reported)")
     ap.add_argument("--json", type=Path, help="write every rank's figures here (rank 0)")
     ap.add_argument("--report", type=Path, nargs="+", help="print the tables of these runs")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="one serial assembly alone, then two at once (no MPI): the speed-up "
+                         "two cores can give on this machine now")
     args = ap.parse_args(argv)
+    if args.calibrate:
+        print(calibrate(args.cells, args.delta))
+        return 0
     if args.report:
         print(report(args.report))
         return 0
