@@ -92,7 +92,7 @@ run_tests() {
         # every rank runs the same tests; rank 0 reports, the others only their failures
         # (tests/distributed/conftest.py); a hang is cut after 15 minutes
         timeout 900 mpiexec --oversubscribe -n "$n" bash "$ROOT/tools/mpi.sh" _rank_pytest \
-            -q -p no:cacheprovider tests/distributed "$@"
+            -q -p no:cacheprovider --color=no tests/distributed "$@"
     done
 }
 
