@@ -10,6 +10,7 @@ from scipy import sparse
 
 from . import assembly
 from ._dissipation import dissipation_values
+from ._jacobian import dissipation_jacobian_values
 from .coordinates import NEAR_AXIS
 from .correction import get_correction
 from .diagnostics import Diagnostics, diagnose
@@ -619,21 +620,7 @@ class Operators:
             lam = np.full(n, lam)
         lam = as_float_array("lam", lam, ndim=1, shape=(n,))
         pat = self._pattern_of(lap)
-        if out is None and self.memory_budget is not None:
-            self._check_budget(None, "a new dissipation matrix", new_bytes=lap.data.nbytes)
-        if out is None:
-            data = np.empty_like(lap.data)
-        else:
-            if not (isinstance(out, sparse.csr_array) and out.shape == lap.shape
-                    and _same_buffer(out.indices, pat.indices)
-                    and _same_buffer(out.indptr, pat.indptr)
-                    and out.data.dtype == lap.data.dtype
-                    and not np.shares_memory(out.data, lap.data)):
-                raise ValueError(
-                    f"out must be a matrix returned by this object's dissipation() "
-                    f"(shape {lap.shape}, dtype {lap.data.dtype}, sharing its index arrays), "
-                    f"got {type(out).__name__} of shape {getattr(out, 'shape', None)}")
-            data = out.data
+        data = self._entries_for(out, lap, pat, "dissipation")
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             dissipation_values(pat, lap.data, lam, data)
         # |D_ij| <= max|lam| * (row nonzeros) * max|L|: below the dtype's range no entry
@@ -644,6 +631,82 @@ class Operators:
             raise ValueError(f"lam: the dissipation overflows {data.dtype} (entry {k} is "
                              f"{float(data[k])!r}; lam up to {float(np.abs(lam).max()):.3g} times "
                              f"Laplacian entries up to {float(np.abs(lap.data).max()):.3g})")
+        return self._on_pattern(out, data, lap, pat)
+
+    def dissipation_jacobian(self, lam_prime, u, *, out=None) -> sparse.csr_array:
+        """The Newton term of a conductivity ``lambda(u)``: ``d(D(lam) u)/d lam diag(lam')``.
+
+        The derivative of ``D(lambda(u)) u`` (Eq. 9) with respect to ``u`` is
+        ``D(lambda(u)) + J`` with ``J`` on the Laplacian's pattern,
+
+        * ``J_ij = L_ij (u_j - u_i) lam'_j / 2`` for ``j != i``,
+        * ``J_ii = lam'_i sum_j L_ij (u_j - u_i) / 2``,
+
+        one pass over the nonzeros like :meth:`dissipation` (no neighbour search,
+        no kernel evaluation; ``out=`` refills an earlier result in place).
+
+        Parameters
+        ----------
+        lam_prime : (N,) float array or float
+            ``d lambda / d u`` at every particle (ghosts included).
+        u : (N,) float array
+            The field at every particle.
+        out : csr_array, optional
+            A matrix returned by an earlier ``dissipation_jacobian`` call of this
+            object: overwritten in place and returned.
+
+        Returns
+        -------
+        (M, N) csr_array
+            Shares its (read-only) index arrays with the Laplacian.
+
+        Examples
+        --------
+        ``D(lam(u)) u`` with ``lam = 1 + u``: its derivative against a difference quotient.
+
+        >>> import numpy as np
+        >>> from sparse_meshfree import Operators, lattice
+        >>> p = lattice([0.0], [1.0], 0.1, ghost_layers=2)
+        >>> ops = Operators.from_particles(p, delta=1.0)
+        >>> u, v = np.sin(p.points[:, 0]), np.cos(p.points[:, 0])
+        >>> jac = ops.dissipation(1.0 + u) + ops.dissipation_jacobian(1.0, u)
+        >>> e = 1e-6
+        >>> fd = (ops.dissipation(1 + u + e * v) @ (u + e * v) - ops.dissipation(1 + u) @ u) / e
+        >>> bool(np.allclose(jac @ v, fd, rtol=1e-4, atol=1e-4))
+        True
+        """
+        lap = self.assemble("dissipation")["dissipation"]
+        n = self.n_particles
+        if np.ndim(lam_prime) == 0 and not isinstance(lam_prime, (str, bytes)) \
+                and lam_prime is not None:
+            lam_prime = np.full(n, lam_prime)
+        lam_prime = as_float_array("lam_prime", lam_prime, ndim=1, shape=(n,))
+        u = as_float_array("u", u, ndim=1, shape=(n,))
+        pat = self._pattern_of(lap)
+        data = self._entries_for(out, lap, pat, "dissipation_jacobian")
+        dissipation_jacobian_values(pat, lap.data, lam_prime, u, data)
+        return self._on_pattern(out, data, lap, pat)
+
+    def _entries_for(self, out, lap, pat, method: str) -> np.ndarray:
+        """The entries to write: fresh ones, or those of ``out`` (checked) refilled in place."""
+        if out is None:
+            if self.memory_budget is not None:
+                self._check_budget(None, f"a new {method} matrix", new_bytes=lap.data.nbytes)
+            return np.empty_like(lap.data)
+        if not (isinstance(out, sparse.csr_array) and out.shape == lap.shape
+                and _same_buffer(out.indices, pat.indices)
+                and _same_buffer(out.indptr, pat.indptr)
+                and out.data.dtype == lap.data.dtype
+                and not np.shares_memory(out.data, lap.data)):
+            raise ValueError(
+                f"out must be a matrix returned by this object's {method}() "
+                f"(shape {lap.shape}, dtype {lap.data.dtype}, sharing its index arrays), "
+                f"got {type(out).__name__} of shape {getattr(out, 'shape', None)}")
+        return out.data
+
+    @staticmethod
+    def _on_pattern(out, data, lap, pat) -> sparse.csr_array:
+        """``out`` if refilled, else a new canonical CSR of ``data`` on the shared pattern."""
         if out is not None:
             return out
         out = sparse.csr_array((data, pat.indices, pat.indptr), shape=lap.shape, copy=False)
