@@ -9,7 +9,14 @@
   matrix (symmetry, signs, dominance);
 * backends: :mod:`~sparse_meshfree.solvers.amg` (pyamg, the default),
   :mod:`~sparse_meshfree.solvers.direct` (SuperLU);
-* :func:`solve`: one call from ``A, b`` to ``x, report``.
+* :func:`solve`: one call from ``A, b`` to ``x, report``;
+* time-dependent and nonlinear heat: :mod:`~sparse_meshfree.solvers.coefficients`
+  (``lambda(u, x, t)``, ``q(u, x, t)``), :mod:`~sparse_meshfree.solvers.heat` (the
+  semi-discrete equation and its stage matrices), :mod:`~sparse_meshfree.solvers.folding`
+  (in-place folds by the column map), :mod:`~sparse_meshfree.solvers.schemes`,
+  :mod:`~sparse_meshfree.solvers.nonlinear` (Picard, Newton),
+  :mod:`~sparse_meshfree.solvers.reuse` (one set-up across changing matrices) and
+  :func:`integrate` (:mod:`~sparse_meshfree.solvers.transient`).
 
 This layer imports the core only; nothing in the core imports it.
 """
@@ -27,8 +34,15 @@ from .base import (
 )
 from .blackbox import solve
 from .boundary import BoundaryConditions, ColumnMap, mirror_images
+from .coefficients import Coefficient
 from .direct import DirectSolver, direct_solve
+from .folding import FoldPlan
+from .heat import HeatState, HeatSystem
+from .nonlinear import NonlinearReport, solve_stage
 from .properties import SYMMETRY_TOL, ZERO_ROW_SUM, MatrixProperties, matrix_properties
+from .reuse import ReuseCounts, ReusingSolver
+from .schemes import SCHEMES
+from .transient import NonlinearConvergenceError, TransientReport, TransientResult, integrate
 
 __all__ = [
     "BACKENDS",
@@ -37,19 +51,32 @@ __all__ = [
     "SYMMETRY_TOL",
     "ZERO_ROW_SUM",
     "AMGSolver",
+    "SCHEMES",
     "BoundaryConditions",
+    "Coefficient",
     "ColumnMap",
     "ConvergenceError",
     "ConvergenceWarning",
     "DirectSolver",
+    "FoldPlan",
+    "HeatState",
+    "HeatSystem",
     "MatrixProperties",
+    "NonlinearConvergenceError",
+    "NonlinearReport",
+    "ReuseCounts",
+    "ReusingSolver",
     "SolveReport",
     "Solver",
+    "TransientReport",
+    "TransientResult",
     "backend_names",
     "direct_solve",
+    "integrate",
     "make_solver",
     "matrix_properties",
     "mirror_images",
     "register_backend",
     "solve",
+    "solve_stage",
 ]

@@ -46,6 +46,7 @@ import warnings
 import numpy as np
 import pyamg
 from scipy import linalg, sparse
+from scipy.sparse import linalg as sla
 
 from .base import (
     SolveReport,
@@ -54,7 +55,7 @@ from .base import (
     report_failure,
 )
 from .direct import direct_difference
-from .properties import as_square_csr, check_solvable, matrix_properties
+from .properties import SYMMETRY_TOL, as_square_csr, check_solvable, matrix_properties
 
 __all__ = ["GMRES_RESTART", "STRENGTH", "AMGSolver"]
 
@@ -131,6 +132,66 @@ class AMGSolver:
         log.info("AMG setup (%s) in %.3f s: %d levels, operator complexity %.2f; %s",
                  self.method, self.setup_time, len(self.hierarchy.levels),
                  self.hierarchy.operator_complexity(), self.properties.summary())
+
+    def with_matrix(self, matrix, *, symmetric: bool | None = None) -> AMGSolver:
+        """A solver of a changed ``matrix`` that keeps this one's hierarchy (no new set-up).
+
+        The solves run the Krylov method on ``matrix`` with this solver's V-cycle
+        (built for :attr:`matrix`) as the preconditioner: cheap while the two
+        matrices are close (a new conductivity, time step or Newton iterate);
+        :class:`~sparse_meshfree.solvers.reuse.ReusingSolver` decides when to
+        build a new hierarchy instead. Neither solver is changed.
+
+        Parameters
+        ----------
+        matrix : (M, M) sparse matrix
+            Same shape and diagonal sign as :attr:`matrix`. It is referenced,
+            not copied; the hierarchy keeps referring to the set-up's matrix, so
+            do not change that one's entries in place.
+        symmetric : bool, optional
+            Whether ``matrix`` is symmetric, if the caller knows (skips the
+            check). A CG solver given a nonsymmetric matrix solves it with
+            flexible GMRES on the same hierarchy.
+
+        Returns
+        -------
+        AMGSolver
+            ``setup_time`` 0; :attr:`hierarchy` shared with this solver.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import pyamg
+        >>> from scipy import sparse
+        >>> A = pyamg.gallery.poisson((30, 30), format="csr")
+        >>> solver = AMGSolver(A)
+        >>> shifted = solver.with_matrix(A + 0.5 * sparse.eye_array(900, format="csr"))
+        >>> x, report = shifted.solve(np.ones(900))
+        >>> report.converged, report.setup_time, shifted.hierarchy is solver.hierarchy
+        (True, 0.0, True)
+        """
+        a = as_square_csr("matrix", matrix)
+        if a.shape != self.matrix.shape:
+            raise ValueError(f"matrix must have the shape of the set-up's matrix, "
+                             f"{self.matrix.shape}, got {a.shape}")
+        diag = a.diagonal()
+        sign = 1 if (diag > 0).all() else -1 if (diag < 0).all() else 0
+        if sign != self.properties.diagonal_sign:
+            raise ValueError(f"matrix has a diagonal of sign {sign:+d} where the hierarchy was "
+                             f"built for sign {self.properties.diagonal_sign:+d}: build a new "
+                             f"solver for it")
+        method = self.method
+        if method == "cg":
+            if symmetric is None:
+                norm = sla.norm(a)
+                symmetric = norm == 0 or sla.norm(a - a.T) <= SYMMETRY_TOL * norm
+            if not symmetric:
+                method = "gmres"
+        new = object.__new__(AMGSolver)
+        new.__dict__.update(self.__dict__)
+        new.matrix, new.method, new.setup_time = a, method, 0.0
+        new._a_pos = a if self._sign > 0 else sparse.csr_array(-a)
+        return new
 
     @property
     def label(self) -> str:

@@ -16,6 +16,16 @@ name through :func:`make_solver`:
 
 A new backend is one module defining a class with this protocol, and one
 entry in :data:`BACKENDS` (or a :func:`register_backend` call).
+
+A backend whose set-up can serve a changed matrix (a preconditioner kept across
+the iterations and steps of a time-dependent or nonlinear solve) also defines
+``with_matrix(matrix, *, symmetric=None) -> Solver``: a solver of ``matrix``
+that keeps this solver's set-up (its ``setup_time`` 0, neither solver changed);
+the pyamg backend keeps its hierarchy as the preconditioner of the Krylov
+method on the new matrix (a PETSc backend: ``KSPSetOperators(ksp, A_new,
+P_old)``). :class:`~sparse_meshfree.solvers.reuse.ReusingSolver` uses it and
+decides when to set up anew; backends without it are set up for every new
+matrix.
 """
 
 from __future__ import annotations
@@ -125,6 +135,12 @@ class Solver(Protocol):
         The matrix it was built for.
     setup_time : float
         Seconds the set-up took.
+
+    Notes
+    -----
+    Optional: ``with_matrix(matrix, *, symmetric=None) -> Solver``, a solver of
+    a changed matrix of the same shape that reuses this set-up (see the module
+    docstring).
     """
 
     matrix: object
