@@ -47,11 +47,11 @@ from .transient import NonlinearConvergenceError, TransientReport, TransientResu
 __all__ = [
     "BACKENDS",
     "GMRES_RESTART",
+    "SCHEMES",
     "STRENGTH",
     "SYMMETRY_TOL",
     "ZERO_ROW_SUM",
     "AMGSolver",
-    "SCHEMES",
     "BoundaryConditions",
     "Coefficient",
     "ColumnMap",

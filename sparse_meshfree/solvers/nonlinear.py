@@ -16,7 +16,7 @@ for ``u`` at the new time. Both methods iterate ``u <- u + du`` with
   backtracking line search on ``||G||`` far from it.
 
 The iteration stops when ``||G(u_k)|| <= tol * scale`` with ``scale =
-max(||a u_k||, ||r||)`` (the size of the terms of the equation). Every
+max(||a u_k||, ||beta F(u_k)||, ||r||)`` (the size of the terms of the equation). Every
 iteration refills the dissipation in place (no neighbour search, no new
 matrix) and solves through a :class:`~.reuse.ReusingSolver` (one AMG
 hierarchy kept across iterations and steps). The linear solves are inexact
@@ -77,9 +77,9 @@ class NonlinearReport:
     message: str = ""
 
 
-def _scale(state, diagonal, rhs) -> float:
-    return max(float(np.linalg.norm(diagonal * state.u)), float(np.linalg.norm(rhs)),
-               np.finfo(float).tiny)
+def _scale(state, diagonal, beta, rhs) -> float:
+    return max(float(np.linalg.norm(diagonal * state.u)), abs(beta) * float(
+        np.linalg.norm(state.flux)), float(np.linalg.norm(rhs)), np.finfo(float).tiny)
 
 
 def solve_stage(system, t: float, diagonal, beta: float, rhs, guess, *, method: str = "newton",
@@ -122,7 +122,7 @@ def solve_stage(system, t: float, diagonal, beta: float, rhs, guess, *, method: 
     label = "linear" if system.linear else method
     state = system.evaluate(guess, t)
     g = system.residual(state, diagonal, beta, rhs)
-    norm, scale = float(np.linalg.norm(g)), _scale(state, diagonal, rhs)
+    norm, scale = float(np.linalg.norm(g)), _scale(state, diagonal, beta, rhs)
     history, linear_its, backtracks = [norm / scale], 0, 0
     message = ""
     for _ in range(max_iterations):
@@ -149,7 +149,7 @@ def solve_stage(system, t: float, diagonal, beta: float, rhs, guess, *, method: 
             step *= 0.5
             backtracks += 1
         state, g, norm = trial, g_trial, n_trial
-        scale = _scale(state, diagonal, rhs)
+        scale = _scale(state, diagonal, beta, rhs)
         history.append(norm / scale)
     converged = bool(history[-1] <= tol)
     if not message:

@@ -7,18 +7,21 @@ with ``a = alpha rho_c / dt`` and
 
 a scheme gives ``alpha``, ``beta``, ``w`` and ``gamma`` from the last step sizes:
 
-========================  =====  ======  ==========================================  =====
-scheme                    order  alpha   w                                           beta, gamma
-========================  =====  ======  ==========================================  =====
-``backward_euler``        1      1       ``[1]``                                     1, 0
-``crank_nicolson``        2      1       ``[1]``                                     1/2, 1/2
-``bdf2`` (variable step)  2      (1+2w)/(1+w)  ``[1 + w, -w^2 / (1 + w)]``, ``w = dt_n/dt_{n-1}``  1, 0
-========================  =====  ======  ==========================================  =====
+==================  =====  ================  ==============================  ====  =====
+scheme              order  alpha             w                               beta  gamma
+==================  =====  ================  ==============================  ====  =====
+``backward_euler``  1      1                 ``[1]``                         1     0
+``crank_nicolson``  2      1                 ``[1]``                         1/2   1/2
+``bdf2``            2      ``(1+2w)/(1+w)``  ``[1 + w, -w^2 / (1 + w)]``     1     0
+==================  =====  ================  ==============================  ====  =====
 
-BDF2 takes its first step by backward Euler (a local error ``O(dt^2)``, which
-keeps the global error ``O(dt^2)``). Its local error has the estimate used by
-the adaptive steps of :mod:`.transient`: with ``p`` the quadratic extrapolation
-of the last three solutions to ``t^{n+1}``,
+(``w = dt_n / dt_{n-1}`` for BDF2, variable steps.)
+
+Crank-Nicolson takes its first step as two backward-Euler half steps (Rannacher's
+start, see :class:`CrankNicolson`). BDF2 takes its first step by backward Euler (a
+local error ``O(dt^2)``, which keeps the global error ``O(dt^2)``). Its local error
+has the estimate used by the adaptive steps of :mod:`.transient`: with ``p`` the
+quadratic extrapolation of the last three solutions to ``t^{n+1}``,
 
 ``u(t^{n+1}) - u^{n+1} ~ -A_B / (A_B + A_P) (u^{n+1} - p)``,
 
@@ -69,10 +72,20 @@ class BackwardEuler:
 
 
 class CrankNicolson:
-    """``rho_c (u^{n+1} - u^n) / dt = (F(u^{n+1}) + F(u^n)) / 2``: second order, A-stable."""
+    """``rho_c (u^{n+1} - u^n) / dt = (F(u^{n+1}) + F(u^n)) / 2``: second order, A-stable.
+
+    Not L-stable: its factor tends to -1 for the stiff modes of the system, so
+    what excites them (an initial field that is not the discrete system's smooth
+    solution, e.g. the exact one next to the axis in r-z) decays slowly and
+    oscillates. The first step is therefore taken as :attr:`startup` backward
+    Euler steps of ``dt / startup`` (Rannacher's start), which damps them; its
+    local error ``O(dt^2)`` keeps the global error ``O(dt^2)``.
+    """
 
     name = "crank_nicolson"
     order = 2
+    #: Backward-Euler substeps of the first step.
+    startup = 2
 
     def stage(self, steps) -> Stage:
         """The trapezoidal stage (see :meth:`BackwardEuler.stage`)."""

@@ -33,7 +33,7 @@ from .base import ConvergenceWarning
 from .heat import HeatSystem
 from .nonlinear import METHODS, solve_stage
 from .reuse import ReusingSolver
-from .schemes import BDF2, extrapolate, get_scheme
+from .schemes import BDF2, BackwardEuler, extrapolate, get_scheme
 
 __all__ = ["NonlinearConvergenceError", "TransientReport", "TransientResult", "integrate"]
 
@@ -79,6 +79,8 @@ class TransientReport:
         All of them, rejected steps included.
     linear_iterations : int
         Krylov iterations of all solves.
+    backtracks : int
+        Halvings of Newton steps by the line search.
     solver : dict
         :class:`~.reuse.ReuseCounts` of the solver: ``setups``, ``reuses``,
         ``rebuilds_growth``, ``rebuilds_failure``, ...
@@ -101,6 +103,7 @@ class TransientReport:
     iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     nonlinear_iterations: int = 0
     linear_iterations: int = 0
+    backtracks: int = 0
     solver: dict = field(default_factory=dict)
     refills: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
@@ -115,7 +118,7 @@ class TransientReport:
                 "step_size": {"min": float(sizes.min()), "max": float(sizes.max())}
                 if len(sizes) else None,
                 "nonlinear_iterations": self.nonlinear_iterations,
-                "linear_iterations": self.linear_iterations,
+                "linear_iterations": self.linear_iterations, "backtracks": self.backtracks,
                 "solver_setups": self.solver.get("setups", 0),
                 "solver_reuses": self.solver.get("reuses", 0),
                 "solver": dict(self.solver), "refills": dict(self.refills),
@@ -257,7 +260,8 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
     solver = ReusingSolver(method)
     cap = system.capacity
     u = _initial(system, initial, start)
-    flux = system.evaluate(u, start).flux if sch.stage([dt]).gamma else None
+    needs_flux = sch.stage([dt]).gamma and getattr(sch, "startup", 1) <= 1
+    flux = system.evaluate(u, start).flux if needs_flux else None  # F(u^n) of the next step
     times, values, sizes = [start], [u], []  # the last three accepted solutions
     record_t, record_u = [start], [u.copy()]
     report = TransientReport(scheme, nonlinear, bool(adaptive), operators=system.operators_used)
@@ -269,19 +273,32 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
                 dt = end - t
             t_new = end if dt == end - t else t + dt
         else:
-            t_new = start + (n + 1) * span / steps if n + 1 < steps else end
-            dt = t_new - t
-        stage = sch.stage([*sizes, dt])
-        rhs = (cap / dt) * sum(w * values[-1 - k] for k, w in enumerate(stage.weights))
-        if stage.gamma:
-            rhs = rhs + stage.gamma * flux
+            # one dt for all steps (t_new - t differs from it in the last bits only): a
+            # fixed stage matrix stays the same matrix
+            t_new = start + (n + 1) * dt if n + 1 < steps else end
         k = min(len(values), 3 if adaptive else 2)
         guess = extrapolate(times[-k:], values[-k:], t_new)
-        state, nl = solve_stage(system, t_new, stage.alpha * cap / dt, stage.beta, rhs, guess,
-                                method=nonlinear, tol=tol, max_iterations=max_iterations,
-                                solver=solver)
-        report.nonlinear_iterations += nl.iterations
-        report.linear_iterations += nl.linear_iterations
+        # the stages of this step: one, or the scheme's start-up substeps on the first
+        parts = getattr(sch, "startup", 1) if n == 0 else 1
+        u_from, iterations = values[-1], 0
+        for j in range(parts):
+            sub = dt / parts
+            t_to = t_new if j == parts - 1 else t + (j + 1) * sub
+            stage = BackwardEuler().stage([sub]) if parts > 1 else sch.stage([*sizes, dt])
+            rhs = (cap / sub) * (stage.weights[0] * u_from if parts > 1 else
+                                 sum(w * values[-1 - i] for i, w in enumerate(stage.weights)))
+            if stage.gamma:
+                rhs = rhs + stage.gamma * flux
+            state, nl = solve_stage(system, t_to, stage.alpha * cap / sub, stage.beta, rhs,
+                                    guess if parts == 1 else u_from, method=nonlinear, tol=tol,
+                                    max_iterations=max_iterations, solver=solver)
+            report.nonlinear_iterations += nl.iterations
+            report.linear_iterations += nl.linear_iterations
+            report.backtracks += nl.backtracks
+            iterations += nl.iterations
+            u_from = state.u
+            if not nl.converged:
+                break
         if not nl.converged:
             message = f"step to t = {t_new:.6g} (dt = {dt:.3g}): {nl.method} {nl.message}"
             if adaptive:
@@ -310,7 +327,7 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
         flux = state.flux
         times, values, sizes = [*times[-2:], t], [*values[-2:], u], [*sizes[-2:], dt]
         report.step_sizes = np.append(report.step_sizes, dt)
-        its.append(nl.iterations)
+        its.append(iterations)
         residuals.append(nl.residuals)
         if n % record_every == 0 or t >= end:
             record_t.append(t)
