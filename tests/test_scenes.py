@@ -38,6 +38,7 @@ EXPECTED = {
     "poisson_2d_consistent.toml": ([0.0625, 0.03125], {"laplacian"}),
     "poisson_radial.toml": ([0.0625, 0.03125], {"laplacian"}),
     "heat_steady.toml": ([0.0625, 0.03125], {"dissipation"}),
+    "transient_heat.toml": ([0.0625, 0.03125], {"dissipation"}),
 }
 
 

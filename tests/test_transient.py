@@ -370,10 +370,10 @@ def test_temporal_order_in_r_z(scheme, order):
     same for every step size and cancels in the differences of solutions with halved
     steps; their ratio gives the temporal order (Richardson). From 32 steps on: with fewer,
     Crank-Nicolson's slowly damped stiff components (excited next to the axis) still show
-    (pairwise orders 4.1 and 3.0 from 8 and 16 steps)."""
+    (pairwise orders 4.1 and 3.0 from 8 and 16 steps). SuperLU solves the 32 unknowns."""
     mms = Manufactured("cylindrical", LINEAR_IN_SPACE + X1**2 / 2, LAM)
     steps = [32, 64, 128, 256]
-    u = [mms.error(1 / 8, n, scheme, 1.0)[1].u for n in steps]
+    u = [mms.error(1 / 8, n, scheme, 1.0, method="direct")[1].u for n in steps]
     diffs = [float(np.abs(a - b).mean()) for a, b in itertools.pairwise(u)]
     slope = -_slope(steps[:-1], diffs)
     assert abs(slope - order) < 0.12, f"{scheme}: order {slope:.3f}, differences {diffs}"

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..plotting import figure, save
+from .series import plot_history, series_arrays, write_series_index
 
 __all__ = ["write_results", "write_vtk"]
 
@@ -106,6 +107,10 @@ def _plots(result, directory: Path) -> list[Path]:
         axes = fig.subplots(1, 2)
         _plot_output(axes[0], axes[1], pts, value, exact, f"{name} (h={lv.h:g})")
         files.append(save(fig, directory / f"{name}.png"))
+    if lv.problem is not None and "series" in lv.problem:
+        files.append(plot_history(directory / "history.png", pts, lv.problem,
+                                  f"{result.scene.name}: solution in time (h={lv.h:g})",
+                                  result.scene.coordinate_names))
     series = {name: [v.outputs[name]["error"] for v in result.levels] for name in lv.outputs}
     if result.scene.problem is not None:
         series["solution"] = [v.problem.get("error") for v in result.levels]
@@ -132,9 +137,11 @@ def write_results(result, directory, *, plots=True, vtk=False) -> list[Path]:
     """Write a scene's results.
 
     Files: ``results.npz`` (per level ``L<k>.points`` of the targets and, per output,
-    ``L<k>.<name>`` and ``L<k>.<name>.exact``), ``summary.json``, one PNG per output
-    (and the error against h for refinement sequences), and ``L<k>.vtk`` per level when
-    ``vtk``.
+    ``L<k>.<name>`` and ``L<k>.<name>.exact``; a transient problem's final solution as
+    ``L<k>.solution`` and its records as ``L<k>.times``, ``L<k>.series``),
+    ``summary.json``, one PNG per output (and the error against h for refinement
+    sequences, ``history.png`` for a transient problem), and ``L<k>.vtk`` per level when
+    ``vtk`` (with the records as ``L<k>_<j>.vtk`` and their index ``L<k>.vtk.series``).
 
     Parameters
     ----------
@@ -168,6 +175,13 @@ def write_results(result, directory, *, plots=True, vtk=False) -> list[Path]:
                 point_data["solution_exact"] = lv.problem["exact"]
         if vtk:
             files.append(write_vtk(directory / f"L{k}.vtk", pts, point_data))
+        if lv.problem is not None and "series" in lv.problem:  # a transient problem
+            arrays.update(series_arrays(k, lv.problem))
+            if vtk:
+                steps = [write_vtk(directory / f"L{k}_{j:04d}.vtk", pts, {"solution": u})
+                         for j, u in enumerate(lv.problem["series"])]
+                files += [*steps, write_series_index(directory / f"L{k}.vtk.series", steps,
+                                                     lv.problem["times"])]
     f = directory / "results.npz"
     np.savez(f, **arrays)
     files.insert(0, f)

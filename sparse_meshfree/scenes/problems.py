@@ -1,7 +1,8 @@
 """Solving a scene's ``[problem]``: Poisson or steady heat on the assembled matrices.
 
 ``poisson``: ``-Lap u = source`` with the Laplacian of Eq. 8; ``heat``:
-``-div(lambda grad T) = heat_source`` with the dissipation of Eq. 9. The
+``-div(lambda grad T) = heat_source`` with the dissipation of Eq. 9
+(``transient_heat``: :mod:`~sparse_meshfree.scenes.transient`). The
 boundary rules of :class:`~sparse_meshfree.solvers.boundary.BoundaryConditions` are
 applied in this order: zero flux at the axis (radial systems, mirror ghosts),
 Neumann walls (mirror ghosts), then Dirichlet values on every remaining ghost
@@ -19,7 +20,7 @@ from ..solvers.boundary import BoundaryConditions
 from .namespace import Namespace
 from .schema import SceneError
 
-__all__ = ["solve_problem"]
+__all__ = ["boundary_rules", "solve_problem"]
 
 
 def _point_function(ns_factory, text, where):
@@ -29,6 +30,35 @@ def _point_function(ns_factory, text, where):
         return ns_factory(points).evaluate(text, where)
 
     return values
+
+
+def boundary_rules(scene, particles, ns_at) -> BoundaryConditions:
+    """The scene's ``[problem.boundary]`` as rules: axis, Neumann walls, then Dirichlet.
+
+    Parameters
+    ----------
+    scene : Scene
+    particles : Particles
+    ns_at : callable
+        ``ns_at(points)``: the :class:`Namespace` the boundary expressions see there.
+
+    Returns
+    -------
+    BoundaryConditions
+    """
+    pr = scene.problem
+    bnd = pr["boundary"]
+    bc = BoundaryConditions(particles)
+    if bnd["axis"] == "symmetry":
+        bc.symmetry_axis()
+    for k, wall in enumerate(bnd["neumann"] or []):
+        flux = 0.0 if wall["flux"] is None else \
+            _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
+        bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
+    dirichlet = bnd["dirichlet"] or pr["exact"]
+    if bc.unclaimed.any():
+        bc.dirichlet(_point_function(ns_at, dirichlet, "problem.boundary.dirichlet"))
+    return bc
 
 
 def solve_problem(scene, ops, particles, fields, namespace) -> dict:
@@ -53,8 +83,6 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         ``setup_seconds``, ``solve_seconds``.
     """
     pr = scene.problem
-    bnd = pr["boundary"]
-
     def ns_at(points):
         return Namespace(scene, points)
 
@@ -69,17 +97,7 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         rhs_text, rhs_where = pr["heat_source"], "problem.heat_source"
     inner = np.asarray(particles.points)[ops.targets]
     rhs = ns_at(inner).evaluate(rhs_text, rhs_where)
-    bc = BoundaryConditions(particles)
-    if bnd["axis"] == "symmetry":
-        bc.symmetry_axis()
-    for k, wall in enumerate(bnd["neumann"] or []):
-        flux = 0.0 if wall["flux"] is None else \
-            _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
-        bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
-    dirichlet = bnd["dirichlet"] or pr["exact"]
-    if bc.unclaimed.any():
-        bc.dirichlet(_point_function(ns_at, dirichlet, "problem.boundary.dirichlet"))
-    cmap = bc.column_map()
+    cmap = boundary_rules(scene, particles, ns_at).column_map()
     a, b = cmap.reduce(matrix, rhs)
     sol = pr["solver"]
     try:

@@ -29,6 +29,7 @@ from .namespace import Namespace
 from .problems import solve_problem
 from .schema import Scene, SceneError
 from .storage import load_operators, save_operators
+from .transient import solve_transient
 
 __all__ = ["LevelResult", "SceneResult", "run_scene"]
 
@@ -307,7 +308,9 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
                 entry["error"], entry["relative_error"] = _error(value, exact)
             lv.outputs[out.name] = entry
         if scene.problem is not None:
-            lv.problem = solve_problem(scene, ops, particles, fields, ns_all)
+            solver = solve_transient if scene.problem["type"] == "transient_heat" else \
+                solve_problem
+            lv.problem = solver(scene, ops, particles, fields, ns_all)
         if (save_operators_to or cache) and k == len(levels_h) - 1:
             save_operators(ops, save_operators_to or cache, names=needed)
         levels.append(lv)

@@ -41,10 +41,12 @@ from ..correction import CORRECTIONS
 from ..kernels import KERNELS, get_kernel
 from ..registry import OPERATOR_NAMES, OPERATORS
 from ..solvers.base import backend_names
+from ..solvers.nonlinear import METHODS as NONLINEAR_METHODS
+from ..solvers.schemes import SCHEMES
 from .expressions import Expression, ExpressionError
 
 __all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "SCHEMA", "Output", "Scene", "SceneError",
-           "load_scene", "parse_scene"]
+           "load_scene", "parse_scene", "problem_operator"]
 
 
 class SceneError(ValueError):
@@ -59,8 +61,14 @@ OUTPUT_RANKS = {name: (_RANKS[spec.input_rank], _RANKS[spec.output_rank])
                 for name, spec in OPERATORS.items()}
 
 #: problem type -> the operator it needs: ``poisson`` is ``-Lap u = source`` (Eq. 8),
-#: ``heat`` is ``-div(lambda grad T) = heat_source`` (Eq. 9)
-PROBLEM_TYPES = {"poisson": "laplacian", "heat": "dissipation"}
+#: ``heat`` is ``-div(lambda grad T) = heat_source`` (Eq. 9), ``transient_heat`` is
+#: ``rho_c du/dt = div(lambda(u, x, t) grad u) + q(u, x, t)`` (Eq. 9; the Laplacian alone
+#: for a constant conductivity, see :func:`problem_operator`)
+PROBLEM_TYPES = {"poisson": "laplacian", "heat": "dissipation", "transient_heat": "dissipation"}
+
+#: Names a transient problem's expressions may use besides the coordinates and parameters:
+#: the time everywhere, the solution in the conductivity and the heat source.
+TIME_NAME, SOLUTION_NAME = "t", "u"
 
 _CORRECTION_NAMES = {"none": None, **{str(k): k for k in CORRECTIONS if k is not None}}
 
@@ -109,11 +117,26 @@ SCHEMA: dict[str, _Key] = {
         "name": _Key("str"),
     }),
     "problem": _t({
-        "type": _Key("choice", required=True, choices=("poisson", "heat")),
+        "type": _Key("choice", required=True, choices=tuple(PROBLEM_TYPES)),
         "source": _Key("exprs"),
         "conductivity": _Key("str"),
         "heat_source": _Key("exprs"),
         "exact": _Key("exprs"),
+        "initial": _Key("exprs"),
+        "capacity": _Key("exprs"),
+        "time": _t({
+            "start": _Key("number", default=0.0),
+            "end": _Key("number", required=True),
+            "steps": _Key("int"),
+            "scheme": _Key("choice", default="bdf2", choices=tuple(SCHEMES)),
+            "nonlinear": _Key("choice", default="newton", choices=NONLINEAR_METHODS),
+            "output_every": _Key("int"),
+            "adaptive": _Key("bool", default=False),
+            "rtol": _Key("positive", default=1e-4),
+            "atol": _Key("positive", default=1e-8),
+            "tol": _Key("positive", default=1e-8),
+            "max_iterations": _Key("int", default=25),
+        }),
         "boundary": _t({
             "dirichlet": _Key("exprs"),
             "axis": _Key("choice", choices=("symmetry", "dirichlet")),
@@ -322,7 +345,7 @@ class Scene:
         """Operator names the outputs and the problem need, in ``Operators`` order."""
         wanted = {o.operator for o in self.outputs}
         if self.problem is not None:
-            wanted.add(PROBLEM_TYPES[self.problem["type"]])
+            wanted.add(problem_operator(self))
         return tuple(n for n in OPERATOR_NAMES if n in wanted)
 
     def resolve(self, path: str) -> Path:
@@ -443,24 +466,62 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") 
     )
 
 
+def problem_operator(scene) -> str:
+    """The operator a scene's problem needs (``"laplacian"`` or ``"dissipation"``).
+
+    A transient problem with a constant conductivity (an expression of numbers and
+    parameters only) needs the Laplacian and no dissipation.
+    """
+    pr = scene.problem
+    if pr["type"] == "transient_heat" and pr["conductivity"] not in scene.fields:
+        names = (*scene.coordinate_names, *scene.parameters, TIME_NAME, SOLUTION_NAME)
+        used = Expression(pr["conductivity"], names).used
+        if not used - set(scene.parameters):
+            return "laplacian"
+    return PROBLEM_TYPES[pr["type"]]
+
+
+#: keys each problem type needs, and the optional ones it may have besides exact,
+#: boundary and solver
+_PROBLEM_KEYS = {"poisson": (("source",), ()),
+                 "heat": (("conductivity", "heat_source"), ()),
+                 "transient_heat": (("conductivity", "time"), ("heat_source", "initial",
+                                                              "capacity"))}
+
+
 def _check_problem(pr, fields, names, d, cs):
     kind = pr["type"]
-    need = {"poisson": ("source",), "heat": ("conductivity", "heat_source")}[kind]
+    need, optional = _PROBLEM_KEYS[kind]
     for key in need:
         if pr[key] is None:
             _fail(f"problem.{key}", f"is missing (required for type = {kind!r})")
-    other = {"poisson": ("conductivity", "heat_source"), "heat": ("source",)}[kind]
-    for key in other:
+    for key in sorted({k for n, o in _PROBLEM_KEYS.values() for k in n + o} - {*need,
+                                                                                *optional}):
         if pr[key] is not None:
-            _fail(f"problem.{key}", f"is not used by type = {kind!r}; "
-                                    f"allowed: {', '.join(need)}, exact, boundary, solver")
-    for key in ("source", "heat_source", "exact"):
+            _fail(f"problem.{key}", f"is not used by type = {kind!r}; allowed: "
+                                    f"{', '.join(need + optional)}, exact, boundary, solver")
+    transient = kind == "transient_heat"
+    if transient:
+        clash = sorted({TIME_NAME, SOLUTION_NAME} & set(names))
+        if clash:
+            _fail(f"parameters.{clash[0]}", f"clashes with the name of the "
+                                            f"{'time' if clash[0] == TIME_NAME else 'solution'}"
+                                            f" in a transient problem")
+        _check_time(pr)
+    timed = (*names, TIME_NAME) if transient else names
+    solution = (*timed, SOLUTION_NAME) if transient else names
+    for key, allowed in (("source", names), ("heat_source", solution), ("exact", timed),
+                         ("initial", names), ("capacity", names)):
         if isinstance(pr[key], list):
             _fail(f"problem.{key}", "must be one expression (the unknown is a scalar)")
         if pr[key] is not None:
-            _expr(pr[key], names, f"problem.{key}")
+            _expr(pr[key], allowed, f"problem.{key}")
+    if transient and pr["initial"] is None and pr["exact"] is None:
+        _fail("problem.initial", "is missing (the field at time.start; it defaults to "
+                                 "problem.exact, which is not given either)")
     if pr["conductivity"] is not None and pr["conductivity"] not in fields:
-        _expr(pr["conductivity"], names, "problem.conductivity")
+        _expr(pr["conductivity"], solution, "problem.conductivity")
+    names = timed
     bnd = pr["boundary"] or {"dirichlet": None, "axis": None, "neumann": None}
     pr["boundary"] = bnd
     pr["solver"] = pr["solver"] or {"tol": 1e-8, "maxiter": 200, "method": "auto"}
@@ -483,6 +544,23 @@ def _check_problem(pr, fields, names, d, cs):
                                        f"problem.boundary.neumann for a symmetry wall)")
     if bnd["axis"] is None and cs.is_radial:
         bnd["axis"] = "symmetry"  # zero flux at r = 0 by mirror ghosts
+
+
+def _check_time(pr):
+    tm = pr["time"]
+    if not tm["end"] > tm["start"]:
+        _fail("problem.time.end", f"must be after time.start = {tm['start']!r}, got "
+                                  f"{tm['end']!r}")
+    if tm["adaptive"]:
+        if tm["scheme"] != "bdf2":
+            _fail("problem.time.adaptive", f"needs scheme = 'bdf2' (its error estimate), got "
+                                           f"{tm['scheme']!r}")
+    elif not tm["steps"]:
+        _fail("problem.time.steps", "is missing (a number >= 1 of fixed steps; or set "
+                                    "adaptive = true)")
+    for key in ("output_every", "max_iterations"):
+        if tm[key] is not None and tm[key] < 1:
+            _fail(f"problem.time.{key}", f"must be >= 1, got {tm[key]!r}")
 
 
 def _expr(text, names, where):
