@@ -123,9 +123,8 @@ def dissipation_jacobian_values(pattern, lap_data: np.ndarray, lam_prime: np.nda
 if jit.available():  # pragma: no cover - exercised only where numba is installed
     numba = jit.numba
 
-    @numba.njit(cache=True, nogil=True, parallel=True)
-    def _jacobian_rows(indptr, indices, self_positions, targets, lap, lam_prime, u, out):
-        """``out = J.data``: one pass over the Laplacian's nonzeros, rows over threads."""
+    def _jacobian_loop(indptr, indices, self_positions, targets, lap, lam_prime, u, out):
+        """``out = J.data``: one pass over the Laplacian's nonzeros (rows over threads)."""
         m = len(indptr) - 1
         for i in numba.prange(m):
             ui = u[targets[i]]
@@ -139,10 +138,19 @@ if jit.available():  # pragma: no cover - exercised only where numba is installe
                     out[k] = w * lam_prime[j]
             out[d] = lam_prime[targets[i]] * s
 
+    # one thread: the serial compilation (no thread-pool launch, which costs more than a
+    # small matrix's whole pass); more: the parallel one
+    _serial = numba.njit(cache=True, nogil=True)(_jacobian_loop)
+    _parallel = numba.njit(cache=True, nogil=True, parallel=True)(_jacobian_loop)
+
     def _compiled(pattern, lap_data, lam_prime, u, out, nt):
+        args = (pattern.indptr, pattern.indices, pattern.self_positions, pattern.targets,
+                lap_data, lam_prime, u, out)
+        if nt <= 1:
+            _serial(*args)
+            return
         numba.set_num_threads(max(1, min(int(nt), numba.config.NUMBA_NUM_THREADS)))
-        _jacobian_rows(pattern.indptr, pattern.indices, pattern.self_positions,
-                       pattern.targets, lap_data, lam_prime, u, out)
+        _parallel(*args)
 else:  # pragma: no cover - numba missing
     def _compiled(pattern, lap_data, lam_prime, u, out, nt):
         raise RuntimeError("numba is not installed")

@@ -85,3 +85,21 @@ def test_solver_matrices_script():
     assert not props["poisson_2d with 1 ghost layer"][0].symmetric
     for delta, moment, _ in out["roots"]:
         assert abs(moment - 1.0) < 1e-12, delta
+
+
+def test_transient_heat_example():
+    """Temporal orders 1, 2, 2 in r-z (nonlinear lambda); the heated cylinder against its
+    independent 1D radial reference and the Kirchhoff steady solution."""
+    example = importlib.import_module("transient_heat")
+    out = example.main(size=16, verbose=False)
+    for scheme, order in (("backward_euler", 1), ("crank_nicolson", 2), ("bdf2", 2)):
+        got = out["axis"][scheme]
+        assert abs(got["order"] - order) < 0.15, (scheme, got["order"], got["pairwise"])
+        rows = got["rows"]
+        assert all(r["reuses"] > 3 * r["setups"] for r in rows), rows
+    cy = out["cylinder"]
+    assert cy["steady_error"] < 3e-3, cy["steady_error"]
+    late = [r["max_difference"] for r in cy["rows"] if r["t"] >= 0.1]
+    assert max(late) < 3e-3, cy["rows"]
+    assert max(r["z_spread"] for r in cy["rows"]) < 1e-8  # no z dependence appears
+    assert cy["rejected"] < cy["steps"] / 5 and cy["step_sizes"][1] > 1e3 * cy["step_sizes"][0]
