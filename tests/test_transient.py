@@ -438,3 +438,16 @@ def test_adaptive_bdf2_meets_its_tolerance():
     # errors follow the tolerance (BDF2: the global error ~ rtol)
     assert errs[0] < 20 * 1e-3 and errs[1] < 20 * 1e-5, errs
     assert errs[1] < errs[0] / 10 and steps[1] > steps[0], (errs, steps)
+
+
+def test_transient_benchmark_runs():
+    """The benchmark behind docs/transient.md, at a tiny size (its figures are not checked:
+    timings are not tested)."""
+    from sparse_meshfree.bench import transient as bench
+
+    rows = bench.run(cells=[16], steps=2, repeat=1)
+    row = rows[0]
+    assert row["steps"] == 2 and row["setups"] >= 1 and row["newton_per_step"] >= 1
+    assert all(row[k] > 0 for k in ("step", "t_refill", "t_fresh", "ratio_update"))
+    text = bench.markdown(rows)
+    assert "fresh assembly" in text and text.count("| 16 |") == 3

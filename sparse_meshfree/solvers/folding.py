@@ -7,8 +7,8 @@ allocates a new matrix each time. A time step or a nonlinear iteration refills
 times: :class:`FoldPlan` works out once where each entry of ``K`` goes in
 ``K @ P`` (mirror columns onto their images, times the parity; Dirichlet
 columns dropped), and then writes ``s K @ P + diag(a)`` into a matrix it owns
-with a gather, a product and one segmented sum over preallocated buffers: no
-sparse product and no new allocation per refill. The folded pattern always
+with one weighted gather-and-sum pass (:func:`~sparse_meshfree.segments.segment_sums`,
+a fused loop with numba): no sparse product and no new allocation per refill. The folded pattern always
 holds the diagonal, so adding ``diag(a)`` (e.g. ``rho_c / dt``) is in place.
 """
 
@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
+from ..segments import segment_sums
 from ..validation import as_float_array, finite_scalar
 
 __all__ = ["FoldPlan"]
@@ -78,7 +79,9 @@ class FoldPlan:
         src = np.concatenate([src, np.zeros(m, dtype=np.int64)])
         weight = np.concatenate([weight, np.zeros(m)])
         order = np.argsort(key, kind="stable")
-        key, self._src, self._weight = key[order], src[order], weight[order]
+        key, self._weight = key[order], weight[order]
+        small = pattern.nnz < 2**31 - 1
+        self._src = src[order].astype(np.int32) if small else src[order]
         starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         unique = key[starts]
         self._starts = starts
@@ -168,10 +171,7 @@ class FoldPlan:
             out = self.matrix()
         else:
             self._check_out(out)
-        buf = self._buffer
-        np.take(data, self._src, out=buf)
-        buf *= self._weight
-        np.add.reduceat(buf, self._starts, out=out.data)
+        segment_sums(data, self._src, self._weight, self._starts, out.data, self._buffer)
         if scale != 1.0:
             out.data *= scale
         if diagonal is not None:

@@ -16,7 +16,8 @@ it has gone stale:
 ``growth * rate * decades + slack`` iterations (defaults: ``growth = 1.5``,
 ``slack = 2``) marks it stale: the next solve sets up anew for its matrix. A
 solve with the kept set-up that does not converge is repeated at once with a
-new set-up. The rule compares rates, not raw counts, because the tolerances of
+new set-up, and so is one the backend's ``with_matrix`` refuses (a diagonal of
+another sign than the set-up's). The rule compares rates, not raw counts, because the tolerances of
 an inexact Newton method change from one solve to the next.
 
 Backends without ``with_matrix`` (the direct solver) are set up for every
@@ -49,7 +50,8 @@ class ReuseCounts:
     rebuilds_growth : int
         Set-ups because a kept one had needed too many iterations.
     rebuilds_failure : int
-        Set-ups because a solve with a kept one did not converge (the solve was repeated).
+        Set-ups because a solve with a kept one did not converge (the solve was
+        repeated), or because the backend could not keep it for the new matrix.
     iterations : int
         Krylov iterations of all solves, repeats included.
     setup_seconds, solve_seconds : float
@@ -162,9 +164,13 @@ class ReusingSolver:
             if with_matrix is None:
                 self.solver = self._setup(matrix)
             else:
-                self.solver = with_matrix(matrix, symmetric=symmetric)
-                self.counts.reuses += 1
-                kept = True
+                try:
+                    self.solver = with_matrix(matrix, symmetric=symmetric)
+                    self.counts.reuses += 1
+                    kept = True
+                except ValueError:  # the kept set-up cannot serve it (e.g. a diagonal sign)
+                    self.counts.rebuilds_failure += 1
+                    self.solver = self._setup(matrix)
         else:
             kept = self.solver is not self._base
         x, report = self._run(rhs, tol, maxiter, x0)
