@@ -13,7 +13,7 @@ import sys
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sparse_meshfree.bench.transient import main  # noqa: E402
+from sparse_meshfree.bench.transient import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,8 +8,9 @@ times: :class:`FoldPlan` works out once where each entry of ``K`` goes in
 ``K @ P`` (mirror columns onto their images, times the parity; Dirichlet
 columns dropped), and then writes ``s K @ P + diag(a)`` into a matrix it owns
 with one weighted gather-and-sum pass (:func:`~sparse_meshfree.segments.segment_sums`,
-a fused loop with numba): no sparse product and no new allocation per refill. The folded pattern always
-holds the diagonal, so adding ``diag(a)`` (e.g. ``rho_c / dt``) is in place.
+a fused loop with numba): no sparse product and no new allocation per refill. The
+folded pattern always holds the diagonal, so adding ``diag(a)`` (e.g. ``rho_c / dt``)
+is in place.
 """
 
 from __future__ import annotations
