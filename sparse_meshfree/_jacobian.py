@@ -87,36 +87,34 @@ def dissipation_jacobian_values(pattern, lap_data: np.ndarray, lam_prime: np.nda
     Parameters
     ----------
     pattern : NeighbourPattern
-        Pattern of the Laplacian, ``(M, N)``.
+        The ``(M, N)`` pattern ``J`` shares with the Laplacian.
     lap_data : (nnz,) float array
-        Entries of the Laplacian (Eq. 8) in pattern order.
+        The Laplacian's entries (Eq. 8), in the pattern's order.
     lam_prime : (N,) float64 array
         ``d lambda / d u`` at every particle.
     u : (N,) float64 array
         The field ``D(lam)`` acts on, at every particle (ghosts included).
     out : (nnz,) float array
-        Output entries (may not be ``lap_data``).
+        Where the entries go (not the memory of ``lap_data``).
     block_pairs : int, optional
-        Pairs per block of the numpy path.
+        Rows are taken in blocks of about this many nonzeros (numpy path).
 
     Returns
     -------
     (nnz,) float array
-        ``out``.
+        ``out``, written.
     """
-    nt = threads() if len(lap_data) >= PARALLEL_PAIRS else 1
+    ranges = row_ranges(pattern.indptr, threads() if len(lap_data) >= PARALLEL_PAIRS else 1)
     if jit.enabled():
-        _compiled(pattern, lap_data, lam_prime, u, out, nt)
-        return out
-    ranges = row_ranges(pattern.indptr, nt)
-    if len(ranges) <= 1:
-        for a, b in ranges:
-            _rows(pattern, a, b, u, lam_prime, lap_data, out, block_pairs)
-        return out
-    futures = [_pool(nt).submit(_rows, pattern, a, b, u, lam_prime, lap_data, out, block_pairs)
-               for a, b in ranges]
-    for f in futures:
-        f.result()
+        _compiled(pattern, lap_data, lam_prime, u, out, len(ranges))
+    elif len(ranges) == 1:
+        _rows(pattern, *ranges[0], u, lam_prime, lap_data, out, block_pairs)
+    else:
+        pool = _pool(len(ranges))
+        jobs = [pool.submit(_rows, pattern, a, b, u, lam_prime, lap_data, out, block_pairs)
+                for a, b in ranges]
+        for job in jobs:
+            job.result()
     return out
 
 
@@ -124,19 +122,18 @@ if jit.available():  # pragma: no cover - exercised only where numba is installe
     numba = jit.numba
 
     def _jacobian_loop(indptr, indices, self_positions, targets, lap, lam_prime, u, out):
-        """``out = J.data``: one pass over the Laplacian's nonzeros (rows over threads)."""
-        m = len(indptr) - 1
-        for i in numba.prange(m):
-            ui = u[targets[i]]
-            s = 0.0
-            d = self_positions[i]
+        """``out = J.data``: one pass over the Laplacian's nonzeros (rows over threads).
+
+        The self entry's term is zero (``u_j = u_i``) until its value is written last.
+        """
+        for i in numba.prange(len(indptr) - 1):
+            own = targets[i]
+            row_sum = 0.0
             for k in range(indptr[i], indptr[i + 1]):
-                if k != d:
-                    j = indices[k]
-                    w = 0.5 * lap[k] * (u[j] - ui)
-                    s += w
-                    out[k] = w * lam_prime[j]
-            out[d] = lam_prime[targets[i]] * s
+                w = 0.5 * lap[k] * (u[indices[k]] - u[own])
+                row_sum += w
+                out[k] = w * lam_prime[indices[k]]
+            out[self_positions[i]] = lam_prime[own] * row_sum
 
     # one thread: the serial compilation (no thread-pool launch, which costs more than a
     # small matrix's whole pass); more: the parallel one

@@ -615,10 +615,7 @@ class Operators:
         (True, True)
         """
         lap = self.assemble("dissipation")["dissipation"]
-        n = self.n_particles
-        if np.ndim(lam) == 0 and not isinstance(lam, (str, bytes)) and lam is not None:
-            lam = np.full(n, lam)
-        lam = as_float_array("lam", lam, ndim=1, shape=(n,))
+        lam = self._per_particle("lam", lam)
         pat = self._pattern_of(lap)
         data = self._entries_for(out, lap, pat, "dissipation")
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
@@ -658,7 +655,7 @@ class Operators:
         Returns
         -------
         (M, N) csr_array
-            Shares its (read-only) index arrays with the Laplacian.
+            On the Laplacian's pattern (its read-only index arrays).
 
         Examples
         --------
@@ -676,16 +673,18 @@ class Operators:
         True
         """
         lap = self.assemble("dissipation")["dissipation"]
-        n = self.n_particles
-        if np.ndim(lam_prime) == 0 and not isinstance(lam_prime, (str, bytes)) \
-                and lam_prime is not None:
-            lam_prime = np.full(n, lam_prime)
-        lam_prime = as_float_array("lam_prime", lam_prime, ndim=1, shape=(n,))
-        u = as_float_array("u", u, ndim=1, shape=(n,))
+        lam_prime = self._per_particle("lam_prime", lam_prime)
+        u = as_float_array("u", u, ndim=1, shape=(self.n_particles,))
         pat = self._pattern_of(lap)
         data = self._entries_for(out, lap, pat, "dissipation_jacobian")
         dissipation_jacobian_values(pat, lap.data, lam_prime, u, data)
         return self._on_pattern(out, data, lap, pat)
+
+    def _per_particle(self, name: str, value) -> np.ndarray:
+        """``value`` (a number, or one per particle) as an ``(N,)`` float64 array."""
+        if np.ndim(value) == 0 and not isinstance(value, (str, bytes)) and value is not None:
+            value = np.full(self.n_particles, value)
+        return as_float_array(name, value, ndim=1, shape=(self.n_particles,))
 
     def _entries_for(self, out, lap, pat, method: str) -> np.ndarray:
         """The entries to write: fresh ones, or those of ``out`` (checked) refilled in place."""

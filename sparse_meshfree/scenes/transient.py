@@ -86,16 +86,8 @@ def _uses_time(texts, scene) -> bool:
 def solve_transient(scene, ops, particles, fields, namespace) -> dict:
     """Integrate the scene's ``transient_heat`` problem on one level.
 
-    Parameters
-    ----------
-    scene : Scene
-    ops : Operators
-        With targets = the in-domain particles.
-    particles : Particles
-    fields : dict of str to (N,) or (N, d) float array
-        The scene's fields at every particle (a conductivity may name one).
-    namespace : Namespace
-        Coordinates and parameters at every particle.
+    The arguments are those of :func:`~sparse_meshfree.scenes.problems.solve_problem`
+    (``fields`` may hold the conductivity, by name).
 
     Returns
     -------

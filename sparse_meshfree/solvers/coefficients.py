@@ -17,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..validation import as_float_array, finite_scalar
+from .boundary import _values_at
 
 __all__ = ["KINDS", "Coefficient", "as_coefficient"]
 
@@ -107,10 +108,9 @@ class Coefficient:
         -------
         (P,) float array
         """
-        n = len(x)
         if self._function is None:
-            return np.full(n, self.value)
-        return _values("function", self._function(u, x, t), n)
+            return np.full(len(x), self.value)
+        return _values_at("the coefficient's function", lambda _: self._function(u, x, t), x)
 
     def derivative(self, u, x, t) -> np.ndarray:
         """``d f / d u`` at the ``P`` points of ``x`` (zeros when ``f`` does not use ``u``).
@@ -123,7 +123,8 @@ class Coefficient:
         if not self.uses_u:
             return np.zeros(n)
         if self._derivative is not None:
-            return _values("derivative", self._derivative(u, x, t), n)
+            return _values_at("the coefficient's derivative",
+                              lambda _: self._derivative(u, x, t), x)
         e = DIFFERENCE_STEP * np.maximum(1.0, np.abs(u))
         plus, minus = self(u + e, x, t), self(u - e, x, t)
         return (plus - minus) / (2.0 * e)
@@ -131,19 +132,6 @@ class Coefficient:
     def __repr__(self) -> str:
         return f"Coefficient(kind={self.kind!r})" if self.value is None else \
             f"Coefficient({self.value!r})"
-
-
-def _values(name: str, values, n: int) -> np.ndarray:
-    out = np.asarray(values, dtype=float)
-    if out.shape == ():
-        out = np.full(n, float(out))
-    if out.shape != (n,):
-        raise ValueError(f"the coefficient's {name} must return one value per point, shape "
-                         f"({n},), got {out.shape}")
-    if not np.isfinite(out).all():
-        k = int(np.flatnonzero(~np.isfinite(out))[0])
-        raise ValueError(f"the coefficient's {name} is not finite at point {k}: {out[k]!r}")
-    return out
 
 
 def as_coefficient(name: str, value, n: int | None = None) -> Coefficient:
