@@ -1,24 +1,23 @@
 """Time-dependent and nonlinear heat: the Newton term, the folds, the schemes' orders,
 Newton's quadratic convergence, the solver reuse, and the work each conductivity causes.
 
-Manufactured solutions are derived with sympy: ``rho_c u_t = div(lambda grad u) + q``
-with ``lambda(u, x, t)`` and ``q(u, x, t) = s u + g(x, t)``, ``g`` from the exact ``u``.
+The manufactured solutions (sympy) and the order studies are those of
+``examples/transient_orders.py`` (which prints the numbers of docs/transient.md).
 """
 
 from __future__ import annotations
 
-import functools
-import itertools
+import importlib
+import sys
+from pathlib import Path
 
 import numpy as np
 import pyamg
 import pytest
-import sympy as sp
 from cases import CASES
 from scipy import sparse
 
 import sparse_meshfree as sm
-from sparse_meshfree.moments import moment_crossing
 from sparse_meshfree.solvers import (
     AMGSolver,
     BoundaryConditions,
@@ -28,82 +27,11 @@ from sparse_meshfree.solvers import (
     NonlinearConvergenceError,
     ReusingSolver,
     integrate,
-    solve_stage,
 )
 
-X1, X2, T, U = sp.symbols("x1 x2 t U")
-
-
-@functools.cache
-def delta2d() -> float:
-    """Where the 2D lattice moment is 1 (the examples' delta, docs/solvers.md)."""
-    return moment_crossing(2, 1.5, 1.6)
-
-
-def _vector(f, n):
-    return np.broadcast_to(np.asarray(f, dtype=float), (n,)).copy()
-
-
-class Manufactured:
-    """``u(x1, x2, t)`` exact, ``lambda(U, x1, x2, t)``, source ``s u + g``, in 2D."""
-
-    def __init__(self, coords, u, lam, s=-0.5):
-        lam_x = lam.subs(U, u)
-        flux = [lam_x * sp.diff(u, X1), lam_x * sp.diff(u, X2)]
-        metric = X1 if coords == "cylindrical" else 1
-        div = sp.diff(metric * flux[0], X1) / metric + sp.diff(flux[1], X2)
-        g = sp.diff(u, T) - div - s * u
-        fn = functools.partial(sp.lambdify, (X1, X2, T), modules="numpy")
-        self.coords, self.s = coords, s
-        self._u, self._g, self._du = fn(u), fn(g), fn(sp.diff(u, X1))
-        self._lam = sp.lambdify((U, X1, X2, T), lam, "numpy")
-        self._dlam = sp.lambdify((U, X1, X2, T), sp.diff(lam, U), "numpy")
-
-    def exact(self, x, t):
-        return _vector(self._u(x[:, 0], x[:, 1], t), len(x))
-
-    def conductivity(self):
-        return Coefficient(lambda u, x, t: _vector(self._lam(u, x[:, 0], x[:, 1], t), len(x)),
-                           lambda u, x, t: _vector(self._dlam(u, x[:, 0], x[:, 1], t), len(x)))
-
-    def source(self):
-        return Coefficient(
-            lambda u, x, t: self.s * u + _vector(self._g(x[:, 0], x[:, 1], t), len(x)),
-            lambda u, x, t: np.full(len(x), self.s))
-
-    def system(self, h):
-        """Cartesian: Neumann flux(t) at x = 0; r-z: the axis. Dirichlet(t) ghosts elsewhere."""
-        p = sm.lattice([0.0, 0.0], [1.0, 0.5], h, ghost_layers=4, coords=self.coords)
-
-        def boundary(t):
-            bc = BoundaryConditions(p)
-            if self.coords == "cylindrical":
-                bc.symmetry_axis()
-            else:  # outward normal derivative at x = 0 is -du/dx
-                bc.neumann(0, 0.0, flux=lambda x: -_vector(self._du(x[:, 0], x[:, 1], t),
-                                                             len(x)))
-            return bc.dirichlet(lambda x: self.exact(x, t))
-
-        ops = sm.Operators.from_particles(p, delta=delta2d())
-        return HeatSystem(ops, boundary, self.conductivity(), heat_source=self.source())
-
-    def error(self, h, steps, scheme, end, **kw):
-        system = self.system(h)
-        res = integrate(system, lambda x: self.exact(x, 0.0), end=end, steps=steps,
-                        scheme=scheme, **kw)
-        return float(np.abs(res.u - self.exact(system.points, end)).mean()), res
-
-
-#: lambda depends on u, x and t everywhere
-LAM = 2 + U / 2 + 3 * X1 / 10 + X2 / 5 + 3 * T / 10
-#: linear in space: the discrete operators are exact on it (full supports, moment 1), so
-#: the error against the exact solution is the time-stepping error alone
-LINEAR_IN_SPACE = 1 + sp.exp(-T) / 2 + (1 + T) * X1 / 2 + 2 * sp.exp(-T) * X2 / 5
-SMOOTH = sp.cos(3 * sp.pi * X1 / 2) * sp.exp(X2) * (1 + T)
-
-
-def _slope(x, y):
-    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
+orders = importlib.import_module("transient_orders")
+Manufactured, U, X1, T = orders.Manufactured, orders.U, orders.X1, orders.T
 
 
 # -- the Newton term ----------------------------------------------------------------------
@@ -158,7 +86,7 @@ def test_dissipation_jacobian_paths_agree(monkeypatch, numba):
 @pytest.mark.parametrize("coords", ["cartesian", "cylindrical"])
 def test_newton_matrix_is_the_derivative_of_the_residual(coords):
     """The stage matrix of a Newton iteration against central differences of G(u)."""
-    mms = Manufactured(coords, SMOOTH, 1 + U**2 / 4 + X1**2 / 5 + T / 10)
+    mms = Manufactured(coords, orders.SMOOTH, 1 + U**2 / 4 + X1**2 / 5 + T / 10)
     system = mms.system(1 / 8)
     rng = np.random.default_rng(7)
     m = system.operators.n_targets
@@ -351,71 +279,44 @@ def test_failed_iterations_raise_with_the_report():
 
 
 # -- orders of accuracy -----------------------------------------------------------------------
-@pytest.mark.parametrize("scheme, order", [("backward_euler", 1), ("crank_nicolson", 2),
-                                           ("bdf2", 2)])
-def test_temporal_order_against_the_exact_solution(scheme, order):
-    """2D Cartesian, lambda(u, x, t), q(u), Neumann flux(t) and Dirichlet(t) ghosts."""
-    mms = Manufactured("cartesian", LINEAR_IN_SPACE, LAM)
-    steps = [16, 32, 64, 128]
-    errs = [mms.error(1 / 8, n, scheme, 1.0)[0] for n in steps]
-    slope = -_slope(steps, errs)
-    assert abs(slope - order) < 0.12, f"{scheme}: order {slope:.3f}, errors {errs}"
-    assert errs[-1] < (1e-5 if order == 1 else 1e-7), errs
+@pytest.mark.parametrize("scheme", sorted(orders.SCHEMES))
+def test_temporal_order_against_the_exact_solution(scheme):
+    """2D Cartesian, lambda(u, x, t), q(u), Neumann flux(t) and Dirichlet(t) ghosts; the
+    solution is linear in space, where the operators are exact: the error is the
+    time-stepping's."""
+    res, order = orders.temporal_cartesian(scheme), orders.SCHEMES[scheme]
+    assert abs(res["order"] - order) < 0.12, (scheme, res)
+    assert res["errors"][-1] < (1e-5 if order == 1 else 1e-7), res
 
 
-@pytest.mark.parametrize("scheme, order", [("backward_euler", 1), ("crank_nicolson", 2),
-                                           ("bdf2", 2)])
-def test_temporal_order_in_r_z(scheme, order):
-    """r-z, lambda(u, x, t): the spatial error (1.0e-3 at this h, order 2 in h) is the
+@pytest.mark.parametrize("scheme", sorted(orders.SCHEMES))
+def test_temporal_order_in_r_z(scheme):
+    """r-z, lambda(u, x, t): the spatial error (5.0e-3 at h = 1/8; 1.7e-3 at 1/16) is the
     same for every step size and cancels in the differences of solutions with halved
-    steps; their ratio gives the temporal order (Richardson). From 32 steps on: with fewer,
-    Crank-Nicolson's slowly damped stiff components (excited next to the axis) still show
-    (pairwise orders 4.1 and 3.0 from 8 and 16 steps). SuperLU solves the 32 unknowns."""
-    mms = Manufactured("cylindrical", LINEAR_IN_SPACE + X1**2 / 2, LAM)
-    steps = [32, 64, 128, 256]
-    u = [mms.error(1 / 8, n, scheme, 1.0, method="direct")[1].u for n in steps]
-    diffs = [float(np.abs(a - b).mean()) for a, b in itertools.pairwise(u)]
-    slope = -_slope(steps[:-1], diffs)
-    assert abs(slope - order) < 0.12, f"{scheme}: order {slope:.3f}, differences {diffs}"
+    steps (Richardson)."""
+    res, order = orders.temporal_rz(scheme), orders.SCHEMES[scheme]
+    assert abs(res["order"] - order) < 0.12, (scheme, res)
+    assert 3e-3 < res["error"] < 8e-3, res  # the spatial error dominates at h = 1/8
 
 
 @pytest.mark.parametrize("coords", ["cartesian", "cylindrical"])
 def test_spatial_order_at_small_dt(coords):
     """BDF2, 4 steps (8 steps change the errors by < 0.2 %): order >= 1.9 in h."""
-    mms = Manufactured(coords, SMOOTH, 1 + 3 * U / 10 + X1**2 / 5 + T / 10)
-    hs = [1 / 16, 1 / 32, 1 / 64]
-    errs = [mms.error(h, 4, "bdf2", 0.5)[0] for h in hs]
-    slope = _slope(hs, errs)
-    pairwise = np.diff(np.log(errs)) / np.diff(np.log(hs))
-    assert slope >= 1.9 and pairwise.min() >= 1.9, f"{coords}: {slope:.3f}, {pairwise}, {errs}"
-    assert errs[-1] < 1e-3, errs
+    res = orders.spatial(coords, 64)
+    assert res["order"] >= 1.9 and min(res["pairwise"]) >= 1.9, (coords, res)
+    assert res["errors"][-1] < 1e-3, res
 
 
 # -- Newton and Picard ------------------------------------------------------------------------
-def _strongly_nonlinear(method, solver):
-    """One implicit stage with lambda = exp(3u), between 1 and 20 over the domain."""
-    p = sm.lattice([0.0, 0.0], [1.0, 0.5], 1 / 32, ghost_layers=4)
-    ops = sm.Operators.from_particles(p, delta=delta2d())
-    bc = BoundaryConditions(p).neumann(0, 0.0).dirichlet(lambda x: x[:, 0] ** 2)
-    lam = Coefficient(lambda u, x, t: np.exp(3 * u), lambda u, x, t: 3 * np.exp(3 * u),
-                      uses_t=False)
-    system = HeatSystem(ops, bc, lam, heat_source=20.0)
-    u0 = system.points[:, 0] ** 2
-    dt = 0.01
-    return solve_stage(system, dt, 1 / dt, 1.0, u0 / dt, u0, method=method, tol=1e-10,
-                       max_iterations=40, solver=ReusingSolver(solver))
-
-
 @pytest.mark.parametrize("solver", ["auto", "direct"])
 def test_newton_converges_quadratically_and_picard_agrees(solver):
-    state, newton = _strongly_nonlinear("newton", solver)
+    state, newton = orders.strongly_nonlinear("newton", solver)
     r = newton.residuals
     assert newton.converged and newton.iterations <= 6, r
     # above the rounding floor (about 1e-12 here), log r_{k+1} / log r_k ~ 2
-    k = np.flatnonzero((r[:-1] < 0.5) & (r[1:] > 1e-9))
-    ratios = np.log(r[k + 1]) / np.log(r[k])
+    ratios = orders.log_ratios(r)
     assert len(ratios) >= 2 and ratios.min() > 1.75, (ratios, r)
-    picard_state, picard = _strongly_nonlinear("picard", solver)
+    picard_state, picard = orders.strongly_nonlinear("picard", solver)
     assert picard.converged and picard.iterations > 2 * newton.iterations, picard.residuals
     contraction = picard.residuals[-1] / picard.residuals[-2]
     assert 0.05 < contraction < 0.8, picard.residuals  # linear convergence
@@ -424,10 +325,10 @@ def test_newton_converges_quadratically_and_picard_agrees(solver):
 
 # -- adaptive steps ---------------------------------------------------------------------------
 def test_adaptive_bdf2_meets_its_tolerance():
-    mms = Manufactured("cartesian", LINEAR_IN_SPACE, LAM)
+    mms = Manufactured("cartesian", orders.LINEAR_IN_SPACE, orders.LAM)
     errs, steps = [], []
     for rtol in (1e-3, 1e-5):
-        err, res = mms.error(1 / 8, None, "bdf2", 1.0, adaptive=True, rtol=rtol, atol=1e-8,
+        err, res = mms.run(1 / 8, None, "bdf2", 1.0, adaptive=True, rtol=rtol, atol=1e-8,
                              dt0=1e-3)
         errs.append(err)
         steps.append(res.report.steps)
