@@ -52,7 +52,7 @@ A = 1.5 * np.pi
 AXIS = {"lambda0": 1.0, "beta": 0.5}
 CYLINDER = {"lambda0": 1.0, "beta": 2.0, "q0": 4.0, "surface": 1.0, "end": 1.0}
 #: times at which the heated cylinder is compared with the radial reference
-TIMES = (0.01, 0.03, 0.1, 0.3, 1.0)
+TIMES = (0.01, 0.03, 0.1, 0.2, 1.0)
 SCHEMES = ("backward_euler", "crank_nicolson", "bdf2")
 
 
@@ -255,7 +255,7 @@ def plot(out, path: str) -> None:
     """Profiles over time against the reference, and the error against the step size."""
     from sparse_meshfree.plotting import figure, save
 
-    fig = figure(11, 4.3)
+    fig = figure(12.5, 4.3)
     ax1, ax2 = fig.subplots(1, 2)
     cy = out["cylinder"]
     x = cy["points"]
@@ -288,7 +288,7 @@ def plot(out, path: str) -> None:
                  xytext=(0, 4), textcoords="offset points")
     ax2.set(xlabel="time step dt", ylabel=f"mean |T_dt - T_ref| at t = {ax['end']:g}",
             title="axis case: temporal error (same particles)")
-    ax2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.92))
+    ax2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax2.grid(True, which="both", alpha=0.3)
     fig.suptitle("Transient heat, lambda = lambda0 (1 + beta T), cylindrical r-z (Newton, "
                  "refills in place)")

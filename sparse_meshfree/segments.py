@@ -17,8 +17,11 @@ __all__ = ["segment_sums"]
 
 
 def segment_sums(data: np.ndarray, source: np.ndarray, weight: np.ndarray,
-                 starts: np.ndarray, out: np.ndarray, buffer: np.ndarray) -> np.ndarray:
+                 starts: np.ndarray, out: np.ndarray, buffer: np.ndarray,
+                 plus: np.ndarray | None = None) -> np.ndarray:
     """``out[a] = sum_{k in [starts[a], starts[a+1])} weight[k] * data[source[k]]``.
+
+    With ``plus``, the entries gathered are ``data + plus`` (summed on the fly).
 
     Parameters
     ----------
@@ -32,6 +35,8 @@ def segment_sums(data: np.ndarray, source: np.ndarray, weight: np.ndarray,
     out : (S,) float64 array
     buffer : (K,) float64 array
         Workspace of the numpy path.
+    plus : (n,) float array, optional
+        Added to ``data`` before the gather.
 
     Returns
     -------
@@ -46,9 +51,14 @@ def segment_sums(data: np.ndarray, source: np.ndarray, weight: np.ndarray,
     [4.0, -2.0]
     """
     if jit.enabled():
-        _compiled(data, source, weight, starts, out)
+        if plus is None:
+            _compiled(data, source, weight, starts, out)
+        else:
+            _compiled_sum(data, plus, source, weight, starts, out)
         return out
     np.take(data, source, out=buffer)
+    if plus is not None:
+        buffer += plus[source]
     buffer *= weight
     np.add.reduceat(buffer, starts, out=out)
     return out
@@ -67,6 +77,19 @@ if jit.available():  # pragma: no cover - exercised only where numba is installe
             for k in range(starts[a], stop):
                 acc += weight[k] * data[source[k]]
             out[a] = acc
+
+    @numba.njit(cache=True, nogil=True)
+    def _compiled_sum(data, plus, source, weight, starts, out):
+        s = len(starts)
+        total = len(source)
+        for a in range(s):
+            stop = starts[a + 1] if a + 1 < s else total
+            acc = 0.0
+            for k in range(starts[a], stop):
+                acc += weight[k] * (data[source[k]] + plus[source[k]])
+            out[a] = acc
 else:  # pragma: no cover - numba missing
     def _compiled(data, source, weight, starts, out):
         raise RuntimeError("numba is not installed")
+
+    _compiled_sum = _compiled

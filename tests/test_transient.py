@@ -144,6 +144,9 @@ def test_fold_plan_matches_the_column_map(coords):
     assert again is folded
     np.testing.assert_allclose(folded.toarray(), 2 * cmap.fold(d / 2).toarray(), rtol=1e-12,
                                atol=1e-12 * np.abs(want.toarray()).max())
+    summed = plan.fold(d.data, plus=d.data.copy(), scale=0.5).toarray()  # (D + D) / 2
+    np.testing.assert_allclose(summed, folded.toarray(), rtol=1e-12,
+                               atol=1e-12 * np.abs(summed).max())
     asym = float(sparse.linalg.norm(folded - folded.T) / sparse.linalg.norm(folded))
     assert plan.asymmetry(folded) == pytest.approx(asym, rel=1e-10, abs=1e-15)
     with pytest.raises(ValueError, match="from this plan"):

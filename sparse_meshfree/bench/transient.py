@@ -86,9 +86,8 @@ def _one(cells: int, steps: int, repeat: int) -> dict:
     a = 1.5 / DT
     t_d = median_time(lambda: ops.dissipation(lam_all, out=d), repeat)
     t_j = median_time(lambda: ops.dissipation_jacobian(lam_prime, u_all, out=jac), repeat)
-    buf = np.empty_like(d.data)
-    t_fold = median_time(lambda: plan.fold(np.add(d.data, jac.data, out=buf), scale=-1.0,
-                                           diagonal=a, out=stage), repeat)
+    t_fold = median_time(lambda: plan.fold(d.data, plus=jac.data, scale=-1.0, diagonal=a,
+                                           out=stage), repeat)
     holder = {}
 
     def fresh():
@@ -101,6 +100,8 @@ def _one(cells: int, steps: int, repeat: int) -> dict:
     t_sparse_fold = median_time(lambda: (-cmap.fold(fresh_d + jac)).tocsr(), repeat)
     t_setup = median_time(lambda: AMGSolver(stage.copy()), max(3, repeat // 2))
     ours = t_d + t_j + t_fold
+    refill_in_run = (rep.seconds["dissipation"] + rep.seconds["dissipation_jacobian"]
+                     + rep.seconds["fold"]) / rep.steps
     fresh_update = t_fresh + t_fresh_j + t_sparse_fold
     step = total / rep.steps
     step_fresh = step + its * (fresh_update - ours)
@@ -110,8 +111,8 @@ def _one(cells: int, steps: int, repeat: int) -> dict:
         "newton_per_step": its, "krylov_per_solve": rep.linear_iterations /
         max(rep.nonlinear_iterations, 1), "setups": rep.solver["setups"],
         "reuses": rep.solver["reuses"], "step": step,
-        "step_refill": (rep.seconds["dissipation"] + rep.seconds["dissipation_jacobian"]
-                        + rep.seconds["fold"]) / rep.steps,
+        "step_refill": refill_in_run,
+        "ratio_update_in_run": its * fresh_update / refill_in_run,
         "step_setup": rep.seconds["setup"] / rep.steps,
         "step_solve": rep.seconds["solve"] / rep.steps,
         "t_refill": t_d, "t_jacobian": t_j, "t_fold": t_fold, "t_fresh": t_fresh,
@@ -163,7 +164,8 @@ COLUMNS = {
                   ("t_sparse_fold", "sparse-product fold [s]", ".4f"),
                   ("t_setup", "AMG set-up [s]", ".4f"),
                   ("ratio_assembly", "fresh / D refill", ".1f"),
-                  ("ratio_update", "fresh update / in place", ".1f")],
+                  ("ratio_update", "fresh update / in place", ".1f"),
+                  ("ratio_update_in_run", "fresh update / in place (in the run)", ".1f")],
     "ratios": [("cells", "cells/unit", ""), ("step", "step [s]", ".4f"),
                ("step_fresh", "step, fresh assembly [s]", ".4f"),
                ("ratio_step", "ratio", ".2f"),

@@ -146,13 +146,17 @@ class FoldPlan:
         out.has_canonical_format = True
         return out
 
-    def fold(self, data, *, scale: float = 1.0, diagonal=None, out=None) -> sparse.csr_array:
-        """``scale * K @ P + diag(diagonal)`` for the entries ``data`` of ``K``.
+    def fold(self, data, *, plus=None, scale: float = 1.0, diagonal=None,
+             out=None) -> sparse.csr_array:
+        """``scale * K @ P + diag(diagonal)`` for the entries ``data`` (+ ``plus``) of ``K``.
 
         Parameters
         ----------
         data : (nnz_K,) float array
             Entries of ``K`` in the order of the plan's pattern.
+        plus : (nnz_K,) float array, optional
+            Entries of a second matrix on the pattern, added to ``data`` on the fly
+            (e.g. the dissipation and its Newton term).
         scale : float, optional
         diagonal : float or (M,) float array, optional
             Added to the diagonal.
@@ -165,14 +169,16 @@ class FoldPlan:
             ``out`` (or a new matrix).
         """
         scale = finite_scalar("scale", scale)
-        if not (isinstance(data, np.ndarray) and data.shape == (self._source_nnz,)):
-            raise ValueError(f"data must be the ({self._source_nnz},) entries of a matrix on "
-                             f"the plan's pattern, got {getattr(data, 'shape', data)!r}")
+        for name, value in (("data", data), ("plus", plus)):
+            if value is not None and not (isinstance(value, np.ndarray)
+                                          and value.shape == (self._source_nnz,)):
+                raise ValueError(f"{name} must be the ({self._source_nnz},) entries of a matrix "
+                                 f"on the plan's pattern, got {getattr(value, 'shape', value)!r}")
         if out is None:
             out = self.matrix()
         else:
             self._check_out(out)
-        segment_sums(data, self._src, self._weight, self._starts, out.data, self._buffer)
+        segment_sums(data, self._src, self._weight, self._starts, out.data, self._buffer, plus)
         if scale != 1.0:
             out.data *= scale
         if diagonal is not None:

@@ -157,7 +157,7 @@ class HeatSystem:
         self.refills = {"dissipation": 0, "dissipation_jacobian": 0, "fold": 0, "boundary": 0}
         self.seconds = dict.fromkeys(self.refills, 0.0)
         self._matrix = operators.laplacian() if constant else None  # L, or D once filled
-        self._jac = self._sum = None
+        self._jac = None
         self._version = 0
         self._filled_at: float | None = None  # time of the last refill ("time" kind)
         self._plan: FoldPlan | None = None
@@ -283,7 +283,7 @@ class HeatSystem:
         if self._plan is None:
             self._plan = FoldPlan(self._matrix, cmap)
             self._stage = self._plan.matrix()
-        entries, scale = self._matrix.data, -float(beta)
+        entries, plus, scale = self._matrix.data, None, -float(beta)
         if self.conductivity.kind == "constant":
             scale *= self.conductivity.value
         if lam_u:
@@ -293,14 +293,12 @@ class HeatSystem:
                                                             out=self._jac)
             self.seconds["dissipation_jacobian"] += time.perf_counter() - t0
             self.refills["dissipation_jacobian"] += 1
-            if self._sum is None:
-                self._sum = np.empty_like(entries)
-            entries = np.add(entries, self._jac.data, out=self._sum)
+            plus = self._jac.data
         diag = diagonal
         if q_u:
             diag = diagonal - beta * self.heat_source.derivative(state.u, self.points, state.t)
         t0 = time.perf_counter()
-        self._plan.fold(entries, scale=scale, diagonal=diag, out=self._stage)
+        self._plan.fold(entries, plus=plus, scale=scale, diagonal=diag, out=self._stage)
         self.seconds["fold"] += time.perf_counter() - t0
         self.refills["fold"] += 1
         self._stage_key = key
