@@ -103,3 +103,13 @@ def test_transient_heat_example():
     assert max(late) < 3e-3, cy["rows"]
     assert max(r["z_spread"] for r in cy["rows"]) < 1e-8  # no z dependence appears
     assert cy["rejected"] < cy["steps"] / 5 and cy["step_sizes"][1] > 1e3 * cy["step_sizes"][0]
+
+
+@pytest.mark.slow
+def test_transient_heat_example_at_64():
+    """The example as docs/transient.md quotes it (h = 1/64; a few minutes)."""
+    out = importlib.import_module("transient_heat").main(size=64, verbose=False)
+    for scheme, order in (("backward_euler", 1), ("crank_nicolson", 2), ("bdf2", 2)):
+        assert abs(out["axis"][scheme]["order"] - order) < 0.35, out["axis"][scheme]
+    cy = out["cylinder"]
+    assert cy["steady_error"] < 3e-4 and max(r["max_difference"] for r in cy["rows"]) < 1.5e-3

@@ -355,3 +355,11 @@ def test_transient_benchmark_runs():
     assert all(row[k] > 0 for k in ("step", "t_refill", "t_fresh", "ratio_update"))
     text = bench.markdown(rows)
     assert "fresh assembly" in text and text.count("| 16 |") == 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("coords", ["cartesian", "cylindrical"])
+def test_spatial_order_down_to_h_1_128(coords):
+    """The spatial study one level finer (8192 unknowns; about a minute)."""
+    res = orders.spatial(coords, 128)
+    assert min(res["pairwise"]) >= 1.9 and res["errors"][-1] < 2.5e-4, (coords, res)

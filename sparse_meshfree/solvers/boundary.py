@@ -57,7 +57,7 @@ from scipy.spatial import cKDTree
 from ..particles import Particles
 from ..validation import as_float_array, finite_scalar
 
-__all__ = ["BoundaryConditions", "ColumnMap", "mirror_images"]
+__all__ = ["BoundaryConditions", "ColumnMap", "mirror_images", "values_at"]
 
 log = logging.getLogger(__name__)
 
@@ -234,8 +234,11 @@ def _mask(name: str, value, n: int) -> np.ndarray:
     return m
 
 
-def _values_at(name: str, value, points: np.ndarray) -> np.ndarray:
-    """A scalar, or a callable of ``(G, d)`` points returning ``(G,)``, evaluated at points."""
+def values_at(name: str, value, points: np.ndarray) -> np.ndarray:
+    """A scalar, or a callable of ``(G, d)`` points returning ``(G,)``, evaluated at points.
+
+    Raises ``ValueError`` naming ``name`` for a wrong shape or a value that is not finite.
+    """
     g = points.shape[0]
     if callable(value):
         out = np.asarray(value(points), dtype=float)
@@ -318,7 +321,7 @@ class BoundaryConditions:
         if not callable(values) and np.ndim(values) == 1:
             vals = as_float_array("values", values, ndim=1, shape=(n,))[take]
         else:
-            vals = _values_at("values", values, self.particles.points[take])
+            vals = values_at("values", values, self.particles.points[take])
         self._offset[take] = vals
         self._claim(take, "dirichlet")
         return self
@@ -363,7 +366,7 @@ class BoundaryConditions:
             )
         self._image[beyond] = images[beyond]
         self._parity[beyond] = parity
-        self._offset[beyond] = _values_at("offset", offset, pts[beyond])
+        self._offset[beyond] = values_at("offset", offset, pts[beyond])
         self._claim(beyond, f"mirror(axis={axis}, position={position!r}, parity={parity})")
         return self
 
@@ -497,7 +500,7 @@ class BoundaryConditions:
         def term(points):
             foot = points.copy()
             foot[:, axis] = position
-            out = 2.0 * _values_at(name, value, foot)
+            out = 2.0 * values_at(name, value, foot)
             if distance:
                 out *= np.abs(points[:, axis] - position)
             return out

@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..validation import as_float_array, finite_scalar
-from .boundary import _values_at
+from .boundary import values_at
 
 __all__ = ["KINDS", "Coefficient", "as_coefficient"]
 
@@ -110,7 +110,7 @@ class Coefficient:
         """
         if self._function is None:
             return np.full(len(x), self.value)
-        return _values_at("the coefficient's function", lambda _: self._function(u, x, t), x)
+        return values_at("the coefficient's function", lambda _: self._function(u, x, t), x)
 
     def derivative(self, u, x, t) -> np.ndarray:
         """``d f / d u`` at the ``P`` points of ``x`` (zeros when ``f`` does not use ``u``).
@@ -123,7 +123,7 @@ class Coefficient:
         if not self.uses_u:
             return np.zeros(n)
         if self._derivative is not None:
-            return _values_at("the coefficient's derivative",
+            return values_at("the coefficient's derivative",
                               lambda _: self._derivative(u, x, t), x)
         e = DIFFERENCE_STEP * np.maximum(1.0, np.abs(u))
         plus, minus = self(u + e, x, t), self(u - e, x, t)
