@@ -51,10 +51,7 @@ def segment_sums(data: np.ndarray, source: np.ndarray, weight: np.ndarray,
     [4.0, -2.0]
     """
     if jit.enabled():
-        if plus is None:
-            _compiled(data, source, weight, starts, out)
-        else:
-            _compiled_sum(data, plus, source, weight, starts, out)
+        _compiled(data, data[:0] if plus is None else plus, source, weight, starts, out)
         return out
     np.take(data, source, out=buffer)
     if plus is not None:
@@ -68,28 +65,18 @@ if jit.available():  # pragma: no cover - exercised only where numba is installe
     numba = jit.numba
 
     @numba.njit(cache=True, nogil=True)
-    def _compiled(data, source, weight, starts, out):
-        s = len(starts)
-        total = len(source)
-        for a in range(s):
-            stop = starts[a + 1] if a + 1 < s else total
+    def _compiled(data, plus, source, weight, starts, out):
+        """The weighted segment sums of ``data (+ plus, unless it is empty)``."""
+        add = len(plus) > 0
+        count, total = len(starts), len(source)
+        for a in range(count):
             acc = 0.0
-            for k in range(starts[a], stop):
-                acc += weight[k] * data[source[k]]
-            out[a] = acc
-
-    @numba.njit(cache=True, nogil=True)
-    def _compiled_sum(data, plus, source, weight, starts, out):
-        s = len(starts)
-        total = len(source)
-        for a in range(s):
-            stop = starts[a + 1] if a + 1 < s else total
-            acc = 0.0
-            for k in range(starts[a], stop):
-                acc += weight[k] * (data[source[k]] + plus[source[k]])
+            for k in range(starts[a], starts[a + 1] if a + 1 < count else total):
+                value = data[source[k]]
+                if add:
+                    value += plus[source[k]]
+                acc += weight[k] * value
             out[a] = acc
 else:  # pragma: no cover - numba missing
-    def _compiled(data, source, weight, starts, out):
+    def _compiled(data, plus, source, weight, starts, out):
         raise RuntimeError("numba is not installed")
-
-    _compiled_sum = _compiled
