@@ -363,3 +363,38 @@ def test_spatial_order_down_to_h_1_128(coords):
     """The spatial study one level finer (8192 unknowns; about a minute)."""
     res = orders.spatial(coords, 128)
     assert min(res["pairwise"]) >= 1.9 and res["errors"][-1] < 2.5e-4, (coords, res)
+
+
+@pytest.mark.parametrize("coords, dim", [("cartesian", 1), ("cylindrical", 1),
+                                         ("spherical", 1), ("cartesian", 3),
+                                         ("cylindrical", 2)])
+def test_linear_steps_in_every_coordinate_system(coords, dim):
+    """Backward Euler with lambda(x) and a Dirichlet(t) boundary against the recursion
+    ``(rho_c/dt + A) u^{n+1} = rho_c u^n / dt + b(t_{n+1})``, ``A, b`` the square system of
+    ``-D u_all = q`` from ColumnMap.reduce, solved by SuperLU."""
+    h = {1: 1 / 16, 2: 1 / 8, 3: 1 / 5}[dim]
+    p = sm.lattice([0.0] * dim, [1.0] * dim, h, ghost_layers=3, coords=coords)
+    ops = sm.Operators.from_particles(p, delta=1.3)
+    x = np.asarray(p.points)
+    lam_values = 1 + x[:, 0] ** 2
+
+    def rules(t):
+        bc = BoundaryConditions(p)
+        if coords != "cartesian":
+            bc.symmetry_axis()
+        return bc.dirichlet(lambda g: np.cos(t) + g[:, -1])
+
+    lam = Coefficient(lambda u, y, t: 1 + y[:, 0] ** 2, uses_u=False, uses_t=False)
+    system = HeatSystem(ops, rules, lam, heat_source=3.0, capacity=2.0)
+    u0 = np.sin(np.pi * x[p.interior, 0])
+    dt, steps = 0.02, 5
+    res = integrate(system, u0, end=dt * steps, steps=steps, scheme="backward_euler",
+                    method="direct", tol=1e-12)
+    u = u0
+    for n in range(1, steps + 1):
+        # -D P u = q + D c: the square system of -D u_all = q
+        a, b = rules(n * dt).column_map().reduce(-ops.dissipation(lam_values), 3.0)
+        stage = 2.0 / dt * sparse.eye_array(len(u)) + a
+        u = sparse.linalg.spsolve(stage.tocsc(), 2.0 * u / dt + b)
+    np.testing.assert_allclose(res.u, u, rtol=0, atol=1e-9 * np.abs(u).max())
+    assert res.report.refills["dissipation"] == 1 and res.report.refills["boundary"] == steps
