@@ -107,7 +107,7 @@ def test_transient_heat_example():
 
 @pytest.mark.slow
 def test_transient_heat_example_at_64():
-    """The example as docs/transient.md quotes it (h = 1/64; a few minutes)."""
+    """The example as docs/transient.md quotes it (h = 1/64)."""
     out = importlib.import_module("transient_heat").main(size=64, verbose=False)
     for scheme, order in (("backward_euler", 1), ("crank_nicolson", 2), ("bdf2", 2)):
         assert abs(out["axis"][scheme]["order"] - order) < 0.35, out["axis"][scheme]

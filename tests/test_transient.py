@@ -360,7 +360,7 @@ def test_transient_benchmark_runs():
 @pytest.mark.slow
 @pytest.mark.parametrize("coords", ["cartesian", "cylindrical"])
 def test_spatial_order_down_to_h_1_128(coords):
-    """The spatial study one level finer (8192 unknowns; about a minute)."""
+    """The spatial study one level finer (8192 unknowns)."""
     res = orders.spatial(coords, 128)
     assert min(res["pairwise"]) >= 1.9 and res["errors"][-1] < 2.5e-4, (coords, res)
 
