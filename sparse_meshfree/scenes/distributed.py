@@ -68,7 +68,10 @@ def _solve(scene, ops, fields, ns_owned):
     """The scene's problem on the distributed operators; the solution on rank 0."""
     name, lam, (rhs_text, rhs_where) = problem_terms(scene, fields, ns_owned)
     rhs = Namespace(scene, ops.target_points).evaluate(rhs_text, rhs_where)
-    a, b = ops.column_map(boundary_rules(scene)).reduce(name, rhs, lam=lam, scale=-1.0)
+    def rules(bc):  # the serial rules, on the particles of each rank's columns
+        return boundary_rules(scene, bc.particles, lambda points: Namespace(scene, points))
+
+    a, b = ops.column_map(rules).reduce(name, rhs, lam=lam, scale=-1.0)
     sol = scene.problem["solver"]
     method = PETSC_METHODS.get(sol["method"])
     if method is None:

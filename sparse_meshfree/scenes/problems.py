@@ -1,7 +1,8 @@
 """Solving a scene's ``[problem]``: Poisson or steady heat on the assembled matrices.
 
 ``poisson``: ``-Lap u = source`` with the Laplacian of Eq. 8; ``heat``:
-``-div(lambda grad T) = heat_source`` with the dissipation of Eq. 9. The
+``-div(lambda grad T) = heat_source`` with the dissipation of Eq. 9
+(``transient_heat``: :mod:`~sparse_meshfree.scenes.transient`). The
 boundary rules of :class:`~sparse_meshfree.solvers.boundary.BoundaryConditions` are
 applied in this order: zero flux at the axis (radial systems, mirror ghosts),
 Neumann walls (mirror ghosts), then Dirichlet values on every remaining ghost
@@ -31,36 +32,33 @@ def _point_function(ns_factory, text, where):
     return values
 
 
-def boundary_rules(scene):
-    """The scene's boundary rules as ``rules(bc) -> bc`` for any particle set.
+def boundary_rules(scene, particles, ns_at) -> BoundaryConditions:
+    """The scene's ``[problem.boundary]`` as rules: axis, Neumann walls, then Dirichlet.
 
-    Zero flux at the axis (radial systems), Neumann walls, then Dirichlet values on
-    every remaining ghost (``boundary.dirichlet``, default the exact solution);
-    values are expressions evaluated at the ghosts' points.
+    Parameters
+    ----------
+    scene : Scene
+    particles : Particles
+    ns_at : callable
+        ``ns_at(points)``: the :class:`Namespace` the boundary expressions see there.
 
     Returns
     -------
-    callable
+    BoundaryConditions
     """
     pr = scene.problem
     bnd = pr["boundary"]
-
-    def ns_at(points):
-        return Namespace(scene, points)
-
-    def rules(bc):
-        if bnd["axis"] == "symmetry":
-            bc.symmetry_axis()
-        for k, wall in enumerate(bnd["neumann"] or []):
-            flux = 0.0 if wall["flux"] is None else \
-                _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
-            bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
-        if bc.unclaimed.any():
-            bc.dirichlet(_point_function(ns_at, bnd["dirichlet"] or pr["exact"],
-                                         "problem.boundary.dirichlet"))
-        return bc
-
-    return rules
+    bc = BoundaryConditions(particles)
+    if bnd["axis"] == "symmetry":
+        bc.symmetry_axis()
+    for k, wall in enumerate(bnd["neumann"] or []):
+        flux = 0.0 if wall["flux"] is None else \
+            _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
+        bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
+    dirichlet = bnd["dirichlet"] or pr["exact"]
+    if bc.unclaimed.any():
+        bc.dirichlet(_point_function(ns_at, dirichlet, "problem.boundary.dirichlet"))
+    return bc
 
 
 def problem_terms(scene, fields, namespace):
@@ -143,7 +141,7 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
     matrix = -(ops.laplacian() if name == "laplacian" else ops.dissipation(lam))
     inner = np.asarray(particles.points)[ops.targets]
     rhs = Namespace(scene, inner).evaluate(rhs_text, rhs_where)
-    cmap = boundary_rules(scene)(BoundaryConditions(particles)).column_map()
+    cmap = boundary_rules(scene, particles, lambda points: Namespace(scene, points)).column_map()
     a, b = cmap.reduce(matrix, rhs)
     sol = scene.problem["solver"]
     try:
