@@ -51,10 +51,10 @@ def _layer(module: str) -> str:
     return parts[1] if len(parts) > 1 and parts[1] in ALLOWED else "core"
 
 
-def _imports(module: str) -> set[str]:
+def _imported_names(module: str):
+    """``(imported module, name or None)`` for every import of a sparse_meshfree module."""
     path = MODULES[module]
     package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
-    out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
             if node.level:
@@ -66,10 +66,14 @@ def _imports(module: str) -> set[str]:
                 continue
             for alias in node.names:
                 sub = f"{target}.{alias.name}"
-                out.add(sub if sub in MODULES else target)
+                yield (sub, None) if sub in MODULES else (target, alias.name)
         elif isinstance(node, ast.Import):
-            out |= {a.name for a in node.names if a.name.split(".")[0] == "sparse_meshfree"}
-    return out & set(MODULES)
+            yield from ((a.name, None) for a in node.names
+                        if a.name.split(".")[0] == "sparse_meshfree")
+
+
+def _imports(module: str) -> set[str]:
+    return {t for t, _ in _imported_names(module)} & set(MODULES)
 
 
 GRAPH = {m: _imports(m) for m in MODULES}
@@ -105,24 +109,14 @@ def test_imports_point_one_way(layer):
     assert not bad, "\n".join(bad)
 
 
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
 def test_private_names_stay_in_their_layer():
-    bad = []
-    for m, path in MODULES.items():
-        if m in FACE:
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
-            if not isinstance(node, ast.ImportFrom) or (
-                    not node.level and not (node.module or "").startswith("sparse_meshfree")):
-                continue
-            for t in GRAPH[m]:
-                if _layer(t) == _layer(m):
-                    continue
-                private_module = any(p.startswith("_") and not p.startswith("__")
-                                     for p in t.split("."))
-                names = [a.name for a in node.names
-                         if a.name.startswith("_") and not a.name.startswith("__")]
-                if private_module or names:
-                    bad.append(f"{m} -> {t} {names}")
+    bad = [f"{m} -> {t} {name or ''}" for m in MODULES if m not in FACE
+           for t, name in _imported_names(m) if t in MODULES and _layer(t) != _layer(m)
+           and t not in FACE and (any(_private(p) for p in t.split(".")) or _private(name or ""))]
     assert not bad, "\n".join(sorted(set(bad)))
 
 
