@@ -6,16 +6,30 @@ solution and a :class:`SolveReport`; a solve changes nothing in the solver,
 so one set-up serves any number of right-hand sides. Backends are found by
 name through :func:`make_solver`:
 
-========== ===============================================================
-``auto``   pyamg smoothed aggregation, CG or flexible GMRES chosen from the
-           matrix (:class:`~sparse_meshfree.solvers.amg.AMGSolver`)
-``cg``     pyamg smoothed aggregation + conjugate gradients
-``gmres``  pyamg nonsymmetric smoothed aggregation + flexible GMRES
-``direct`` SuperLU (:class:`~sparse_meshfree.solvers.direct.DirectSolver`)
-========== ===============================================================
+=============== ==========================================================
+``auto``        pyamg smoothed aggregation, CG or flexible GMRES chosen from
+                the matrix (:class:`~sparse_meshfree.solvers.amg.AMGSolver`)
+``cg``          pyamg smoothed aggregation + conjugate gradients
+``gmres``       pyamg nonsymmetric smoothed aggregation + flexible GMRES
+``direct``      SuperLU (:class:`~sparse_meshfree.solvers.direct.DirectSolver`)
+``petsc``       PETSc KSP: CG + GAMG or GMRES + GAMG chosen from the matrix
+                (:class:`~sparse_meshfree.solvers.petsc.PETScSolver`; needs
+                petsc4py, and takes distributed ``PETSc.Mat`` matrices too)
+``petsc-hypre`` the same with hypre BoomerAMG
+=============== ==========================================================
 
 A new backend is one module defining a class with this protocol, and one
 entry in :data:`BACKENDS` (or a :func:`register_backend` call).
+
+A backend whose set-up can serve a changed matrix (a preconditioner kept across
+the iterations and steps of a time-dependent or nonlinear solve) also defines
+``with_matrix(matrix, *, symmetric=None) -> Solver``: a solver of ``matrix``
+that keeps this solver's set-up (its ``setup_time`` 0, neither solver changed);
+the pyamg backend keeps its hierarchy as the preconditioner of the Krylov
+method on the new matrix (a PETSc backend: ``KSPSetOperators(ksp, A_new,
+P_old)``). :class:`~sparse_meshfree.solvers.reuse.ReusingSolver` uses it and
+decides when to set up anew; backends without it are set up for every new
+matrix.
 """
 
 from __future__ import annotations
@@ -125,6 +139,12 @@ class Solver(Protocol):
         The matrix it was built for.
     setup_time : float
         Seconds the set-up took.
+
+    Notes
+    -----
+    Optional: ``with_matrix(matrix, *, symmetric=None) -> Solver``, a solver of
+    a changed matrix of the same shape that reuses this set-up (see the module
+    docstring).
     """
 
     matrix: object
@@ -181,6 +201,8 @@ BACKENDS: dict[str, tuple[str, str, dict]] = {
     "cg": ("amg", "AMGSolver", {"method": "cg"}),
     "gmres": ("amg", "AMGSolver", {"method": "gmres"}),
     "direct": ("direct", "DirectSolver", {}),
+    "petsc": ("petsc", "PETScSolver", {"preconditioner": "gamg"}),
+    "petsc-hypre": ("petsc", "PETScSolver", {"preconditioner": "hypre"}),
 }
 
 _REGISTERED: dict = {}
