@@ -62,25 +62,20 @@ def test_dissipation_jacobian_matches_the_formula(name):
                                atol=1e-12 * np.abs(want).max())
 
 
-@pytest.mark.parametrize("numba", ["0", "1"])
-def test_dissipation_jacobian_paths_agree(monkeypatch, numba):
-    """numpy and numba, serial and threaded: the same entries to rounding."""
-    from sparse_meshfree import _jacobian, jit
+def test_dissipation_jacobian_independent_of_threads(monkeypatch):
+    """1, 2 or 3 threads, many row chunks: the same entries, bit for bit."""
+    from sparse_meshfree import _dissipation
 
-    if numba == "1" and not jit.available():
-        pytest.skip("numba is not installed")
     case = CASES["cart3d-lattice"]()
     ops = case.operators()
     rng = np.random.default_rng(4)
     u, lam_prime = rng.normal(size=len(case.points)), rng.uniform(0, 1, len(case.points))
-    monkeypatch.setenv("SPARSE_MESHFREE_NUMBA", "0")
     monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "1")
     reference = ops.dissipation_jacobian(lam_prime, u).data.copy()
-    monkeypatch.setenv("SPARSE_MESHFREE_NUMBA", numba)
-    monkeypatch.setattr(_jacobian, "PARALLEL_PAIRS", 0)
-    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", "3")
-    np.testing.assert_allclose(ops.dissipation_jacobian(lam_prime, u).data, reference,
-                               rtol=1e-13, atol=1e-13 * np.abs(reference).max())
+    monkeypatch.setattr(_dissipation, "CHUNK_PAIRS", 7)
+    for threads in ("2", "3"):
+        monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+        np.testing.assert_array_equal(ops.dissipation_jacobian(lam_prime, u).data, reference)
 
 
 @pytest.mark.parametrize("coords", ["cartesian", "cylindrical"])

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numba
 
-__all__ = ["csr_matvec", "dissipation_rows", "triad"]
+__all__ = ["csr_matvec", "dissipation_rows", "jacobian_rows", "segment_rows", "triad"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -29,6 +29,40 @@ def dissipation_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam,
                 out[k] = 0.5 * lap[k] * (li + lam[indices[k]])
                 s += out[k]
         out[d] = -s
+
+
+@numba.njit(cache=True, nogil=True)
+def jacobian_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam_prime, u, out):
+    """Rows ``[r0, r1)`` of ``J = d(D(lam) u)/d lam diag(lam')`` on the Laplacian's pattern.
+
+    Off-diagonal ``L_ij (u_j - u_i) lam'_j / 2``; the diagonal ``lam'_i sum_j L_ij
+    (u_j - u_i) / 2`` (the self entry's own term is zero until it is written last).
+    """
+    for i in range(r0, r1):
+        own = targets[i]
+        row_sum = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            w = 0.5 * lap[k] * (u[indices[k]] - u[own])
+            row_sum += w
+            out[k] = w * lam_prime[indices[k]]
+        out[self_positions[i]] = lam_prime[own] * row_sum
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_rows(a0, a1, data, plus, source, weight, starts, out):
+    """Segments ``[a0, a1)`` of ``out[a] = sum_k weight[k] (data + plus)[source[k]]``
+    (``plus`` empty: ``data`` alone); segment ``a`` is ``[starts[a], starts[a + 1])``, the
+    last ending at ``len(source)``."""
+    add = plus.shape[0] > 0
+    count, total = starts.shape[0], source.shape[0]
+    for a in range(a0, a1):
+        acc = 0.0
+        for k in range(starts[a], starts[a + 1] if a + 1 < count else total):
+            value = data[source[k]]
+            if add:
+                value += plus[source[k]]
+            acc += weight[k] * value
+        out[a] = acc
 
 
 @numba.njit(cache=True, nogil=True)

@@ -8,7 +8,7 @@ times: :class:`FoldPlan` works out once where each entry of ``K`` goes in
 ``K @ P`` (mirror columns onto their images, times the parity; Dirichlet
 columns dropped), and then writes ``s K @ P + diag(a)`` into a matrix it owns
 with one weighted gather-and-sum pass (:func:`~sparse_meshfree.segments.segment_sums`,
-a fused loop with numba): no sparse product and no new allocation per refill. The
+one compiled pass on every core): no sparse product and no new allocation per refill. The
 folded pattern always holds the diagonal, so adding ``diag(a)`` (e.g. ``rho_c / dt``)
 is in place.
 """
@@ -86,7 +86,6 @@ class FoldPlan:
         starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         unique = key[starts]
         self._starts = starts
-        self._buffer = np.empty(len(key))
         index = np.int32 if m < 2**31 - 1 and len(unique) < 2**31 - 1 else np.int64
         indices = (unique % m).astype(index)
         indptr = np.searchsorted(unique, np.arange(m + 1, dtype=np.int64) * m).astype(index)
@@ -178,7 +177,7 @@ class FoldPlan:
             out = self.matrix()
         else:
             self._check_out(out)
-        segment_sums(data, self._src, self._weight, self._starts, out.data, self._buffer, plus)
+        segment_sums(data, self._src, self._weight, self._starts, out.data, plus=plus)
         if scale != 1.0:
             out.data *= scale
         if diagonal is not None:
