@@ -14,13 +14,13 @@ import subprocess
 import sys
 import time
 
-from . import accuracy, dissipation, evaluation, scaling, spmv
+from . import accuracy, compiled, dissipation, evaluation, scaling, spmv
 from ._util import environment, markdown_table
 
 __all__ = ["PRESETS", "SECTIONS", "run_all"]
 
 PRESETS = ("small", "full")
-SECTIONS = ("target", "scaling", "spmv", "dissipation", "evaluation", "accuracy")
+SECTIONS = ("compiled", "target", "scaling", "spmv", "dissipation", "evaluation", "accuracy")
 
 #: Cells per axis of the 1e6 target run, per preset.
 TARGET_CELLS = {"small": 30, "full": 100}
@@ -59,6 +59,44 @@ def _target(preset, progress):
         ], [("k", "quantity", ""), ("v", "value", "")]),
     ]
     return "\n".join(lines), [r]
+
+
+def _compiled(preset, progress):
+    res = compiled.run(preset, progress=progress)
+    after = res["after"]
+    c = after["jittered"]
+    first, cached = after["compile first"], after["compile cached"]
+    lines = [
+        f"Clouds of {c['N']:,} particles ({compiled.SIZES[preset]['cloud']}^3, unit cube, no "
+        f"ghosts, every particle a target), delta = 1.5; every measurement in a fresh process, "
+        f"medians of {3 if preset == 'full' else 2} runs (1 for the before commit). Threads: "
+        f"2 (the default here, the usable cores) unless the row says otherwise.", "",
+        markdown_table(compiled.targets(res), [
+            ("target", "target", ""), ("cloud", "cloud", ""), ("value", "measured", ""),
+            ("threshold", "threshold", ""), ("met", "met", "")]), "",
+        f"First call in a fresh environment (compiling, cache empty): import "
+        f"{first['import']:.1f} s, search + the five operators with correction=0 "
+        f"{first['correction 0']:.1f} s, with correction=1 {first['correction 1']:.1f} s, "
+        f"new lambda {first['dissipation']:.1f} s; in the next process (loaded from the "
+        f"on-disk cache) {cached['import']:.1f} s, {cached['correction 0']:.2f} s, "
+        f"{cached['correction 1']:.2f} s, {cached['dissipation']:.2f} s.", ""]
+    rows = compiled.before_after(res)
+    if rows:
+        lines += [f"Before (commit {compiled.BEFORE_COMMIT}, 0.1.0, the numpy pipeline of its "
+                  f"default install) and after, same run, same clouds [s]:", "",
+                  markdown_table(rows, [
+                      ("measurement", "measurement", ""), ("cloud", "cloud", ""),
+                      ("before", "65871b2", ".3f"), ("after", "this", ".3f"),
+                      ("speedup", "speed-up", ".1f")])]
+    scale = [{"N": r["N"], "nnz": r["nnz"], "seconds": r["seconds"],
+              "ns": r["seconds"] / r["nnz"] * 1e9, "peak": r["peak_over_csr"]}
+             for r in after["scaling"] + ([after["big"]] if after.get("big") and
+                                          "seconds" in after["big"] else [])]
+    lines += ["", "Laplacian with the search (30 % jittered, fresh processes):", "",
+              markdown_table(scale, [("N", "N", ","), ("nnz", "nnz", ","),
+                                     ("seconds", "time [s]", ".2f"), ("ns", "ns/nnz", ".1f"),
+                                     ("peak", "peak RSS / CSR", ".2f")])]
+    return "\n".join(lines), res
 
 
 def _scaling(preset, progress, img):
@@ -177,13 +215,16 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> s
         csv_path = os.path.join(os.path.dirname(os.path.abspath(write)), "accuracy_cost.csv")
     t0 = time.perf_counter()
     parts = []
-    titles = {"target": "The 1e6-particle Laplacian", "scaling": "Assembly time against N",
+    titles = {"compiled": "Issue 13: the compiled, multi-core pipeline",
+              "target": "The 1e6-particle Laplacian", "scaling": "Assembly time against N",
               "spmv": "SpMV against memory bandwidth",
               "dissipation": "A new lambda against a full assembly",
               "evaluation": "Assembled matrix against matrix-free evaluation",
               "accuracy": "Accuracy against cost"}
     for s in only:
-        if s == "target":
+        if s == "compiled":
+            body, _ = _compiled(preset, progress)
+        elif s == "target":
             body, _ = _target(preset, progress)
         elif s == "scaling":
             body, _ = _scaling(preset, progress, img)

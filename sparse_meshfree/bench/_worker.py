@@ -1,0 +1,190 @@
+"""One measurement of the issue-13 benchmark, in a process of its own; prints one JSON line.
+
+Run by path (``python .../_worker.py '<json spec>'``) with ``PYTHONPATH`` at the
+checkout to measure: it imports nothing of the benchmark package, only the
+public API that 0.1.0 (commit 65871b2) and this version share (``Operators``,
+``lattice``, ``jittered_lattice``), so the same file measures "before" and
+"after" in one run. Tasks (``spec["task"]``):
+
+* ``cloud``: a 3D lattice or jittered cloud of ``cells^3`` particles (no ghosts,
+  every particle a target, ``delta = 1.5``): ``cKDTree.query_pairs``, the
+  Laplacian (search included) per correction and thread count, interpolation +
+  gradient + divergence + Laplacian in one call, and a new lambda (fresh, in
+  place) against a full dissipation assembly and one ``numpy.add`` of nnz length;
+* ``peak``: the Laplacian alone; peak resident memory against the CSR's bytes;
+* ``compile``: the first calls (the caller points ``NUMBA_CACHE_DIR`` at an empty
+  or a filled cache).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import sys
+import time
+
+
+def _rss() -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0  # pragma: no cover
+
+
+def _median(fn, repeats):
+    import numpy as np
+
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def _cloud(cells, jitter, seed=0):
+    import numpy as np
+
+    import sparse_meshfree as sm
+
+    h = 1.0 / cells
+    if jitter:
+        p = sm.jittered_lattice([0.0] * 3, [1.0] * 3, h, jitter, seed=seed)
+    else:
+        p = sm.lattice([0.0] * 3, [1.0] * 3, h)
+    return np.ascontiguousarray(p.points), np.asarray(p.volumes, dtype=float), h
+
+
+def _set_threads(n):
+    if n is None:
+        os.environ.pop("SPARSE_MESHFREE_THREADS", None)
+    else:
+        os.environ["SPARSE_MESHFREE_THREADS"] = str(n)
+
+
+def cloud(spec):
+    """The timings of one cloud (see the module docstring)."""
+    import gc
+
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    import sparse_meshfree as sm
+
+    pts, vol, h = _cloud(spec["cells"], spec["jitter"])
+    delta, reps = 1.5, spec.get("repeats", 3)
+    out = {"N": len(pts)}
+    warm_pts, warm_vol, warm_h = _cloud(8, spec["jitter"])
+    for corr in spec.get("corrections", [0]):  # compile / load outside the timings
+        w = sm.Operators(warm_pts, warm_vol, h=warm_h, delta=delta, correction=corr)
+        w.assemble("interpolation", "gradient", "divergence", "laplacian")
+        w.dissipation(1.0)
+    if spec.get("kdtree"):
+        out["kdtree"] = _median(lambda: cKDTree(pts).query_pairs(
+            2 * delta * h, output_type="ndarray"), reps)
+    for corr in spec.get("corrections", [0]):
+        for threads in spec.get("threads", [None]):
+            _set_threads(threads)
+            holder = {}
+
+            def lap(corr=corr, holder=holder):
+                holder.clear()
+                gc.collect()
+                holder["L"] = sm.Operators(pts, vol, h=h, delta=delta,
+                                           correction=corr).laplacian()
+
+            out[f"laplacian c{corr} t{threads}"] = _median(lap, reps)
+            out["nnz"] = int(holder["L"].nnz)
+            holder.clear()
+        _set_threads(None)
+    if spec.get("four"):
+        names = ("interpolation", "gradient", "divergence", "laplacian")
+        holder = {}
+
+        def four(holder=holder):
+            holder.clear()
+            gc.collect()
+            holder["m"] = sm.Operators(pts, vol, h=h, delta=delta).assemble(*names)
+
+        out["four"] = _median(four, reps)
+        holder.clear()
+    if spec.get("dissipation"):
+        rng = np.random.default_rng(0)
+        lam1, lam2 = rng.uniform(1, 2, len(pts)), rng.uniform(1, 2, len(pts))
+        holder = {}
+
+        def full(holder=holder):
+            holder.clear()
+            gc.collect()
+            holder["ops"] = sm.Operators(pts, vol, h=h, delta=delta)
+            holder["D"] = holder["ops"].dissipation(lam1)
+
+        out["dissipation full"] = _median(full, reps)
+        ops, d = holder["ops"], holder["D"]
+        out["dissipation new"] = _median(lambda: ops.dissipation(lam2), 2 * reps + 1)
+        out["dissipation out"] = _median(lambda: ops.dissipation(lam2, out=d), 2 * reps + 1)
+        a, b, c = d.data.copy(), ops.laplacian().data, np.empty_like(d.data)
+        np.add(a, b, out=c)
+        out["numpy add"] = _median(lambda: np.add(a, b, out=c), 2 * reps + 1)
+    return out
+
+
+def peak(spec):
+    """Search + Laplacian in this fresh process: time, peak RSS, the CSR's bytes.
+
+    A small cloud's Laplacian runs first (the compiled code is loaded outside the
+    timing; its memory is part of the whole process's peak).
+    """
+    import numpy as np
+
+    import sparse_meshfree as sm
+
+    base = _rss()
+    w_pts, w_vol, w_h = _cloud(8, spec["jitter"])
+    sm.Operators(w_pts, w_vol, h=w_h, delta=1.5).laplacian()  # load the compiled code
+    pts, vol, h = _cloud(spec["cells"], spec["jitter"])
+    before = _rss()
+    t = time.perf_counter()
+    lap = sm.Operators(pts, vol, h=h, delta=1.5).laplacian()
+    sec = time.perf_counter() - t
+    peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    csr = lap.data.nbytes + lap.indices.nbytes + lap.indptr.nbytes
+    return {"N": len(pts), "nnz": int(lap.nnz), "seconds": sec, "csr_bytes": int(csr),
+            "rss_start": base, "rss_with_points": before, "peak_rss": peak_rss,
+            "peak_over_csr": peak_rss / csr, "added_over_csr": (peak_rss - before) / csr,
+            "index_dtypes": [str(lap.indices.dtype), str(lap.indptr.dtype)],
+            "finite": bool(np.isfinite(lap.data[: 1 << 20]).all())}
+
+
+def compile_task(spec):
+    """Seconds of the first calls of a process (compiled now or loaded from the cache)."""
+    t0 = time.perf_counter()
+    import sparse_meshfree as sm
+
+    t1 = time.perf_counter()
+    pts, vol, h = _cloud(10, 0.3)
+    sm.Operators(pts, vol, h=h, delta=1.5).assemble("interpolation", "gradient", "curl",
+                                                     "divergence", "laplacian")
+    t2 = time.perf_counter()
+    ops = sm.Operators(pts, vol, h=h, delta=1.5, correction=1)
+    ops.assemble("interpolation", "gradient", "curl", "divergence", "laplacian")
+    t3 = time.perf_counter()
+    ops.dissipation(1.0)
+    t4 = time.perf_counter()
+    return {"import": t1 - t0, "correction 0": t2 - t1, "correction 1": t3 - t2,
+            "dissipation": t4 - t3, "total": t4 - t0}
+
+
+TASKS = {"cloud": cloud, "peak": peak, "compile": compile_task}
+
+
+def main(argv=None) -> int:
+    spec = json.loads((argv or sys.argv[1:])[0])
+    print(json.dumps(TASKS[spec["task"]](spec)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
