@@ -42,7 +42,7 @@ from .writers import (
 )
 
 __all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "first_order_rows",
-           "paper_rows", "write_row"]
+           "paper_rows", "row_pairs", "write_row"]
 
 #: Order of the float parameters of :func:`assemble_rows`.
 FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
@@ -60,6 +60,28 @@ _N = 9
 #: (3), distances, volumes, kernel values and factors, values, Laplacian, two temporaries,
 #: neighbour radii, the fill's two index buffers, and the two bases of the small systems.
 SCRATCH_ROWS = 3 + 4 + 4 + 1 + 2 + 2 * _N
+
+
+@numba.njit(cache=True, nogil=True)
+def row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip, fill, cols, where, sep, r2, bv,
+              w, f, rj):
+    """Row ``r``'s pairs and raw kernel values (filling the pattern's row first, when the
+    pass fills it); returns ``(p0, count, self pair, target, xi_1 of the target, on axis)``."""
+    source, arrays, cut2s, fill_indices, fill_self = fill
+    xs = arrays[1]  # the cell list's sorted columns (empty for the other sources)
+    k = ip[3]
+    p0 = indptr[r]
+    t = targets[r]
+    if source == STORED:
+        cnt = indptr[r + 1] - p0
+        gather(p0, cnt, indices, t, xb, xs, k, sep, r2, bv, rj)
+    else:
+        cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices, fill_self,
+                       cols, where)
+        gather(0, cnt, where, t, xb, xs, k, sep, r2, bv, rj)
+    ri = xb[t, 0]
+    kernel_values(ip[1], cnt, r2, fp[0], fp[1], fp[2], w, f)
+    return p0, cnt, self_pos[r] - p0, t, ri, on_axis(k, ri, fp[5])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -98,8 +120,8 @@ def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fil
     Returns the bit mask of :func:`write_row`, or-ed over the rows.
     """
     nnz = indices.shape[0]
-    l, s0, s1, cut2, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[5]
-    d, kid, corr, k, maxc = ip[0], ip[1], ip[2], ip[3], ip[6]
+    cut2 = fp[3]
+    d, corr, k, maxc = ip[0], ip[2], ip[3], ip[6]
     want_v, want_l = outs[0].shape[0] > 0, outs[4].shape[0] > 0
     want_g = outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
     sep = np.zeros((3, maxc))
@@ -108,23 +130,10 @@ def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fil
     grads = np.empty((d, maxc))
     grad_s = np.zeros(d)
     bad = 0
-    source, arrays, cut2s, fill_indices, fill_self = fill
-    xs = arrays[1]  # the cell list's sorted columns (empty for the other sources)
     cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
-        p0 = indptr[r]
-        t = targets[r]
-        if source == STORED:
-            cnt = indptr[r + 1] - p0
-            gather(p0, cnt, indices, t, xb, xs, k, sep, r2, bv, rj)
-        else:
-            cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices,
-                           fill_self, cols, where)
-            gather(0, cnt, where, t, xb, xs, k, sep, r2, bv, rj)
-        sp = self_pos[r] - p0
-        ri = xb[t, 0]
-        axis = on_axis(k, ri, axis_cut)
-        kernel_values(kid, cnt, r2, l, s0, s1, w, f)
+        p0, cnt, sp, _, ri, axis = row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip,
+                                             fill, cols, where, sep, r2, bv, w, f, rj)
         inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp) if corr == 0 else 0.0
         if want_v:
             if corr < 0:
@@ -156,8 +165,8 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     Ill-conditioned rows fall back to the Shepard value or gradient and to Eq. 8.
     """
     nnz = indices.shape[0]
-    l, s0, s1, cut2, max_cond, axis_cut = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
-    d, kid, k, scheme, exact, maxc = ip[0], ip[1], ip[3], ip[4], ip[5] != 0, ip[6]
+    l, cut2, max_cond = fp[0], fp[3], fp[4]
+    d, k, scheme, exact, maxc = ip[0], ip[3], ip[4], ip[5] != 0, ip[6]
     values = outs[0].shape[0] > 0 or ip[7] != 0
     laplacian = outs[4].shape[0] > 0 or ip[9] != 0
     renorm = scheme == 1 and laplacian
@@ -177,23 +186,10 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     grad_s, eps = np.zeros(d), np.empty(d)
     eye = np.eye(d)
     bad = 0
-    source, arrays, cut2s, fill_indices, fill_self = fill
-    xs = arrays[1]  # the cell list's sorted columns (empty for the other sources)
     cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
-        p0 = indptr[r]
-        t = targets[r]
-        if source == STORED:
-            cnt = indptr[r + 1] - p0
-            gather(p0, cnt, indices, t, xb, xs, k, sep, r2, bv, rj)
-        else:
-            cnt = fill_row(r, source, targets, xb, arrays, cut2s, indptr, fill_indices,
-                           fill_self, cols, where)
-            gather(0, cnt, where, t, xb, xs, k, sep, r2, bv, rj)
-        sp = self_pos[r] - p0
-        ri = xb[t, 0]
-        axis = on_axis(k, ri, axis_cut)
-        kernel_values(kid, cnt, r2, l, s0, s1, w, f)
+        p0, cnt, sp, _, ri, axis = row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip,
+                                             fill, cols, where, sep, r2, bv, w, f, rj)
         inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
         if values:
             cv, good = first_order_values(cnt, d, sep, bv, w, l, max_cond, exact, basis, tmp,
