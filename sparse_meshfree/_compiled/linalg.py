@@ -29,11 +29,15 @@ _EPS = np.finfo(np.float64).eps
 
 
 @numba.njit(cache=True, nogil=True)
-def _all_finite(a, n):
+def _copy_finite(a, n, w):
+    """Copy ``a[:n, :n]`` into ``w``; False (nothing copied) if an entry is not finite."""
     for i in range(n):
         for j in range(n):
             if not math.isfinite(a[i, j]):
                 return False
+    for i in range(n):
+        for j in range(n):
+            w[i, j] = a[i, j]
     return True
 
 
@@ -44,11 +48,8 @@ def symmetric_condition(a, n, w):
     Cyclic Jacobi rotations on the scratch ``w`` (at least ``(n, n)``); ``inf``
     where ``lam_min <= 0`` or an entry is not finite.
     """
-    if not _all_finite(a, n):
+    if not _copy_finite(a, n, w):
         return np.inf
-    for i in range(n):
-        for j in range(n):
-            w[i, j] = a[i, j]
     for _ in range(60):
         rotated = False
         for p in range(n - 1):
@@ -86,11 +87,8 @@ def symmetric_condition(a, n, w):
 @numba.njit(cache=True, nogil=True)
 def general_condition(a, n, w):
     """Condition number ``max(s_max, 1) / s_min`` of ``a[:n, :n]`` (one-sided Jacobi SVD)."""
-    if not _all_finite(a, n):
+    if not _copy_finite(a, n, w):
         return np.inf
-    for i in range(n):
-        for j in range(n):
-            w[i, j] = a[i, j]
     for _ in range(60):
         rotated = False
         for p in range(n - 1):
