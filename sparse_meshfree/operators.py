@@ -21,6 +21,8 @@ from .neighbours import (
     NeighbourPattern,
     estimate_pair_count,
     find_neighbours,
+    pattern_of_plan,
+    plan_neighbours,
     search_workspace_bytes,
 )
 from .particles import Particles
@@ -166,7 +168,6 @@ class Operators:
                     f"particles.interior)"
                 )
             self._warn_next_to_axis(r)
-        self._components = np.ascontiguousarray(self.particles.points.T)
         self._pattern: NeighbourPattern | None = None
         self._pair_estimate: tuple[int, bool] | None = None
         if pattern is not None:
@@ -302,9 +303,20 @@ class Operators:
             self._pattern = find_neighbours(self.particles.points, self.targets,
                                             self.support_radius, method=self.search,
                                             spacing=self.h)
-            log.info("neighbour pattern: %d targets, %d pairs (%.1f per row)",
-                     self.n_targets, self._pattern.nnz, self._pattern.nnz / self.n_targets)
+            self._log_pattern()
         return self._pattern
+
+    def _plan_search(self):
+        """The count pass of the search, for an assembly that fills the pattern (or the
+        pattern itself for the k-d tree search)."""
+        plan = plan_neighbours(self.particles.points, self.targets, self.support_radius,
+                               method=self.search, spacing=self.h,
+                               volumes=self.particles.volumes)
+        return self.pattern if plan is None else plan
+
+    def _log_pattern(self) -> None:
+        log.info("neighbour pattern: %d targets, %d pairs (%.1f per row)", self.n_targets,
+                 self._pattern.nnz, self._pattern.nnz / self.n_targets)
 
     def _check_pattern(self, pattern) -> NeighbourPattern:
         if not isinstance(pattern, NeighbourPattern):
@@ -358,9 +370,11 @@ class Operators:
             n_pairs, exact = self._pair_estimate
             method = "lattice" if exact and self.search in ("auto", "lattice") else self.search
             search_bytes = search_workspace_bytes(method, n, m, n_pairs)
+        max_count = None if self._pattern is None else int(self._pattern.counts.max(initial=1))
         return estimate_memory(n_pairs=n_pairs, n_targets=m, n_columns=n, dim=self.dim,
                                names=names, dtype=self.dtype, exact=exact,
-                               max_block_pairs=self.max_block_pairs, search_bytes=search_bytes)
+                               max_block_pairs=self.max_block_pairs, search_bytes=search_bytes,
+                               max_count=max_count, first_order=self.correction.order == 1)
 
     def _held_bytes(self) -> int:
         """Bytes of the pattern and of the cached matrices (shared arrays counted once)."""
@@ -426,10 +440,16 @@ class Operators:
         if wanted and self.memory_budget is not None:
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
-            built = assembly.assemble(self.pattern, self._components, self.particles.volumes,
+            # the first assembly fills the pattern row by row (one pass for the search's
+            # fill and the operators); later ones read it
+            source = self.pattern if self._pattern is not None else self._plan_search()
+            built = assembly.assemble(source, self.particles.points, self.particles.volumes,
                                       self.kernel, self.smoothing_length, self.correction,
                                       self.coords, wanted, dtype=self.dtype,
                                       max_block_pairs=self.max_block_pairs, progress=progress)
+            if self._pattern is None:
+                self._pattern = pattern_of_plan(source, self.support_radius)
+                self._log_pattern()
             self._cache.update(built)
         self._served.update(names)
         return {name: self._cache[key] for name, key in zip(names, keys, strict=True)}

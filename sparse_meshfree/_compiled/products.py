@@ -1,0 +1,82 @@
+"""Compiled passes over assembled matrices: the new-lambda dissipation and CSR products.
+
+Each is a function of a range of rows (elements, for the triad) that releases
+the GIL, run on every thread by :func:`~sparse_meshfree._compiled._threads.run_rows`;
+each row is summed by one thread in a fixed order, so the results do not depend
+on the number of threads.
+"""
+
+from __future__ import annotations
+
+import numba
+
+__all__ = ["csr_matvec", "dissipation_rows", "jacobian_rows", "segment_rows", "triad"]
+
+
+@numba.njit(cache=True, nogil=True)
+def dissipation_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam, out):
+    """Rows ``[r0, r1)`` of ``D(lam).data`` from the Laplacian's entries ``lap``.
+
+    Entry ``(i, j != i)`` is ``L_ij (lam_i + lam_j) / 2``; the diagonal makes the
+    row sum to zero (the sum of the stored entries).
+    """
+    for i in range(r0, r1):
+        li = lam[targets[i]]
+        d = self_positions[i]
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            if k != d:
+                out[k] = 0.5 * lap[k] * (li + lam[indices[k]])
+                s += out[k]
+        out[d] = -s
+
+
+@numba.njit(cache=True, nogil=True)
+def jacobian_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam_prime, u, out):
+    """Rows ``[r0, r1)`` of ``J = d(D(lam) u)/d lam diag(lam')`` on the Laplacian's pattern.
+
+    Off-diagonal ``L_ij (u_j - u_i) lam'_j / 2``; the diagonal ``lam'_i sum_j L_ij
+    (u_j - u_i) / 2`` (the self entry's own term is zero until it is written last).
+    """
+    for i in range(r0, r1):
+        own = targets[i]
+        row_sum = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            w = 0.5 * lap[k] * (u[indices[k]] - u[own])
+            row_sum += w
+            out[k] = w * lam_prime[indices[k]]
+        out[self_positions[i]] = lam_prime[own] * row_sum
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_rows(a0, a1, data, plus, source, weight, starts, out):
+    """Segments ``[a0, a1)`` of ``out[a] = sum_k weight[k] (data + plus)[source[k]]``
+    (``plus`` empty: ``data`` alone); segment ``a`` is ``[starts[a], starts[a + 1])``, the
+    last ending at ``len(source)``."""
+    add = plus.shape[0] > 0
+    count, total = starts.shape[0], source.shape[0]
+    for a in range(a0, a1):
+        acc = 0.0
+        for k in range(starts[a], starts[a + 1] if a + 1 < count else total):
+            value = data[source[k]]
+            if add:
+                value += plus[source[k]]
+            acc += weight[k] * value
+        out[a] = acc
+
+
+@numba.njit(cache=True, nogil=True)
+def csr_matvec(r0, r1, indptr, indices, data, x, y):
+    """Rows ``[r0, r1)`` of ``y = A x`` for the CSR arrays of ``A`` (sums in row order)."""
+    for i in range(r0, r1):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += data[k] * x[indices[k]]
+        y[i] = s
+
+
+@numba.njit(cache=True, nogil=True)
+def triad(i0, i1, a, b, c, s):
+    """STREAM triad ``a = b + s c`` on the elements ``[i0, i1)`` (the bandwidth reference)."""
+    for i in range(i0, i1):
+        a[i] = b[i] + s * c[i]

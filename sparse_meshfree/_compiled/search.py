@@ -1,0 +1,486 @@
+"""Compiled neighbour search: a count pass and a fill pass over row chunks on every core.
+
+Both searches write the final CSR arrays of the pattern directly: a count
+pass gives the neighbours of every row (so ``indptr``), a fill pass writes
+each row's sorted columns and its self position. The criterion and the
+arithmetic are those of :mod:`sparse_meshfree.neighbours` (``|r_ij|^2 <
+cut^2``, ``r_ij`` summed axis by axis; coordinates are padded with zeros to
+three axes, which adds exact zeros), so every search gives the same pattern.
+
+* Lattice (:class:`~sparse_meshfree._stencil.LatticeGrid`): one integer
+  stencil, a table look-up per candidate, computed distances only at the
+  offsets the grid's measured deviation leaves ambiguous.
+* Cells (:class:`CellList`): particles sorted by cell; a target's candidates
+  are, per column of cells along the fastest axis, one contiguous range of the
+  sorted particles, trimmed to the cells the support can reach.
+
+A :class:`SearchPlan` runs the count pass and holds what the fill pass needs;
+the fill runs alone (:meth:`SearchPlan.fill`) or row by row inside the first
+assembly pass (:func:`fill_row`), which then reads each neighbour's coordinates
+from where the search has just read them.
+
+Rows come out sorted without sorting when the particle numbering follows the
+cells' order (lattices, jittered lattices in C or Fortran order: the cell
+axes are ordered like the numbering, and cells are one spacing wide when the
+spacing is known); otherwise each row is sorted (insertion sort while it is
+nearly sorted, else a quicksort).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ._threads import run_rows
+from .layout import allocate_pattern, row_chunks
+
+__all__ = ["CellList", "SearchPlan", "fill_row", "lattice_counts", "no_fill", "plan_search",
+           "read_only", "sort_pairs"]
+
+#: Rows per chunk of the count passes.
+COUNT_ROWS = 4096
+
+#: Fill sources of the row passes: a stored pattern, the cell list, the lattice stencil.
+STORED, CELLS, LATTICE = 0, 1, 2
+
+#: Dense cell table only while it is at most this many cells per particle.
+MAX_CELLS_PER_POINT = 8.0
+
+
+@numba.njit(cache=True, nogil=True)
+def sort_pairs(keys, vals, n):
+    """Sort ``keys[:n]`` in place, permuting ``vals[:n]`` alike.
+
+    Insertion sort while the row is nearly sorted (the usual case), a quicksort
+    of the keys once it has moved more than ``8 n`` entries. Keys are distinct,
+    so the result does not depend on the method.
+    """
+    moves = 0
+    for i in range(1, n):
+        k, v = keys[i], vals[i]
+        j = i - 1
+        while j >= 0 and keys[j] > k:
+            keys[j + 1] = keys[j]
+            vals[j + 1] = vals[j]
+            j -= 1
+            moves += 1
+        keys[j + 1] = k
+        vals[j + 1] = v
+        if moves > 8 * n:
+            perm = np.argsort(keys[:n], kind="quicksort")
+            keys[:n] = keys[:n][perm]
+            vals[:n] = vals[:n][perm]
+            return
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _keep(t0, t1, t2, y, q, cut2):
+    """``|x_t - y_q|^2 < cut2`` for 3-padded coordinates, ``y`` by columns (``(>= 3, N)``:
+    the candidate loops over a range of ``q`` vectorise)."""
+    v0 = t0 - y[0, q]
+    v1 = t1 - y[1, q]
+    v2 = t2 - y[2, q]
+    return v0 * v0 + v1 * v1 + v2 * v2 < cut2
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _keep_row(t0, t1, t2, y, q, cut2):
+    """:func:`_keep` for ``y`` by rows (``(N, >= 3)``, the packed particles)."""
+    v0 = t0 - y[q, 0]
+    v1 = t1 - y[q, 1]
+    v2 = t2 - y[q, 2]
+    return v0 * v0 + v1 * v1 + v2 * v2 < cut2
+
+
+# -- lattice --------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, out):
+    """Neighbours of particle ``t`` on the lattice, in stencil order, into ``out``
+    (size 0: count only). Returns the count."""
+    n = 0
+    g = gid[t]
+    fill = out.shape[0] > 0
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    for s in range(offsets.shape[0]):
+        c = lookup[g + offsets[s]]
+        if c < 0:
+            continue
+        if ambiguous[s] and not _keep_row(t0, t1, t2, xb, c, cut2):
+            continue
+        if fill:
+            out[n] = c
+        n += 1
+    return n
+
+
+# -- cells --------------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def _counting_sort(keys, n_cells, order, start):
+    """Stable sort of ``keys`` (in ``[0, n_cells)``): ``order`` and the cell starts."""
+    start[:] = 0
+    for k in keys:
+        start[k + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    for i in range(keys.shape[0]):
+        k = keys[i]
+        order[fill[k]] = i
+        fill[k] += 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _span(dense, start, cell_keys, klo, khi):
+    """Sorted positions of the particles of the cells with keys ``klo .. khi``."""
+    if dense:
+        return start[klo], start[khi + 1]
+    return (start[np.searchsorted(cell_keys, klo)],
+            start[np.searchsorted(cell_keys, khi + 1)])
+
+
+@numba.njit(cache=True, nogil=True)
+def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2):
+    """Neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
+    columns in cell order, ``(4, N)``)."""
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    kt = key[t]
+    n = 0
+    for c in range(col_off.shape[0]):
+        mid = kt + col_off[c]
+        lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
+        for q in range(lo, hi):
+            n += _keep(t0, t1, t2, xs, q, cut2)
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
+def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
+    """:func:`_cell_count`, the neighbours' positions in cell order stored in ``out``.
+
+    Every candidate is stored and kept by advancing the count (no unpredictable
+    branch); ``out`` needs one spare slot.
+    """
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    kt = key[t]
+    n = 0
+    for c in range(col_off.shape[0]):
+        mid = kt + col_off[c]
+        lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
+        for q in range(lo, hi):
+            out[n] = q
+            n += _keep(t0, t1, t2, xs, q, cut2)
+    return n
+
+
+# -- both -----------------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
+    """Neighbours of the rows ``[r0, r1)`` (self included)."""
+    order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
+        ambiguous, _ = arrays
+    empty = np.empty(0, dtype=order.dtype)
+    for r in range(r0, r1):
+        t = targets[r]
+        if source == CELLS:
+            counts[r] = _cell_count(t, xb, xs, key, dense[0], start, cell_keys, col_off,
+                                    col_reach, cut2)
+        else:
+            counts[r] = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, empty)
+
+
+@numba.njit(cache=True, nogil=True)
+def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where):
+    """Row ``r`` of the pattern: its sorted columns (``indices``, and ``cols``) and self position.
+
+    ``where`` receives, for each neighbour in column order, its position in the
+    array the search read it from (the columns of the packed particles in cell
+    order for the cell list, ``(4, N)``; the packed particles for the lattice), so
+    that the assembly can read it again from the cache. Returns the neighbour count.
+    """
+    order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
+        ambiguous, monotone = arrays
+    t = targets[r]
+    if source == CELLS:
+        n = _cell_fill(t, xb, xs, key, dense[0], start, cell_keys, col_off, col_reach, cut2,
+                       where)
+        for p in range(n):
+            cols[p] = order[where[p]]
+        sort_pairs(cols, where, n)
+    else:
+        n = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, cols)
+        for p in range(n):
+            where[p] = cols[p]
+        if not monotone[0]:
+            sort_pairs(cols, where, n)
+    p0 = indptr[r]
+    for p in range(n):
+        indices[p0 + p] = cols[p]
+        if cols[p] == t:
+            self_pos[r] = p0 + p
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_rows(r0, r1, source, targets, xb, arrays, cut2, indptr, indices, self_pos):
+    width = 1
+    for r in range(r0, r1):
+        width = max(width, indptr[r + 1] - indptr[r])
+    cols = np.empty(width + 1, dtype=indices.dtype)
+    where = np.empty(width + 1, dtype=indices.dtype)
+    for r in range(r0, r1):
+        fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where)
+
+
+class CellList:
+    """Particles sorted by cubic cells, with the columns of cells a support reaches.
+
+    Parameters
+    ----------
+    xb : (N, 4) float array
+        Packed particles (:func:`~sparse_meshfree._compiled.pairs.pack`).
+    dim : int
+        Number of coordinates d (the first ``d`` columns of ``xb``).
+    cut : float
+        Cut-off radius: pairs closer than it are neighbours.
+    spacing : float, optional
+        Particle spacing ``h``: cells are ``h`` wide when ``R / 4 <= h <= R`` (a
+        lattice-like cloud numbered along its grid then gives sorted rows), else
+        ``R / 3``.
+
+    Attributes
+    ----------
+    key : (N,) int64 array
+        Linear cell index of each particle (the axes ordered slowest first, as
+        the numbering runs).
+    order : (N,) int array
+        Particles sorted by cell (index order within a cell).
+    sorted_xb : (4, N) float array
+        The columns of the packed particles, in :attr:`order`.
+    dense : bool
+        The cell table ``start`` has an entry per cell (else per occupied cell,
+        found by binary search in ``cell_keys``).
+    start : (C + 1,) int array
+        First sorted position of each (occupied) cell.
+    column_offsets, column_reach : (K,) int64 arrays
+        Key offset of each column of cells along the fastest axis and how many
+        cells it reaches each way.
+    """
+
+    def __init__(self, xb: np.ndarray, dim: int, cut: float, spacing=None):
+        x = xb[:, :dim]
+        n, d = x.shape
+        size = cut / 3.0
+        if spacing is not None and np.ndim(spacing) == 0 and cut / 4.0 <= spacing <= cut:
+            size = float(spacing)
+        origin = x.min(axis=0) if n else np.zeros(d)
+        span = float((x.max(axis=0) - origin).max()) if n else 0.0
+        # at most 2^(60/d) cells per axis, so that the linear keys fit int64 (a cut tiny
+        # against the cloud's extent would overflow them); larger cells are still exact
+        size = max(size, span / 2.0 ** (60 // d))
+        reach = math.ceil(cut / size) + 1  # trimmed below to the cells within reach
+        axes = _slowest_first(x)
+        cell = np.floor((x[:, axes] - origin[axes]) / size).astype(np.int64)
+        shape = cell.max(axis=0) + 1 + 2 * reach if n else np.ones(d, dtype=np.int64)
+        strides = np.ones(d, dtype=np.int64)
+        for a in range(d - 2, -1, -1):
+            strides[a] = strides[a + 1] * shape[a + 1]
+        cell += reach
+        self.key = cell @ strides
+        del cell
+        itype = np.int32 if n < 2**31 - 1 else np.int64
+        n_cells = float(np.prod(shape.astype(np.float64)))
+        self.dense = n_cells <= max(MAX_CELLS_PER_POINT * n, 4096.0)
+        if self.dense:
+            self.order = np.empty(n, dtype=itype)
+            self.start = np.empty(int(n_cells) + 1, dtype=itype)
+            _counting_sort(self.key, int(n_cells), self.order, self.start)
+            self.cell_keys = np.empty(0, dtype=np.int64)
+        else:
+            self.order = np.argsort(self.key, kind="stable").astype(itype)
+            self.cell_keys, first = np.unique(self.key[self.order], return_index=True)
+            self.start = np.r_[first, n].astype(itype)
+        self.sorted_xb = np.ascontiguousarray(xb[self.order].T)
+        slack = 8.0 * np.finfo(np.float64).eps * float(np.abs(x).max(initial=0.0) + 1e-300)
+        self.column_offsets, self.column_reach = _columns(d, reach, size, cut, slack, strides)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays held."""
+        return sum(a.nbytes for a in (self.key, self.order, self.start, self.cell_keys,
+                                      self.sorted_xb, self.column_offsets, self.column_reach))
+
+
+def _slowest_first(x: np.ndarray) -> np.ndarray:
+    """Axes ordered by how slowly the coordinates change along the numbering."""
+    if len(x) < 2:
+        return np.arange(x.shape[1])
+    step = np.abs(np.diff(x[: min(len(x), 1 << 20)], axis=0)).mean(axis=0)
+    return np.argsort(step, kind="stable")
+
+
+def _columns(d, reach, size, cut, slack, strides):
+    """Columns of cells (offsets along the leading axes) and their reach along the last.
+
+    A cell ``v`` cells away along an axis is at least ``(|v| - 1) size`` away; the
+    gaps are shrunk by ``slack`` (the rounding of the binning) so that no pair within
+    ``cut`` is ever missed.
+    """
+    lead = np.array(np.meshgrid(*[np.arange(-reach, reach + 1)] * (d - 1), indexing="ij"))
+    lead = lead.reshape(d - 1, -1).T if d > 1 else np.zeros((1, 0), dtype=np.int64)
+    gap = np.maximum(np.maximum(np.abs(lead) - 1, 0) * size - slack, 0.0)
+    room = cut * cut - (gap * gap).sum(axis=1)
+    keep = room > 0
+    lead, room = lead[keep], room[keep]
+    # |dz| cells reach along the last axis while (|dz| - 1) size - slack < sqrt(room)
+    dz = np.floor((np.sqrt(room) + slack) / size).astype(np.int64) + 1
+    return (lead @ strides[:-1]).astype(np.int64), np.minimum(dz, reach).astype(np.int64)
+
+
+def _row_bounds(m: int) -> np.ndarray:
+    return np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
+
+
+class SearchPlan:
+    """A neighbour search with its count pass done: the pattern's arrays, to be filled.
+
+    Made by :func:`plan_search`. :meth:`fill` writes the columns (or the first
+    assembly pass does, row by row: :func:`fill_row`); :attr:`filled` says whether
+    that has happened.
+
+    Attributes
+    ----------
+    method : str
+        ``"lattice"`` or ``"cells"``.
+    source : int
+        :data:`LATTICE` or :data:`CELLS` (the fill source of the row passes).
+    xb : (N, 4) float array
+        The packed particles.
+    arrays : tuple
+        The search's arrays, in the order :func:`fill_row` takes them.
+    indptr, indices, self_positions : int arrays
+        The pattern (``indptr`` final; the others once filled).
+    filled : bool
+        The fill pass has run.
+    has_volumes : bool
+        ``xb`` carries the particle volumes (an assembly pass may fill the pattern).
+    """
+
+    def __init__(self, method, source, targets, xb, arrays, cut_squared, counts):
+        self.method, self.source = method, source
+        self.xb, self.arrays = xb, arrays
+        self.cut_squared = float(cut_squared)
+        self.indptr, self.indices, self.self_positions = allocate_pattern(counts, len(xb))
+        self.targets = np.asarray(targets, dtype=self.indices.dtype)
+        self.filled = False
+        self.has_volumes = False
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(M, N)``."""
+        return (len(self.indptr) - 1, len(self.xb))
+
+    @property
+    def nnz(self) -> int:
+        """Number of pairs."""
+        return int(self.indptr[-1])
+
+    @property
+    def counts(self) -> np.ndarray:
+        """(M,) int array: neighbours per target (self included)."""
+        return np.diff(self.indptr)
+
+    def fill_args(self) -> tuple:
+        """The ``fill`` argument of the row passes, which then fill the pattern:
+        ``(source, arrays, cut_squared, indices, self_positions)``."""
+        return (self.source, self.arrays, self.cut_squared, self.indices, self.self_positions)
+
+    def fill(self, pairs: int = 1 << 16) -> None:
+        """Write the pattern's columns and self positions (the fill pass, every core)."""
+        if not self.filled:
+            run_rows(_fill_rows, row_chunks(self.indptr, pairs), self.source, self.targets,
+                     self.xb, self.arrays, self.cut_squared, self.indptr, self.indices,
+                     self.self_positions)
+            self.filled = True
+
+
+def _arrays(xb, cells=None, grid=None):
+    """The fill arrays of :func:`fill_row` (placeholders of the same types for the other
+    search, or both)."""
+    itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
+    none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
+    out = [none_i, np.empty((4, 0)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
+           none_k, none_i, none_k, np.empty(0, dtype=np.bool_), np.array([True])]
+    if cells is not None:
+        out[:8] = (cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
+                   cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach)
+    if grid is not None:
+        out[8:] = (grid.gid, grid.lookup.astype(itype, copy=False), grid.offsets,
+                   np.asarray(grid.ambiguous, dtype=np.bool_), np.array([bool(grid.monotone)]))
+    return tuple(out)
+
+
+def no_fill(xb: np.ndarray, itype) -> tuple:
+    """The ``fill`` argument of the row passes when the pattern is given (no search)."""
+    none = np.zeros(1, dtype=itype)
+    return (STORED, _arrays(xb), 0.0, none, none)
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (the row passes take the pattern so, whoever owns it)."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: float, *,
+                grid=None, spacing=None) -> SearchPlan:
+    """Count the neighbours of every target: a :class:`SearchPlan` ready to fill.
+
+    Parameters
+    ----------
+    xb : (N, 4) float array
+        Packed particles (:func:`~sparse_meshfree._compiled.pairs.pack`).
+    dim : int
+        Number of coordinates d.
+    targets : (M,) int array
+    cut_squared : float
+        Pairs with ``|r_ij|^2 < cut_squared`` are neighbours.
+    grid : LatticeGrid, optional
+        The particles' lattice: the stencil search (else the cell list).
+    spacing : float, optional
+        See :class:`CellList`.
+
+    Returns
+    -------
+    SearchPlan
+    """
+    targets = np.asarray(targets, dtype=np.int64)
+    if grid is not None:
+        method, source, arrays = "lattice", LATTICE, _arrays(xb, grid=grid)
+    else:
+        cells = CellList(xb, dim, math.sqrt(cut_squared), spacing)
+        method, source, arrays = "cells", CELLS, _arrays(xb, cells=cells)
+    counts = np.empty(len(targets), dtype=np.int64)
+    run_rows(_count_rows, _row_bounds(len(targets)), source, targets, xb, arrays, cut_squared,
+             counts)
+    return SearchPlan(method, source, targets, xb, arrays, cut_squared, counts)
+
+
+def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float):
+    """(M,) int64 array: neighbours of each target on the lattice (self included).
+
+    Parameters
+    ----------
+    grid : LatticeGrid
+    xb : (N, 4) float array
+        Packed particles.
+    targets : (M,) int array
+    cut_squared : float
+    """
+    targets = np.asarray(targets, dtype=np.int64)
+    counts = np.empty(len(targets), dtype=np.int64)
+    run_rows(_count_rows, _row_bounds(len(targets)), LATTICE, targets, xb,
+             _arrays(xb, grid=grid), cut_squared, counts)
+    return counts
