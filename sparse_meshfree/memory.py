@@ -20,8 +20,10 @@ Examples
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -30,7 +32,8 @@ from .neighbours import index_dtype
 from .registry import get_operator
 
 __all__ = ["WORKSPACE_BYTES_PER_PAIR", "MemoryBudgetError", "MemoryEstimate", "OperatorMemory",
-           "estimate_memory", "format_bytes", "operator_blocks", "parse_bytes"]
+           "available_memory", "check_available", "estimate_memory", "format_bytes",
+           "lattice_pairs_per_row", "operator_blocks", "parse_bytes"]
 
 #: Upper bound of the temporaries of one assembly block, in bytes per pair
 #: (the heaviest writer, the 3D curl with the Shepard correction, keeps about
@@ -42,7 +45,107 @@ SEARCH_BYTES_PER_CANDIDATE = 48
 
 
 class MemoryBudgetError(MemoryError):
-    """Raised before an allocation that would take an :class:`Operators` over its budget."""
+    """Raised before an allocation that would not fit: over ``memory_budget``, or over what
+    the machine has available (:func:`available_memory`)."""
+
+
+#: Where :func:`available_memory` reads (module attributes, so tests can point them elsewhere).
+MEMINFO = Path("/proc/meminfo")
+CGROUP_FILES = (  # (limit, usage): cgroup v2, then v1
+    (Path("/sys/fs/cgroup/memory.max"), Path("/sys/fs/cgroup/memory.current")),
+    (Path("/sys/fs/cgroup/memory/memory.limit_in_bytes"),
+     Path("/sys/fs/cgroup/memory/memory.usage_in_bytes")),
+)
+
+
+def _read_int(path: Path) -> int | None:
+    try:
+        text = path.read_text().strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def available_memory() -> tuple[int, str] | None:
+    """Bytes the machine can give this process now, and where that figure comes from.
+
+    ``MemAvailable`` of ``/proc/meminfo`` (the kernel's estimate of what can be
+    allocated without swapping), lowered to the control group's limit minus its usage
+    where a limit is set (containers). None where neither is known (non-Linux).
+
+    Returns
+    -------
+    (int, str) or None
+        Bytes and a description of the source, e.g. ``"MemAvailable of /proc/meminfo"``.
+    """
+    found = None
+    try:
+        for line in MEMINFO.read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                found = (int(line.split()[1]) * 1024, f"MemAvailable of {MEMINFO}")
+                break
+    except (OSError, ValueError, IndexError):
+        pass
+    for limit_file, usage_file in CGROUP_FILES:
+        limit, usage = _read_int(limit_file), _read_int(usage_file)
+        if limit is None or usage is None or limit >= 2**60:
+            continue
+        free = max(limit - usage, 0)
+        if found is None or free < found[0]:
+            found = (free, f"the control group's limit minus its usage ({limit_file})")
+        break
+    return found
+
+
+def check_available(nbytes: int, what: str, hint: str = "") -> None:
+    """Raise :class:`MemoryBudgetError` if ``nbytes`` exceed :func:`available_memory`.
+
+    Parameters
+    ----------
+    nbytes : int
+        What the next step would allocate (an estimate).
+    what : str
+        The step, for the message (``"assembling laplacian"``).
+    hint : str, optional
+        What to do instead, appended to the message.
+    """
+    avail = available_memory()
+    if avail is None or nbytes <= avail[0]:
+        return
+    raise MemoryBudgetError(
+        f"{what} would need about {format_bytes(nbytes)}, but the machine has "
+        f"{format_bytes(avail[0])} available ({avail[1]})" + (f"; {hint}" if hint else ""))
+
+
+def lattice_pairs_per_row(dim: int, radius_cells: float) -> float:
+    """Neighbours of an interior point of a lattice (self included) within ``radius_cells``.
+
+    Exact (lattice points strictly inside the ball) up to a radius of 40 cells, the
+    ball's volume beyond.
+
+    Parameters
+    ----------
+    dim : int
+    radius_cells : float
+        Support radius over the spacing.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> lattice_pairs_per_row(3, 3.0), lattice_pairs_per_row(1, 2.0)
+    (93.0, 3.0)
+    """
+    r = float(radius_cells)
+    if r <= 40:
+        k = np.arange(-math.floor(r), math.floor(r) + 1, dtype=float) ** 2
+        total = k
+        for _ in range(dim - 1):
+            total = np.add.outer(total, k)
+        return float(np.count_nonzero(total < r * r * (1 - 1e-12)))
+    return {1: 2.0 * r, 2: math.pi * r**2, 3: 4.0 / 3.0 * math.pi * r**3}[dim]
 
 
 def operator_blocks(name: str, dim: int) -> tuple[int, int, int]:

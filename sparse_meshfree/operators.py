@@ -14,7 +14,14 @@ from .coordinates import NEAR_AXIS
 from .correction import get_correction
 from .diagnostics import Diagnostics, diagnose
 from .kernels import get_kernel
-from .memory import MemoryBudgetError, MemoryEstimate, estimate_memory, format_bytes, parse_bytes
+from .memory import (
+    MemoryBudgetError,
+    MemoryEstimate,
+    check_available,
+    estimate_memory,
+    format_bytes,
+    parse_bytes,
+)
 from .neighbours import (
     SEARCH_METHODS,
     NeighbourPattern,
@@ -100,7 +107,10 @@ class Operators:
         new dissipation first estimates what it needs (see
         :meth:`estimate_memory`) and raises
         :class:`~sparse_meshfree.memory.MemoryBudgetError` before allocating
-        anything if that would exceed the budget. Default: no limit.
+        anything if that would exceed the budget. Default: no limit. With or
+        without a budget, a step whose estimate exceeds the memory the machine
+        has available (:func:`~sparse_meshfree.memory.available_memory`) raises
+        the same error, stating both figures, before it starts.
     pattern : NeighbourPattern, optional
         The pattern of another :class:`Operators` with the same points, targets
         and support radius (e.g. another correction or a kernel of the same
@@ -296,8 +306,7 @@ class Operators:
     def pattern(self) -> NeighbourPattern:
         """The target-neighbour pattern, found on first use and shared by every operator."""
         if self._pattern is None:
-            if self.memory_budget is not None:
-                self._check_budget(self.estimate_memory(), "the neighbour search")
+            self._check_budget(self.estimate_memory(), "the neighbour search")
             self._pattern = find_neighbours(self.particles.points, self.targets,
                                             self.support_radius, method=self.search,
                                             spacing=self.h)
@@ -377,11 +386,16 @@ class Operators:
         return total
 
     def _check_budget(self, estimate: MemoryEstimate, what: str, *, new_bytes=None) -> None:
-        """Raise MemoryBudgetError if ``what`` would take this object over its budget."""
-        held = self._held_bytes()
+        """Raise MemoryBudgetError if ``what`` would take this object over its budget, or
+        need more than the machine has available (checked with or without a budget)."""
         if new_bytes is None:
             new_bytes = estimate.total if self._pattern is None else \
                 estimate.operator_bytes + estimate.workspace_bytes
+        check_available(new_bytes, what, "coarsen h, lower delta, assemble fewer operators at "
+                                         "once or use dtype=float32")
+        if self.memory_budget is None:
+            return
+        held = self._held_bytes()
         need = held + new_bytes
         if need <= self.memory_budget:
             return
@@ -422,7 +436,7 @@ class Operators:
             spec.check_dim(self.dim)
             keys.append(spec.piece or name)
         wanted = [k for k in dict.fromkeys(keys) if k not in self._cache]
-        if wanted and self.memory_budget is not None:
+        if wanted:
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
             built = assembly.assemble(self.pattern, self._components, self.particles.volumes,
@@ -619,7 +633,7 @@ class Operators:
             lam = np.full(n, lam)
         lam = as_float_array("lam", lam, ndim=1, shape=(n,))
         pat = self._pattern_of(lap)
-        if out is None and self.memory_budget is not None:
+        if out is None:
             self._check_budget(None, "a new dissipation matrix", new_bytes=lap.data.nbytes)
         if out is None:
             data = np.empty_like(lap.data)

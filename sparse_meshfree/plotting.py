@@ -22,6 +22,8 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .files import atomic_write
+
 __all__ = ["figure", "save"]
 
 
@@ -44,14 +46,30 @@ def figure(width: float, height: float, **options) -> Figure:
     return fig
 
 
-def save(fig: Figure, path, *, dpi: int = 110) -> Path:
-    """Write ``fig`` to ``path`` (its directory is made if missing).
+def save(fig: Figure, path, *, dpi: int = 110, file=None) -> Path:
+    """Write ``fig`` to ``path`` (PNG unless the suffix names another format).
+
+    Through :func:`~sparse_meshfree.files.atomic_write`: a temporary file renamed into
+    place, so an interrupted save leaves the previous figure.
+
+    Parameters
+    ----------
+    fig : Figure
+    path : str or Path
+    dpi : int, optional
+    file : binary file object, optional
+        Write there instead (e.g. a file of :class:`~sparse_meshfree.files.StagedFiles`);
+        ``path`` is then only returned.
 
     Returns
     -------
     Path
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    if file is not None:
+        fig.savefig(file, dpi=dpi, format=fmt)
+        return path
+    with atomic_write(path) as fh:
+        fig.savefig(fh, dpi=dpi, format=fmt)
     return path

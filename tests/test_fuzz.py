@@ -380,12 +380,13 @@ def test_scene_file_unreadable(tmp_path):
         load_scene(binary)
 
 
-def test_corrupt_cache_is_ignored(npz_files, caplog):
+def test_corrupt_cache_is_ignored(npz_files):
     """A [cache] file that is not a saved-operator file: a warning, then a fresh assembly."""
     scene = load_scene(_write_scene(npz_files, BASE_TOML + "\n[cache]\nfile = \"corrupt.npz\"\n"))
-    result = run_scene(scene, out_dir=False)
+    with pytest.warns(UserWarning, match=r"cache\.file: .*corrupt\.npz: not a readable "
+                                         r"saved-operator file .*; assembling anew"):
+        result = run_scene(scene, out_dir=False)
     assert result.assembled == ("laplacian",)
-    assert any("not a readable saved-operator file" in r.getMessage() for r in caplog.records)
 
 
 # -- the command line ----------------------------------------------------------------------------
@@ -457,7 +458,8 @@ SCENE_CLI_CASES = {
     "h does not divide": (BASE_TOML.replace("h = 0.1", "h = 0.3"),
                           r"discretisation\.h: h=0\.3 does not divide"),
     "ghost layers": (BASE_TOML + "\n[particles]\nghost_layers = 1000000000000\n",
-                     r"discretisation\.h: .*ghost_layers=1000000000000 gives a lattice"),
+                     r"discretisation\.h: the level h = 0\.1 with particles\.ghost_layers = "
+                     r"1000000000000 would need about .* but the machine has .* available"),
     "negative radius": (BASE_TOML.replace("[domain]", "[domain]\ncoords = \"spherical\"")
                         .replace("lower = [0.0]", "lower = [-1.0]"),
                         r"domain\.lower: the radius must start at >= 0"),
@@ -497,8 +499,8 @@ def test_cli_unwritable_outputs(tmp_path, capsys):
     for extra in (["--out", tmp_path / "taken"],
                   ["--out", tmp_path / "out", "--summary-json", tmp_path]):
         code, lines = _cli(capsys, ["run", scene, "--no-plots", *extra])
-        assert code == 2 and re.search(r"error: \[Errno \d+\] .*" + re.escape(str(tmp_path)),
-                                       lines[-1]), lines
+        assert code == 2 and re.search(r"error: .*" + re.escape(str(tmp_path)), lines[-1]), lines
+        assert re.search(r"is a (file|directory), not a", lines[-1]), lines
 
 
 def test_cli_non_convergence_is_one_warning_line(tmp_path, capsys):

@@ -69,7 +69,8 @@ def test_problem_scenes_converge(name):
     scene = load_scene(SCENES / name)
     result = run_scene(scene, h=[1 / 16, 1 / 32, 1 / 64], out_dir=False)
     assert all(lv.problem["converged"] for lv in result.levels)
-    assert result.orders["solution"] >= 1.8, result.orders
+    assert result.orders["solution"]["slope"].value >= 1.8, result.orders
+    assert result.orders["solution"]["p_hat"].value >= 1.8, result.orders
 
 
 def test_poisson_scene_matches_the_example():
@@ -117,7 +118,9 @@ def test_cli_run_summary_json(tmp_path, capsys):
     s = json.loads(out.read_text())
     assert s["assembled"] == ["interpolation"]
     assert "gradient" in s["skipped"]
-    assert len(s["levels"]) == 2 and s["orders"]["interpolation_u"] > 1.5
+    assert len(s["levels"]) == 2 and s["orders"]["interpolation_u"]["slope"]["value"] > 1.5
+    assert s["orders"]["interpolation_u"]["p_hat"]["label"] == \
+        "p-hat (Eq. 38, h = 0.1 -> 0.05)"
     text = capsys.readouterr().out
     assert "assembled: interpolation" in text and "skipped:" in text
     assert (tmp_path / "res" / "L1.vtk").read_bytes().startswith(b"# vtk DataFile")
@@ -146,15 +149,18 @@ def _scene(**changes):
 
 
 def test_saved_operators_are_reused_and_invalidated(tmp_path):
-    cache = str(tmp_path / "ops.npz")
-    first = run_scene(parse_scene(_scene(**{"cache.file": cache})), out_dir=False)
+    cache = "ops.npz"
+    first = run_scene(parse_scene(_scene(**{"cache.file": cache}), base=tmp_path), out_dir=False)
     assert first.assembled == ("laplacian",) and first.loaded == ()
-    again = run_scene(parse_scene(_scene(**{"cache.file": cache})), out_dir=False)
+    written = (tmp_path / cache).stat().st_mtime_ns
+    again = run_scene(parse_scene(_scene(**{"cache.file": cache}), base=tmp_path), out_dir=False)
     assert again.assembled == () and again.loaded == ("laplacian",)
+    assert (tmp_path / cache).stat().st_mtime_ns == written  # a loaded cache is not rewritten
     assert again.levels[0].outputs["laplacian_f"]["error"] == \
         first.levels[0].outputs["laplacian_f"]["error"]
     changed = run_scene(parse_scene(_scene(**{"cache.file": cache,
-                                              "discretisation.delta": 1.6})), out_dir=False)
+                                              "discretisation.delta": 1.6}), base=tmp_path),
+                        out_dir=False)
     assert changed.assembled == ("laplacian",) and changed.loaded == ()
 
 

@@ -15,6 +15,8 @@ import pkgutil
 import sys
 import warnings
 
+from ..memory import MemoryBudgetError
+
 __all__ = ["build_parser", "main", "sub_commands"]
 
 
@@ -68,7 +70,9 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, TypeError, OSError, MemoryError) as exc:
             # bad input, unreadable or unwritable files, sizes beyond memory: one line
             lines = str(exc).strip().splitlines() or [type(exc).__name__]
-            what = "out of memory: " if isinstance(exc, MemoryError) else ""
+            # MemoryBudgetError says what was needed and what is available itself
+            what = "out of memory: " if isinstance(exc, MemoryError) \
+                and not isinstance(exc, MemoryBudgetError) else ""
             print(f"{prefix}: error: {what}{lines[0]}", file=sys.stderr)
             if len(lines) > 1:
                 logging.getLogger(__name__).info("%s", "\n".join(lines[1:]))

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..files import atomic_write
 from ..scenes.runner import run_scene
 from ..scenes.schema import load_scene
 
@@ -14,19 +15,27 @@ def register(sub) -> None:
     """Add the ``run`` command."""
     p = sub.add_parser("run", help="run a scene file (TOML)",
                        description="Run a scene: assemble only the operators its outputs and "
-                                   "problem need, apply them, write results.")
+                                   "problem need, apply them, write results (see "
+                                   "docs/scenes.md). Before anything runs, the memory every "
+                                   "level needs is compared with what the machine has.")
     p.add_argument("scene", type=Path, help="scene file (.toml)")
-    p.add_argument("--h", type=float, nargs="+", default=None,
-                   help="override the scene's resolution(s)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="results directory (default: the scene's [output] directory or "
-                        "results/<name>)")
+    p.add_argument("--h", type=float, nargs="+", default=None, metavar="H",
+                   help="override the scene's resolution(s) (default: the scene's "
+                        "[discretisation] h)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="results directory (default: the scene's [output] directory, relative "
+                        "to the scene file, or results/<name> in the working directory)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--vtk", action="store_true", help="also write legacy VTK files")
-    p.add_argument("--save-operators", type=Path, default=None,
-                   help="save the last level's assembled operators to this .npz")
-    p.add_argument("--summary-json", type=Path, default=None,
+    p.add_argument("--save-operators", type=Path, default=None, metavar="PATH",
+                   help="save the last level's assembled operators to this .npz (its size "
+                        "is announced first when it is above 100 MB)")
+    p.add_argument("--summary-json", type=Path, default=None, metavar="PATH",
                    help='write {"assembled": [...], "skipped": [...], ...} here')
+    p.add_argument("--allow-outside-paths", action="store_true",
+                   help="let the scene's paths (particles.file, fields.*.file, cache.file, "
+                        "output.directory) be absolute or lead outside the scene file's "
+                        "directory (refused by default)")
     p.set_defaults(func=run)
 
 
@@ -36,7 +45,7 @@ def _mib(nbytes):
 
 def run(args) -> int:
     """Run the scene and print what was assembled and skipped."""
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, allow_outside=args.allow_outside_paths)
     print(f"scene {scene.name!r}: {scene.dim}D {scene.coords}, delta={scene.delta:g}, "
           f"kernel={scene.kernel}, correction={scene.correction}")
     print(f"needs: {', '.join(scene.operators_needed)}")
@@ -58,9 +67,10 @@ def run(args) -> int:
             info = {k: v for k, v in lv.problem.items() if not hasattr(v, "shape")}
             print("  problem: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else
                                             f"{k}={v}" for k, v in info.items()))
-    for name, p in result.orders.items():
-        if p is not None:
-            print(f"observed order ({name}): {p:.3f}")
+    for name, orders in result.orders.items():
+        shown = [str(o) for o in (orders["p_hat"], orders["slope"]) if o is not None]
+        if shown:
+            print(f"order of {name}: {'; '.join(shown)}")
     print(f"assembled: {', '.join(result.assembled) or '(none)'}")
     if result.loaded:
         print(f"loaded:    {', '.join(result.loaded)}")
@@ -68,6 +78,6 @@ def run(args) -> int:
     if result.files:
         print(f"wrote {len(result.files)} files to {result.files[0].parent}")
     if args.summary_json:
-        args.summary_json.parent.mkdir(parents=True, exist_ok=True)
-        args.summary_json.write_text(json.dumps(result.summary(), indent=2))
+        with atomic_write(args.summary_json, "w") as fh:
+            json.dump(result.summary(), fh, indent=2)
     return 0

@@ -1,4 +1,13 @@
-"""Writing a scene's results: ``.npz``, plots and (optionally) legacy VTK for ParaView."""
+"""Writing a scene's results: ``.npz``, plots and (optionally) legacy VTK for ParaView.
+
+Every file of a run is written through :class:`~sparse_meshfree.files.StagedFiles`: each
+goes to a temporary file in the results directory, and only when all are complete are
+they renamed into place, ``summary.json`` (the manifest: scene, files) last. An
+interrupted run leaves the previous results as they were. A directory that holds the
+results of an earlier run (its ``summary.json``) is replaced file by file, the files of
+that run which this one does not write are removed, and what was replaced is said; a
+directory with other files of the same names and no manifest is refused.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +16,47 @@ from pathlib import Path
 
 import numpy as np
 
+from ..convergence import finest_order
+from ..files import StagedFiles, atomic_write, large_output_note
 from ..plotting import figure, save
+from .schema import SceneError
 
-__all__ = ["write_results", "write_vtk"]
+__all__ = ["MANIFEST", "write_results", "write_vtk"]
+
+#: The manifest of a results directory (written last).
+MANIFEST = "summary.json"
+
+
+def _vtk(fh, points: np.ndarray, data: dict[str, np.ndarray]) -> None:
+    m, d = points.shape
+    xyz = np.zeros((m, 3), dtype=">f4")
+    xyz[:, :d] = points
+    fh.write(b"# vtk DataFile Version 3.0\nsparse_meshfree particles\nBINARY\n"
+             b"DATASET POLYDATA\n")
+    fh.write(f"POINTS {m} float\n".encode())
+    fh.write(xyz.tobytes())
+    verts = np.empty((m, 2), dtype=">i4")
+    verts[:, 0] = 1
+    verts[:, 1] = np.arange(m)
+    fh.write(f"\nVERTICES {m} {2 * m}\n".encode())
+    fh.write(verts.tobytes())
+    fh.write(f"\nPOINT_DATA {m}\n".encode())
+    for name, values in data.items():
+        v = np.asarray(values, dtype=float)
+        key = name.replace(" ", "_")
+        if v.ndim == 2 and v.shape[1] in (2, 3):
+            vec = np.zeros((m, 3), dtype=">f4")
+            vec[:, : v.shape[1]] = v
+            fh.write(f"VECTORS {key} float\n".encode())
+            fh.write(vec.tobytes())
+            fh.write(b"\n")
+            continue
+        cols = v.reshape(m, -1)
+        for c in range(cols.shape[1]):
+            suffix = f"_{c}" if cols.shape[1] > 1 else ""
+            fh.write(f"SCALARS {key}{suffix} float 1\nLOOKUP_TABLE default\n".encode())
+            fh.write(cols[:, c].astype(">f4").tobytes())
+            fh.write(b"\n")
 
 
 def write_vtk(path, points: np.ndarray, data: dict[str, np.ndarray]) -> Path:
@@ -18,7 +65,7 @@ def write_vtk(path, points: np.ndarray, data: dict[str, np.ndarray]) -> Path:
     Parameters
     ----------
     path : str or Path
-        Destination ``.vtk``.
+        Destination ``.vtk`` (written to a temporary file and renamed into place).
     points : (M, d) float array
         Coordinates (padded to 3D with zeros).
     data : dict of str to (M,) or (M, c) float array
@@ -29,127 +76,169 @@ def write_vtk(path, points: np.ndarray, data: dict[str, np.ndarray]) -> Path:
     Path
     """
     path = Path(path)
-    m, d = points.shape
-    xyz = np.zeros((m, 3), dtype=">f4")
-    xyz[:, :d] = points
-    with path.open("wb") as fh:
-        fh.write(b"# vtk DataFile Version 3.0\nsparse_meshfree particles\nBINARY\n"
-                 b"DATASET POLYDATA\n")
-        fh.write(f"POINTS {m} float\n".encode())
-        fh.write(xyz.tobytes())
-        verts = np.empty((m, 2), dtype=">i4")
-        verts[:, 0] = 1
-        verts[:, 1] = np.arange(m)
-        fh.write(f"\nVERTICES {m} {2 * m}\n".encode())
-        fh.write(verts.tobytes())
-        fh.write(f"\nPOINT_DATA {m}\n".encode())
-        for name, values in data.items():
-            v = np.asarray(values, dtype=float)
-            key = name.replace(" ", "_")
-            if v.ndim == 2 and v.shape[1] in (2, 3):
-                vec = np.zeros((m, 3), dtype=">f4")
-                vec[:, : v.shape[1]] = v
-                fh.write(f"VECTORS {key} float\n".encode())
-                fh.write(vec.tobytes())
-                fh.write(b"\n")
-                continue
-            cols = v.reshape(m, -1)
-            for c in range(cols.shape[1]):
-                suffix = f"_{c}" if cols.shape[1] > 1 else ""
-                fh.write(f"SCALARS {key}{suffix} float 1\nLOOKUP_TABLE default\n".encode())
-                fh.write(cols[:, c].astype(">f4").tobytes())
-                fh.write(b"\n")
+    with atomic_write(path) as fh:
+        _vtk(fh, points, data)
     return path
 
 
-def _plot_output(ax_num, ax_ex, pts, value, exact, title):
+def _vtk_bytes(m: int, data: dict) -> int:
+    return 20 * m + sum(12 * m if np.ndim(v) == 2 else 4 * m for v in data.values())
+
+
+# -- figures -----------------------------------------------------------------------------
+def _components(value: np.ndarray | None) -> list:
+    if value is None:
+        return [None]
+    return [value] if value.ndim == 1 else [value[:, c] for c in range(value.shape[1])]
+
+
+def _field_panel(fig, ax, pts, vals, title, axes_names, cmap="viridis"):
+    """Filled contours of ``vals`` at ``pts`` (2 columns), with a colour bar of its height."""
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    tc = ax.tricontourf(pts[:, 0], pts[:, 1], vals, levels=20, cmap=cmap)
+    ax.set_aspect("equal")
+    ax.set_xlabel(axes_names[0])
+    ax.set_ylabel(axes_names[1])
+    ax.set_title(title, fontsize=9)
+    cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
+    fig.colorbar(tc, cax=cax)
+
+
+def _plot_output(path, pts, value, exact, name, h, axes_names, file=None) -> Path:
+    """One figure of an output: numerical, exact and error (numerical - exact) panels."""
     d = pts.shape[1]
-    v = value if value.ndim == 1 else value[:, 0]
-    e = None if exact is None else (exact if exact.ndim == 1 else exact[:, 0])
-    if d == 1:
-        order = np.argsort(pts[:, 0])
-        ax_num.plot(pts[order, 0], v[order], ".", ms=3, label="numerical")
-        if e is not None:
-            ax_num.plot(pts[order, 0], e[order], "-", lw=1, label="exact")
-        ax_num.legend()
-        ax_num.set_title(title)
-        if ax_ex is not None:
-            ax_ex.set_visible(False)
-        return
+    comps = list(zip(_components(value), _components(exact), strict=True))
+    label = name if len(comps) == 1 else None
+    slice_note = ""
     if d == 3:  # the slice nearest the middle of the last axis
         z = pts[:, 2]
         mid = z[np.argmin(np.abs(z - 0.5 * (z.min() + z.max())))]
         keep = np.isclose(z, mid)
-        pts, v = pts[keep], v[keep]
-        e = None if e is None else e[keep]
-    for ax, vals, label in ((ax_num, v, "numerical"), (ax_ex, e, "exact")):
-        if ax is None:
-            continue
-        if vals is None:
-            ax.set_visible(False)
-            continue
-        tc = ax.tricontourf(pts[:, 0], pts[:, 1], vals, levels=20, cmap="viridis")
-        ax.figure.colorbar(tc, ax=ax)
-        ax.set_aspect("equal")
-        ax.set_title(f"{title}: {label}")
+        pts = pts[keep]
+        comps = [(v[keep], None if e is None else e[keep]) for v, e in comps]
+        slice_note = f", slice {axes_names[2]} = {mid:.3g}"
+    have_exact = exact is not None
+    if d == 1:
+        fig = figure(9.5 if have_exact else 5.5, 3.4 * len(comps))
+        axes = fig.subplots(len(comps), 2 if have_exact else 1, squeeze=False)
+        order = np.argsort(pts[:, 0])
+        x = pts[order, 0]
+        for row, (k, (v, e)) in zip(axes, enumerate(comps), strict=True):
+            what = label or f"{name}[{k}]"
+            row[0].plot(x, v[order], "o", ms=3, mfc="none", label="numerical")
+            if e is not None:
+                row[0].plot(x, e[order], "-", lw=1, label="exact")
+                row[1].plot(x, (v - e)[order], "-", lw=1, color="tab:red")
+                row[1].axhline(0.0, color="k", lw=0.5)
+                row[1].set_title(f"error: numerical - exact of {what}", fontsize=9)
+                row[1].set_xlabel(axes_names[0])
+                row[1].set_ylabel(f"error of {what}")
+            row[0].set_title(f"{what} (h = {h:g})", fontsize=9)
+            row[0].set_xlabel(axes_names[0])
+            row[0].set_ylabel(what)
+            row[0].legend(fontsize=8, loc="best")
+        return save(fig, path, file=file)
+    cols = 3 if have_exact else 1
+    extent = np.ptp(pts[:, 0]) / max(np.ptp(pts[:, 1]), 1e-300)
+    width = 4.2 * cols
+    height = max(2.2, min(6.0, 4.2 / max(extent, 1e-3) + 0.9)) * len(comps)
+    fig = figure(width, height)
+    axes = fig.subplots(len(comps), cols, squeeze=False)
+    for row, (k, (v, e)) in zip(axes, enumerate(comps), strict=True):
+        what = label or f"{name}[{k}]"
+        _field_panel(fig, row[0], pts, v, f"{what}: numerical", axes_names)
+        if e is not None:
+            _field_panel(fig, row[1], pts, e, f"{what}: exact", axes_names)
+            _field_panel(fig, row[2], pts, v - e, "error: numerical - exact", axes_names,
+                         cmap="RdBu_r")
+    fig.suptitle(f"{name}, h = {h:g}{slice_note}")
+    return save(fig, path, file=file)
 
 
-def _plots(result, directory: Path) -> list[Path]:
-    files = []
+def _convergence_series(result) -> dict:
+    """Errors per level of every output (and the solution) with an error at each level."""
+    if len(result.levels) < 2:
+        return {}
     lv = result.levels[-1]
-    pts = np.asarray(lv.particles.points)[lv.targets]
-    panels = {name: (out["value"], out["exact"]) for name, out in lv.outputs.items()}
-    if lv.problem is not None and "solution" in lv.problem:
-        panels["solution"] = (lv.problem["solution"], lv.problem.get("exact"))
-    for name, (value, exact) in panels.items():
-        fig = figure(10, 4, layout="tight")
-        axes = fig.subplots(1, 2)
-        _plot_output(axes[0], axes[1], pts, value, exact, f"{name} (h={lv.h:g})")
-        files.append(save(fig, directory / f"{name}.png"))
     series = {name: [v.outputs[name]["error"] for v in result.levels] for name in lv.outputs}
     if result.scene.problem is not None:
         series["solution"] = [v.problem.get("error") for v in result.levels]
-    series = {k: s for k, s in series.items() if all(e is not None and e > 0 for e in s)}
-    if len(result.levels) > 1 and series:
-        hs = [v.h for v in result.levels]
-        fig = figure(5.5, 4.5, layout="tight")
-        ax = fig.subplots()
-        for name, errs in series.items():
-            slope = result.orders.get(name)
-            ax.loglog(hs, errs, "o-", label=f"{name} (slope {slope:.2f})" if slope else name)
-        ref = np.array([hs[0], hs[-1]])
-        first = min(s[0] for s in series.values())
-        ax.loglog(ref, first * (ref / hs[0]) ** 2, "k--", lw=1, label="slope 2")
-        ax.set_xlabel("h")
-        ax.set_ylabel("error (Eq. 36)")
-        ax.legend(fontsize=8)
-        ax.grid(True, which="both", alpha=0.3)
-        files.append(save(fig, directory / "convergence.png"))
-    return files
+    return {k: s for k, s in series.items() if all(e is not None and e > 0 for e in s)}
 
 
-def write_results(result, directory, *, plots=True, vtk=False) -> list[Path]:
+def _plot_convergence(path, result, series, file=None) -> Path:
+    """Error against h of each series; the legend gives Eq. 38 between the two finest."""
+    hs = np.array([v.h for v in result.levels])
+    fig = figure(6.5, 4.8)
+    ax = fig.subplots()
+    for name, errs in series.items():
+        p_hat = finest_order(hs, errs)
+        ax.loglog(hs, errs, "o-", label=name if p_hat is None else f"{name}: {p_hat}")
+    ref = np.array([hs.max(), hs.min()])
+    first = min(s[int(np.argmax(hs))] for s in series.values())
+    ax.loglog(ref, first * (ref / ref[0]) ** 2, "k--", lw=1, label="reference: slope 2")
+    ax.set_xlabel("h")
+    ax.set_ylabel(r"error $\|\varepsilon_h\|$ (Eq. 36)")
+    ax.set_title(f"{result.scene.name}: error against h")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.legend(fontsize=7, loc="outside lower center", ncols=1)
+    return save(fig, path, file=file)
+
+
+# -- the results directory ---------------------------------------------------------------
+def _previous(directory: Path, names: list[str]):
+    """What a run into ``directory`` replaces: ``(scene or None, files of that run)``.
+
+    Raises SceneError when the directory holds files of these names that are not the
+    results of a scene run (no manifest).
+    """
+    if not directory.exists():
+        return None, []
+    if not directory.is_dir():
+        raise SceneError(f"output directory {directory} is a file, not a directory")
+    manifest = directory / MANIFEST
+    try:
+        data = json.loads(manifest.read_text())
+        files = [Path(f).name for f in data["files"]]
+        return str(data["scene"]), files
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    clash = [n for n in names if (directory / n).exists() or (directory / n).is_symlink()]
+    if clash:
+        raise SceneError(f"output directory {directory} holds {clash[0]!r}, which is not the "
+                         f"result of a scene run (no readable {MANIFEST}); choose a new or "
+                         f"empty directory (--out) or remove the file")
+    return None, []
+
+
+def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list[Path]:
     """Write a scene's results.
 
     Files: ``results.npz`` (per level ``L<k>.points`` of the targets and, per output,
-    ``L<k>.<name>`` and ``L<k>.<name>.exact``), ``summary.json``, one PNG per output
-    (and the error against h for refinement sequences), and ``L<k>.vtk`` per level when
-    ``vtk``.
+    ``L<k>.<name>`` and ``L<k>.<name>.exact``), ``summary.json`` (the manifest), one
+    PNG per output (numerical, exact and error panels; and ``convergence.png`` for
+    refinement sequences), and ``L<k>.vtk`` per level when ``vtk``. All are renamed into
+    place together when every one is complete (see the module docstring).
 
     Parameters
     ----------
     result : SceneResult
     directory : str or Path
     plots, vtk : bool
+    say : callable, optional
+        ``say(message)``: what was replaced, and outputs above 100 MB before they are
+        written.
 
     Returns
     -------
     list of Path
     """
+    say = say or (lambda message: None)
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    scene = result.scene
     arrays = {"h": np.array([lv.h for lv in result.levels])}
-    files = []
+    vtk_data = []
     for k, lv in enumerate(result.levels):
         pts = np.asarray(lv.particles.points)[lv.targets]
         arrays[f"L{k}.points"] = pts
@@ -166,15 +255,57 @@ def write_results(result, directory, *, plots=True, vtk=False) -> list[Path]:
             if lv.problem.get("exact") is not None:
                 arrays[f"L{k}.solution.exact"] = lv.problem["exact"]
                 point_data["solution_exact"] = lv.problem["exact"]
+        vtk_data.append((pts, point_data))
+    lv = result.levels[-1]
+    panels = {name: (out["value"], out["exact"]) for name, out in lv.outputs.items()}
+    if lv.problem is not None and "solution" in lv.problem:
+        panels["solution"] = (lv.problem["solution"], lv.problem.get("exact"))
+    names = ["results.npz", MANIFEST]
+    names += [f"L{k}.vtk" for k in range(len(result.levels))] if vtk else []
+    names += [f"{n}.png" for n in panels] + ["convergence.png"] if plots else []
+    old_scene, old_files = _previous(directory, names)
+    if old_scene is not None:
+        whose = "the previous results" if old_scene == scene.name else \
+            f"the results of another scene, {old_scene!r},"
+        say(f"replacing {whose} in {directory} ({len(old_files)} files)")
+    note = large_output_note(directory / "results.npz", sum(a.nbytes for a in arrays.values()))
+    if note:
+        say(note)
+    with StagedFiles(directory, last=MANIFEST) as staged:
+        with staged.open("results.npz") as fh:
+            np.savez(fh, **arrays)
+        files = [directory / "results.npz"]
         if vtk:
-            files.append(write_vtk(directory / f"L{k}.vtk", pts, point_data))
-    f = directory / "results.npz"
-    np.savez(f, **arrays)
-    files.insert(0, f)
-    if plots:
-        files += _plots(result, directory)
-    f = directory / "summary.json"
-    files.insert(1, f)
-    result.files = files
-    f.write_text(json.dumps(result.summary(), indent=2))
+            for k, (pts, data) in enumerate(vtk_data):
+                note = large_output_note(directory / f"L{k}.vtk", _vtk_bytes(len(pts), data))
+                if note:
+                    say(note)
+                with staged.open(f"L{k}.vtk") as fh:
+                    _vtk(fh, pts, data)
+                files.append(directory / f"L{k}.vtk")
+        if plots:
+            axes_names = scene.coordinate_names[:scene.dim]
+            pts = np.asarray(lv.particles.points)[lv.targets]
+            for name, (value, exact) in panels.items():
+                with staged.open(f"{name}.png") as fh:
+                    files.append(_plot_output(directory / f"{name}.png", pts, value, exact,
+                                              name, lv.h, axes_names, file=fh))
+            series = _convergence_series(result)
+            if series:
+                with staged.open("convergence.png") as fh:
+                    files.append(_plot_convergence(directory / "convergence.png", result,
+                                                   series, file=fh))
+        files.insert(1, directory / MANIFEST)
+        result.files = files
+        summary = result.summary()
+        summary["scene_directory"] = str(scene.base)
+        with staged.open(MANIFEST, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    written = {f.name for f in files}
+    stale = [n for n in old_files if n not in written]
+    for n in stale:
+        (directory / n).unlink(missing_ok=True)
+    if stale:
+        say(f"removed {len(stale)} files of the previous run that this one does not write "
+            f"({', '.join(stale[:3])}{', ...' if len(stale) > 3 else ''})")
     return files

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..solvers.base import make_solver
+from ..solvers.base import ConvergenceError, make_solver
 from ..solvers.boundary import BoundaryConditions
 from .namespace import Namespace
 from .schema import SceneError
@@ -71,11 +71,19 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
     rhs = ns_at(inner).evaluate(rhs_text, rhs_where)
     bc = BoundaryConditions(particles)
     if bnd["axis"] == "symmetry":
-        bc.symmetry_axis()
+        try:
+            bc.symmetry_axis()
+        except ValueError as exc:
+            raise SceneError(f"problem.boundary.axis: {exc}") from None
     for k, wall in enumerate(bnd["neumann"] or []):
         flux = 0.0 if wall["flux"] is None else \
             _point_function(ns_at, wall["flux"], f"problem.boundary.neumann[{k}].flux")
-        bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
+        try:
+            bc.neumann(axis=wall["axis"], position=wall["position"], flux=flux)
+        except SceneError:
+            raise
+        except ValueError as exc:
+            raise SceneError(f"problem.boundary.neumann[{k}]: {exc}") from None
     dirichlet = bnd["dirichlet"] or pr["exact"]
     if bc.unclaimed.any():
         bc.dirichlet(_point_function(ns_at, dirichlet, "problem.boundary.dirichlet"))
@@ -86,7 +94,10 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         solver = make_solver(a, sol["method"])
     except ValueError as exc:  # singular, or not solvable by AMG: name the scene's table
         raise SceneError(f"problem: {exc}") from None
-    u, report = solver.solve(b, tol=sol["tol"], maxiter=sol["maxiter"], on_failure="warn")
+    try:
+        u, report = solver.solve(b, tol=sol["tol"], maxiter=sol["maxiter"], on_failure="warn")
+    except (ValueError, ConvergenceError) as exc:  # e.g. a right-hand side that overflows
+        raise SceneError(f"problem: {exc}") from None
     out = {"solution": u, "exact": None, "error": None, "max_error": None,
            "iterations": report.iterations, "converged": bool(report.converged),
            "relative_residual": float(report.relative_residual), "method": report.method,

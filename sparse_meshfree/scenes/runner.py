@@ -14,23 +14,32 @@ import contextlib
 import logging
 import math
 import time
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..convergence import convergence_slope, error_norm, max_magnitude
+from ..convergence import error_norm, finest_order, fitted_order, max_magnitude
+from ..files import large_output_note
 from ..kernels import get_kernel
+from ..memory import (
+    MemoryBudgetError,
+    available_memory,
+    estimate_memory,
+    format_bytes,
+    lattice_pairs_per_row,
+)
 from ..operators import Operators
 from ..particles import Particles, lattice
-from ..registry import OPERATOR_NAMES
+from ..registry import OPERATOR_NAMES, get_operator
 from .namespace import Namespace
 from .problems import solve_problem
 from .schema import Scene, SceneError
-from .storage import load_operators, save_operators
+from .storage import SavedOperatorError, load_operators, save_operators, saved_bytes
 
-__all__ = ["LevelResult", "SceneResult", "run_scene"]
+__all__ = ["LevelResult", "SceneResult", "check_scene_memory", "run_scene"]
 
 log = logging.getLogger(__name__)
 
@@ -78,8 +87,12 @@ class SceneResult:
     skipped : tuple of str
         Operators neither assembled nor loaded.
     levels : list of LevelResult
-    orders : dict of str to float
-        Least-squares slope of log error against log h per output (2+ levels with exact).
+    orders : dict of str to dict
+        Per output (and ``"solution"``) with errors at 2+ levels: ``{"p_hat": Order,
+        "slope": Order}`` (:func:`~sparse_meshfree.convergence.finest_order`, Eq. 38
+        between the two finest levels, and :func:`~sparse_meshfree.convergence.fitted_order`,
+        the least-squares slope over every level; either may be None, e.g. for an exact
+        result).
     files : list of Path
         Files written.
     """
@@ -113,7 +126,8 @@ class SceneResult:
                 }
                 for lv in self.levels
             ],
-            "orders": self.orders,
+            "orders": {name: {k: (None if o is None else o.to_json()) for k, o in v.items()}
+                       for name, v in self.orders.items()},
             "files": [str(f) for f in self.files],
         }
 
@@ -232,11 +246,75 @@ def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
     return ops.apply(out.operator, fields[out.field], lam=lam)
 
 
-def _slope(h, err):
-    """Eq. 37 slope over the levels; None for one level or a zero error (exact result)."""
-    if len(h) < 2 or min(err) <= 0:
-        return None
-    return convergence_slope(h, err)
+def _orders(h, err) -> dict:
+    """``{"p_hat": Order or None, "slope": Order or None}`` of one output over the levels."""
+    return {"p_hat": finest_order(h, err), "slope": fitted_order(h, err)}
+
+
+#: Bytes per particle a level holds besides the operators (points and volumes as given and
+#: as the operators copy them, the interior mask, coordinates for expressions), and per
+#: component of each field; an upper estimate used by :func:`check_scene_memory`.
+_FIELD_BYTES = 16
+
+
+def _particle_bytes(d: int) -> int:
+    return 8 * (4 * d + 3) + 1
+
+
+def check_scene_memory(scene: Scene, levels_h) -> None:
+    """Raise MemoryBudgetError before a scene starts if a level cannot fit in memory.
+
+    For lattice particles the size of every level is known from the domain, ``h`` and
+    the ghost layers: particles, fields, the neighbour pattern and the operators the
+    scene needs (:func:`~sparse_meshfree.memory.estimate_memory`, pairs per row of the
+    lattice stencil). Particles from a file are checked by ``Operators`` itself.
+
+    Parameters
+    ----------
+    scene : Scene
+    levels_h : sequence of float
+    """
+    avail = available_memory()
+    if avail is None or scene.particles["source"] != "lattice":
+        return
+    kern = get_kernel(scene.kernel)
+    g = scene.particles.get("ghost_layers")
+    g = math.ceil(kern.radius * scene.delta) + 1 if g is None else g
+    d = scene.dim
+    comps = sum(1 if isinstance(v, str) else d for v in scene.fields.values())
+    per_row = lattice_pairs_per_row(d, kern.radius * scene.delta)
+    for h in levels_h:
+        cells = [max(1, round((b - a) / h)) for a, b in zip(scene.lower, scene.upper,
+                                                               strict=True)]
+        m = math.prod(cells)
+        n = math.prod(c + 2 * g for c in cells)
+        pairs = int(min(m * per_row, m * n))
+        est = estimate_memory(n_pairs=pairs, n_targets=m, n_columns=n, dim=d,
+                              names=scene.operators_needed)
+        outputs = sum(m * get_operator(o.operator).components(d) * 8 * 3
+                      for o in scene.outputs)
+        total = est.total + n * (_particle_bytes(d) + _FIELD_BYTES * comps) + outputs
+        if total > avail[0]:
+            raise MemoryBudgetError(
+                f"discretisation.h: the level h = {h:g}"
+                + (f" with particles.ghost_layers = {g}"
+                   if scene.particles.get("ghost_layers") is not None else "")
+                + f" would need about {format_bytes(total)} "
+                f"({n:.3g} particles, {m:.3g} rows, ~{pairs:.3g} neighbour pairs, operators "
+                f"{', '.join(scene.operators_needed)}), but the machine has "
+                f"{format_bytes(avail[0])} available ({avail[1]}); coarsen h, lower delta or "
+                f"ghost_layers")
+
+
+def _check_finite(value: np.ndarray, where: str, points: np.ndarray) -> None:
+    """SceneError naming ``where`` if ``value`` is not finite everywhere (never written)."""
+    bad = ~np.isfinite(value)
+    if bad.any():
+        rows = np.flatnonzero(bad.reshape(len(value), -1).any(axis=1))
+        k = int(rows[0])
+        raise SceneError(f"{where}: the result is not finite at {rows.size} of {len(value)} "
+                         f"particles (first at {points[k].tolist()}): the values overflow "
+                         f"float64; rescale the fields")
 
 
 def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
@@ -249,8 +327,10 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     h : float or list of float, optional
         Override the scene's resolution(s) (e.g. a small size for a quick run).
     out_dir : str or Path, optional
-        Where to write results; default ``scene.output["directory"]`` or ``results/<name>``.
-        ``False`` writes nothing.
+        Where to write results; default the scene's ``[output] directory`` (relative to
+        the scene file) or ``results/<name>`` (relative to the working directory).
+        ``False`` writes nothing. Nothing is written unless every level succeeded, and a
+        result that is not finite is a :class:`SceneError`.
     plots, vtk : bool, optional
         Override the scene's ``[output]`` switches.
     save_operators_to : str or Path, optional
@@ -268,12 +348,18 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     say = progress or (lambda msg: None)
     levels, assembled, loaded = [], set(), set()
     cache = scene.resolve(scene.cache) if scene.cache else None
+    check_scene_memory(scene, levels_h)
     for k, hk in enumerate(levels_h):
         particles = _particles(scene, hk)
         ops = Operators.from_particles(particles, h=hk, delta=scene.delta, kernel=scene.kernel,
                                        correction=scene.correction)
         lv = LevelResult(h=hk, particles=particles, targets=np.asarray(ops.targets))
-        got = load_operators(ops, cache) if cache is not None else ()
+        got = ()
+        if cache is not None:
+            try:
+                got = load_operators(ops, cache)
+            except SavedOperatorError as exc:
+                warnings.warn(f"cache.file: {exc}; assembling anew", stacklevel=2)
         todo = [n for n in needed if n not in got]
         say(f"level {k + 1}/{len(levels_h)}: h={hk:g}, N={particles.n}, M={ops.n_targets}; "
             f"assembling {', '.join(todo) or 'nothing'}"
@@ -295,8 +381,10 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         ns_all = Namespace(scene, np.asarray(particles.points))
         ns_t = Namespace(scene, np.asarray(particles.points)[lv.targets])
         fields = {name: _field_values(scene, name, ns_all) for name in scene.fields}
+        inner = np.asarray(particles.points)[lv.targets]
         for out in scene.outputs:
             value = _apply(ops, out, fields, ns_all)
+            _check_finite(value, f"outputs.{out.name}", inner)
             entry = {"value": value, "exact": None, "error": None, "relative_error": None}
             if out.exact is not None:
                 ex = out.exact if isinstance(out.exact, list) else [out.exact]
@@ -308,16 +396,25 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
             lv.outputs[out.name] = entry
         if scene.problem is not None:
             lv.problem = solve_problem(scene, ops, particles, fields, ns_all)
-        if (save_operators_to or cache) and k == len(levels_h) - 1:
-            save_operators(ops, save_operators_to or cache, names=needed)
+        if k == len(levels_h) - 1:
+            # an explicit destination is always written; the cache only when this run
+            # assembled something (a cache that was loaded is not rewritten)
+            target = save_operators_to or (cache if todo else None)
+            if target is not None:
+                note = large_output_note(target, saved_bytes(ops, needed))
+                if note:
+                    say(note)
+                save_operators(ops, target, names=needed)
         levels.append(lv)
     orders = {}
-    for out in scene.outputs:
-        errs = [lv.outputs[out.name]["error"] for lv in levels]
-        if all(e is not None for e in errs):
-            orders[out.name] = _slope(levels_h, errs)
-    if scene.problem is not None and all(lv.problem.get("error") is not None for lv in levels):
-        orders["solution"] = _slope(levels_h, [lv.problem["error"] for lv in levels])
+    if len(levels) > 1:
+        for out in scene.outputs:
+            errs = [lv.outputs[out.name]["error"] for lv in levels]
+            if all(e is not None for e in errs):
+                orders[out.name] = _orders(levels_h, errs)
+        if scene.problem is not None and all(lv.problem.get("error") is not None
+                                             for lv in levels):
+            orders["solution"] = _orders(levels_h, [lv.problem["error"] for lv in levels])
     result = SceneResult(
         scene=scene,
         assembled=tuple(n for n in OPERATOR_NAMES if n in assembled),
@@ -328,9 +425,9 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     if out_dir is not False:
         from .output import write_results
 
-        directory = Path(out_dir or scene.output.get("directory") or Path("results") / scene.name)
+        directory = Path(out_dir or scene.output_directory or Path("results") / scene.name)
         result.files = write_results(
-            result, directory,
+            result, directory, say=say,
             plots=scene.output.get("plots", True) if plots is None else plots,
             vtk=scene.output.get("vtk", False) if vtk is None else vtk)
     return result

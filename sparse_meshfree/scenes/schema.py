@@ -43,8 +43,8 @@ from ..registry import OPERATOR_NAMES, OPERATORS
 from ..solvers.base import backend_names
 from .expressions import Expression, ExpressionError
 
-__all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "SCHEMA", "Output", "Scene", "SceneError",
-           "load_scene", "parse_scene"]
+__all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "RESERVED_OUTPUT_NAMES", "SCHEMA", "Output", "Scene",
+           "SceneError", "contained_path", "load_scene", "parse_scene", "plain_name"]
 
 
 class SceneError(ValueError):
@@ -285,7 +285,9 @@ class Scene:
     output : dict
         ``directory``, ``plots``, ``vtk``.
     base : Path
-        Directory that relative paths are resolved against.
+        Directory that relative paths are resolved against (the scene file's).
+    allow_outside : bool
+        Whether the scene's paths may lead outside ``base`` (``--allow-outside-paths``).
     """
 
     name: str
@@ -305,6 +307,7 @@ class Scene:
     cache: str | None
     output: dict
     base: Path = field(default_factory=Path.cwd)
+    allow_outside: bool = False
 
     @property
     def dim(self) -> int:
@@ -326,9 +329,78 @@ class Scene:
         return tuple(n for n in OPERATOR_NAMES if n in wanted)
 
     def resolve(self, path: str) -> Path:
-        """A path from the scene, relative to the scene file's directory."""
+        """A path from the scene, relative to the scene file's directory.
+
+        Every path key was checked by :func:`parse_scene` to stay inside that directory
+        (unless ``allow_outside``).
+        """
         p = Path(path)
         return p if p.is_absolute() else self.base / p
+
+    @property
+    def output_directory(self) -> Path | None:
+        """``[output] directory`` resolved against the scene file's directory, or None."""
+        d = self.output.get("directory")
+        return None if d is None else self.resolve(d)
+
+
+#: Output names that would collide with the files every scene run writes.
+RESERVED_OUTPUT_NAMES = ("results", "summary", "convergence", "solution", "h")
+
+
+def plain_name(where: str, value: str) -> str:
+    """``value`` if it is a plain file name (no directory, not ``.``/``..``), else SceneError.
+
+    Parameters
+    ----------
+    where : str
+        The key path, for the message.
+    value : str
+
+    Returns
+    -------
+    str
+    """
+    bad = (not value or value in (".", "..") or any(c in value for c in "/\\\0")
+           or value != value.strip() or not value.isprintable())
+    if bad:
+        _fail(where, f"{value!r} must be a plain file name (no '/', '\\\\' or control "
+                     f"characters, not '.' or '..', no leading or trailing spaces)")
+    return value
+
+
+def contained_path(base: Path, where: str, value: str, allow_outside: bool) -> str:
+    """``value`` if ``base / value`` stays inside ``base`` (symlinks resolved), else SceneError.
+
+    Parameters
+    ----------
+    base : Path
+        The scene file's directory.
+    where : str
+        The key path, for the message.
+    value : str
+        A path from the scene.
+    allow_outside : bool
+        Accept any path (the user said so on the command line).
+
+    Returns
+    -------
+    str
+    """
+    if "\0" in value or not value.strip():
+        _fail(where, f"{value!r} is not a usable path")
+    if allow_outside:
+        return value
+    p = Path(value)
+    hint = ("scene paths are relative to the scene file's directory and stay inside it "
+            "(run with --allow-outside-paths to allow this one)")
+    if p.is_absolute():
+        _fail(where, f"{value!r} is an absolute path; {hint}")
+    root = Path(base).resolve()
+    target = (root / p).resolve()
+    if not target.is_relative_to(root):
+        _fail(where, f"{value!r} leads to {target}, outside {root}; {hint}")
+    return value
 
 
 def _field_rank(spec, d):
@@ -337,7 +409,8 @@ def _field_rank(spec, d):
     return "scalar" if isinstance(spec, str) else "file"
 
 
-def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") -> Scene:
+def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene",
+                allow_outside: bool = False) -> Scene:
     """Validate a scene given as a dict (the parsed TOML).
 
     Parameters
@@ -348,6 +421,9 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") 
         Directory for relative paths (default: the working directory).
     source : str, optional
         Name used in error messages.
+    allow_outside : bool, optional
+        Let the scene's paths (``particles.file``, ``fields.*.file``, ``cache.file``,
+        ``output.directory``) lead outside ``base``; by default each must stay inside it.
 
     Returns
     -------
@@ -382,9 +458,11 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") 
     fields = t["fields"] or {}
     scene_base = base if base is not None else Path.cwd()
     names = cs.axes[:d] + tuple(f"xi{a + 1}" for a in range(d)) + tuple(params)
-    clash = sorted(set(params) & {*cs.axes[:d], "pi", "e"})
+    clash = sorted(set(params) & {*names[:2 * d], "pi", "e"})
     if clash:
-        _fail(f"parameters.{clash[0]}", "clashes with a coordinate or constant name")
+        _fail(f"parameters.{clash[0]}", f"clashes with a coordinate or constant name (the "
+                                        f"names {', '.join(names[:2 * d])}, pi and e are "
+                                        f"taken); rename the parameter")
     for k, spec in fields.items():
         exprs = spec if isinstance(spec, list) else [spec] if isinstance(spec, str) else []
         if isinstance(spec, list) and len(spec) != d:
@@ -421,29 +499,38 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene") 
                                     f"component(s), got {len(ex)} expression(s)")
             for c, e in enumerate(ex):
                 _expr(e, names, f"{p}.exact" + (f"[{c}]" if n_out > 1 else ""))
-        name = o["name"] or f"{o['operator']}_{o['field']}"
+        name = plain_name(f"{p}.name", o["name"] or f"{o['operator']}_{o['field']}")
+        if name in RESERVED_OUTPUT_NAMES:
+            _fail(f"{p}.name", f"{name!r} is taken by the files every run writes; allowed: any "
+                               f"other name than {', '.join(RESERVED_OUTPUT_NAMES)}")
         if any(x.name == name for x in outputs):
             _fail(f"{p}.name", f"{name!r} is used twice; give the outputs distinct names")
         outputs.append(Output(name, o["operator"], o["field"], o["lam"], o["exact"]))
     problem = t["problem"]
     if problem is not None:
-        _check_problem(problem, fields, names, d, cs)
+        _check_problem(problem, fields, names, d, cs, dom["lower"])
     if not outputs and problem is None:
         _fail("outputs", "the scene asks for nothing: add [[outputs]] entries or a [problem]")
     get_kernel(disc["kernel"])
     output = t["output"] or {"directory": None, "plots": True, "vtk": False}
-    name = t["name"] or Path(source).stem
+    name = plain_name("name", t["name"]) if t["name"] is not None else Path(source).stem
+    paths = {"particles.file": particles.get("file"),
+             "cache.file": (t["cache"] or {}).get("file"), "output.directory": output["directory"]}
+    paths.update({f"fields.{k}.file": v["file"] for k, v in fields.items() if isinstance(v, dict)})
+    for where, value in paths.items():
+        if value is not None:
+            contained_path(scene_base, where, value, allow_outside)
     return Scene(
         name=name, description=t["description"] or "", coords=cs.name, lower=dom["lower"],
         upper=dom["upper"], h=disc["h"], delta=float(disc["delta"]), kernel=disc["kernel"],
         correction=_CORRECTION_NAMES[disc["correction"]], particles=particles,
         parameters={k: float(v) for k, v in params.items()}, fields=fields, outputs=outputs,
         problem=t["problem"], cache=(t["cache"] or {}).get("file"), output=output,
-        base=scene_base,
+        base=scene_base, allow_outside=bool(allow_outside),
     )
 
 
-def _check_problem(pr, fields, names, d, cs):
+def _check_problem(pr, fields, names, d, cs, lower):
     kind = pr["type"]
     need = {"poisson": ("source",), "heat": ("conductivity", "heat_source")}[kind]
     for key in need:
@@ -481,7 +568,7 @@ def _check_problem(pr, fields, names, d, cs):
     if bnd["axis"] is not None and not cs.is_radial:
         _fail("problem.boundary.axis", f"there is no axis in {cs.name} coordinates (use "
                                        f"problem.boundary.neumann for a symmetry wall)")
-    if bnd["axis"] is None and cs.is_radial:
+    if bnd["axis"] is None and cs.is_radial and lower[0] == 0.0:
         bnd["axis"] = "symmetry"  # zero flux at r = 0 by mirror ghosts
 
 
@@ -492,13 +579,15 @@ def _expr(text, names, where):
         raise SceneError(str(exc)) from None
 
 
-def load_scene(path) -> Scene:
+def load_scene(path, *, allow_outside: bool = False) -> Scene:
     """Read and validate a scene file.
 
     Parameters
     ----------
     path : str or Path
         A ``.toml`` scene.
+    allow_outside : bool, optional
+        As for :func:`parse_scene`.
 
     Returns
     -------
@@ -526,4 +615,5 @@ def load_scene(path) -> Scene:
         except UnicodeDecodeError as exc:
             raise SceneError(f"{path}: not a UTF-8 text file ({exc.reason} at byte "
                              f"{exc.start})") from None
-    return parse_scene(data, base=path.resolve().parent, source=str(path))
+    return parse_scene(data, base=path.resolve().parent, source=str(path),
+                       allow_outside=allow_outside)

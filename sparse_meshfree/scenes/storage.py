@@ -1,11 +1,18 @@
 """Saving and loading assembled operators (``.npz`` with the parameters that made them).
 
 A saved file holds each assembled matrix (CSR arrays) and a *fingerprint*: the
-parameters (h, delta, coordinate system, kernel, correction, dtype, sizes) and
-SHA-256 digests of the points, volumes and targets. :func:`load_operators`
-puts the matrices into an :class:`~sparse_meshfree.operators.Operators` cache
-only when every entry of the fingerprint matches; a changed parameter
-invalidates the saved copy (the mismatch is logged and nothing is loaded).
+parameters (h, delta, coordinate system, kernel, correction, dtype, sizes),
+SHA-256 digests of the points, volumes and targets, and a SHA-256 digest of each
+matrix's arrays. :func:`load_operators` puts the matrices into an
+:class:`~sparse_meshfree.operators.Operators` cache only when every parameter of
+the fingerprint matches (a changed parameter invalidates the saved copy: the
+mismatch is logged and nothing is loaded), and only after validating every array
+in full: shapes against the particles, ``indptr`` monotone from 0 to nnz, column
+indices in range and strictly increasing within each row (canonical CSR), finite
+entries of the stored dtype, and the digest. A file that fails any check raises
+:class:`SavedOperatorError`, one line naming the file and what is wrong; nothing
+is loaded from it (a scene's ``[cache]`` turns that into a warning and assembles
+anew). Files are written through :func:`~sparse_meshfree.files.atomic_write`.
 """
 
 from __future__ import annotations
@@ -19,15 +26,47 @@ from pathlib import Path
 import numpy as np
 from scipy import sparse
 
-__all__ = ["FORMAT_VERSION", "fingerprint", "load_operators", "save_operators"]
+from ..files import atomic_write
+from ..registry import OPERATOR_NAMES
+
+__all__ = ["FORMAT_VERSION", "SavedOperatorError", "fingerprint", "load_operators",
+           "matrix_digest", "save_operators", "saved_bytes"]
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+#: Version 2 added the matrix digests; files of version 1 are stale (reassembled).
+FORMAT_VERSION = 2
+
+
+class SavedOperatorError(ValueError):
+    """A saved-operator file that cannot be trusted; the message names the file and why."""
 
 
 def _digest(a: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
+
+
+def matrix_digest(data, indices, indptr, shape) -> str:
+    """SHA-256 of a CSR matrix's arrays (their dtypes, shapes and bytes).
+
+    Parameters
+    ----------
+    data : (nnz,) array
+    indices : (nnz,) int array
+    indptr : (rows + 1,) int array
+    shape : (2,) int array
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
+    h = hashlib.sha256()
+    for a in (shape, data, indices, indptr):
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(memoryview(a.reshape(-1)).cast("B"))
+    return h.hexdigest()
 
 
 def fingerprint(ops) -> dict:
@@ -63,14 +102,43 @@ def fingerprint(ops) -> dict:
     }
 
 
+def _arrays(mats: dict) -> dict:
+    arrays = {}
+    for name, m in mats.items():
+        arrays[f"{name}.data"] = m.data
+        arrays[f"{name}.indices"] = m.indices
+        arrays[f"{name}.indptr"] = m.indptr
+        arrays[f"{name}.shape"] = np.array(m.shape, dtype=np.int64)
+    return arrays
+
+
+def saved_bytes(ops, names=None) -> int:
+    """Bytes :func:`save_operators` would write (the matrix arrays; before writing).
+
+    Parameters
+    ----------
+    ops : Operators
+    names : iterable of str, optional
+        As for :func:`save_operators` (only those already assembled are counted).
+
+    Returns
+    -------
+    int
+    """
+    names = tuple(ops.assembled if names is None else names)
+    done = set(ops.assembled)
+    mats = ops.assemble(*[n for n in names if n in done]) if names else {}
+    return sum(a.nbytes for a in _arrays(mats).values())
+
+
 def save_operators(ops, path, names=None) -> Path:
-    """Write the assembled matrices of ``ops`` and their fingerprint.
+    """Write the assembled matrices of ``ops``, their fingerprint and digests.
 
     Parameters
     ----------
     ops : Operators
     path : str or Path
-        Destination ``.npz``.
+        Destination ``.npz`` (written to a temporary file and renamed into place).
     names : iterable of str, optional
         Operators to save (assembled first if needed); default: every assembled one.
 
@@ -80,16 +148,15 @@ def save_operators(ops, path, names=None) -> Path:
     """
     names = tuple(ops.assembled if names is None else names)
     mats = ops.assemble(*names) if names else {}
-    arrays = {"fingerprint": np.array(json.dumps(fingerprint(ops))),
-              "names": np.array(list(mats), dtype=str)}
-    for name, m in mats.items():
-        arrays[f"{name}.data"] = m.data
-        arrays[f"{name}.indices"] = m.indices
-        arrays[f"{name}.indptr"] = m.indptr
-        arrays[f"{name}.shape"] = np.array(m.shape, dtype=np.int64)
+    arrays = _arrays(mats)
+    meta = fingerprint(ops)
+    meta["matrices"] = {name: matrix_digest(m.data, m.indices, m.indptr, arrays[f"{name}.shape"])
+                        for name, m in mats.items()}
+    arrays["fingerprint"] = np.array(json.dumps(meta))
+    arrays["names"] = np.array(list(mats), dtype=str)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, **arrays)
+    with atomic_write(path) as fh:
+        np.savez(fh, **arrays)
     log.info("saved %s to %s", ", ".join(mats) or "nothing", path)
     return path
 
@@ -106,9 +173,17 @@ def load_operators(ops, path) -> tuple[str, ...]:
     Returns
     -------
     tuple of str
-        Names loaded; empty when the file is missing, unreadable (a warning is
-        logged, e.g. for a truncated file) or its fingerprint differs (a changed
-        parameter invalidates the saved copy; the difference is logged).
+        Names loaded; empty when the file does not exist or its parameters differ from
+        those of ``ops`` (a changed parameter, or a file of an older format: the
+        difference is logged).
+
+    Raises
+    ------
+    SavedOperatorError
+        The file is unreadable or not a saved-operator file, or an array fails
+        validation (missing, wrong dtype or shape, indices out of range or not
+        canonical, non-finite entries, a digest that does not match): one line naming
+        the file and the array. Nothing is loaded.
     """
     path = Path(path)
     if not path.exists():
@@ -117,35 +192,120 @@ def load_operators(ops, path) -> tuple[str, ...]:
     try:
         with path.open("rb") as fh:
             return _load_into(ops, fh, path)
+    except SavedOperatorError:
+        raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        log.warning("%s is not a readable saved-operator file (%s); ignored", path, exc)
-        return ()
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise SavedOperatorError(f"{path}: not a readable saved-operator file ({text})") \
+            from None
+
+
+def _fail(path, message):
+    raise SavedOperatorError(f"{path}: {message}")
+
+
+def _read(z, key: str, path):
+    if key not in z.files:
+        _fail(path, f"array {key!r} is missing")
+    return z[key]
+
+
+def _integers(a, key, path, ndim=1):
+    if a.dtype.kind not in "iu" or a.ndim != ndim:
+        _fail(path, f"{key!r} must be a {ndim}-D integer array, got dtype {a.dtype} and shape "
+                    f"{a.shape}")
+    return a
+
+
+def _matrix(z, name: str, ops, dtype, digest, path) -> sparse.csr_array:
+    """One saved matrix, validated in full (see :func:`load_operators`)."""
+    shape = _integers(_read(z, f"{name}.shape", path), f"{name}.shape", path)
+    want = ops.expected_shape(name)
+    if shape.shape != (2,) or tuple(shape.tolist()) != want:
+        _fail(path, f"{name!r} has shape {tuple(shape.tolist())}; these operators need {want}")
+    data = _read(z, f"{name}.data", path)
+    indices = _integers(_read(z, f"{name}.indices", path), f"{name}.indices", path)
+    indptr = _integers(_read(z, f"{name}.indptr", path), f"{name}.indptr", path)
+    if data.dtype != dtype or data.ndim != 1:
+        _fail(path, f"{name + '.data'!r} must be a 1-D {dtype} array (the fingerprint's dtype), "
+                    f"got dtype {data.dtype} and shape {data.shape}")
+    rows, cols = want
+    nnz = data.size
+    if indptr.size != rows + 1:
+        _fail(path, f"{name + '.indptr'!r} has {indptr.size} entries; {rows} rows need "
+                    f"{rows + 1}")
+    if indices.size != nnz:
+        _fail(path, f"{name + '.indices'!r} has {indices.size} entries but "
+                    f"{name + '.data'!r} has {nnz}")
+    if indptr[0] != 0 or indptr[-1] != nnz:
+        _fail(path, f"{name + '.indptr'!r} must run from 0 to nnz = {nnz}, got "
+                    f"{int(indptr[0])} ... {int(indptr[-1])}")
+    steps = np.diff(indptr)
+    if (steps < 0).any():
+        k = int(np.flatnonzero(steps < 0)[0])
+        _fail(path, f"{name + '.indptr'!r} decreases at row {k}")
+    if nnz and (int(indices.min()) < 0 or int(indices.max()) >= cols):
+        bad = int(np.flatnonzero((indices < 0) | (indices >= cols))[0])
+        _fail(path, f"{name + '.indices'!r}[{bad}] = {int(indices[bad])} is outside the "
+                    f"{cols} columns")
+    increasing = np.diff(indices) > 0
+    ends = indptr[1:-1]
+    increasing[ends[(ends > 0) & (ends < nnz)] - 1] = True  # a new row may start lower
+    if not increasing.all():
+        k = int(np.flatnonzero(~increasing)[0]) + 1
+        row = int(np.searchsorted(indptr, k, side="right") - 1)
+        _fail(path, f"{name + '.indices'!r} are not strictly increasing in row {row} (not "
+                    f"canonical CSR: unsorted or duplicate entries)")
+    finite = np.isfinite(data)
+    if not finite.all():
+        k = int(np.flatnonzero(~finite)[0])
+        _fail(path, f"{name + '.data'!r} holds {int((~finite).sum())} non-finite entries "
+                    f"(first: entry {k} = {data[k]!r})")
+    if digest != matrix_digest(data, indices, indptr, shape):
+        _fail(path, f"the arrays of {name!r} do not match the digest saved with them (the file "
+                    f"was changed after it was written)")
+    index = np.int32 if max(nnz, cols) < 2**31 - 1 else np.int64
+    m = sparse.csr_array((data, indices.astype(index, copy=False), indptr.astype(index,
+                          copy=False)), shape=want, copy=False)
+    m.has_canonical_format = True
+    for a in (m.indices, m.indptr):
+        a.flags.writeable = False
+    return m
 
 
 def _load_into(ops, fh, path: Path) -> tuple[str, ...]:
     """:func:`load_operators` on an open file."""
     z = np.load(fh, allow_pickle=False)
     if not isinstance(z, np.lib.npyio.NpzFile):
-        log.warning("%s is not a saved-operator file (a single .npy array); ignored", path)
-        return ()
+        _fail(path, "is a single .npy array, not a saved-operator .npz file")
     with z:
+        if "fingerprint" not in z.files:
+            _fail(path, "not a saved-operator file (it has no fingerprint)")
         try:
             saved = json.loads(str(z["fingerprint"]))
-        except (KeyError, ValueError, zipfile.BadZipFile, OSError):
-            log.warning("%s is not a saved-operator file; ignored", path)
-            return ()
+        except ValueError as exc:
+            _fail(path, f"the fingerprint is not valid JSON ({exc})")
+        if not isinstance(saved, dict):
+            _fail(path, "the fingerprint is not a table of parameters")
+        digests = saved.pop("matrices", None)
         now = fingerprint(ops)
         changed = sorted(k for k in set(now) | set(saved) if now.get(k) != saved.get(k))
         if changed:
             log.info("saved operators at %s are stale (changed: %s); not loaded", path,
                      ", ".join(f"{k}: {saved.get(k)!r} -> {now.get(k)!r}" for k in changed))
             return ()
-        loaded = {}
-        for name in z["names"].tolist():
-            m = sparse.csr_array((z[f"{name}.data"], z[f"{name}.indices"], z[f"{name}.indptr"]),
-                                 shape=tuple(z[f"{name}.shape"].tolist()))
-            m.has_canonical_format = True
-            loaded[name] = m
+        names = _read(z, "names", path)
+        if names.dtype.kind != "U" or names.ndim != 1:
+            _fail(path, f"'names' must be a 1-D array of operator names, got dtype "
+                        f"{names.dtype}")
+        names = names.tolist()
+        unknown = [n for n in names if n not in OPERATOR_NAMES]
+        if unknown or len(set(names)) != len(names):
+            _fail(path, f"'names' must list distinct operators of {list(OPERATOR_NAMES)}, got "
+                        f"{names}")
+        if not isinstance(digests, dict) or set(digests) != set(names):
+            _fail(path, "the fingerprint has no digest for every saved matrix")
+        loaded = {name: _matrix(z, name, ops, ops.dtype, digests[name], path) for name in names}
     ops.adopt(loaded)
     log.info("loaded %s from %s", ", ".join(loaded), path)
     return tuple(loaded)

@@ -52,6 +52,7 @@ from .base import (
     check_solve_arguments,
     relative_residual,
     report_failure,
+    require_finite,
 )
 from .direct import direct_difference
 from .properties import as_square_csr, check_solvable, matrix_properties
@@ -167,6 +168,12 @@ class AMGSolver:
         -------
         x : (M,) float array
         report : SolveReport
+
+        Raises
+        ------
+        ConvergenceError
+            If the solution is not finite (whatever ``on_failure`` says), or with
+            ``on_failure="raise"`` if it does not reach ``tol``.
         """
         n = self.matrix.shape[0]
         b, tol, maxiter, x = check_solve_arguments(n, rhs, tol, maxiter, x0, on_failure)
@@ -217,6 +224,7 @@ class AMGSolver:
                              self.setup_time, solve_time, len(self.hierarchy.levels),
                              float(self.hierarchy.operator_complexity()), diff, message)
         log.info("%s", report)
+        require_finite(x, report)
         report_failure(report, on_failure)
         return x, report
 

@@ -31,7 +31,7 @@ from ..validation import as_float_array, positive_scalar
 
 __all__ = ["BACKENDS", "ON_FAILURE", "ConvergenceError", "ConvergenceWarning", "SolveReport",
            "Solver", "backend_names", "check_solve_arguments", "make_solver", "register_backend",
-           "relative_residual", "report_failure"]
+           "relative_residual", "report_failure", "require_finite"]
 
 #: What a solve that does not reach its tolerance does: warn, raise or nothing.
 ON_FAILURE = ("warn", "raise", "ignore")
@@ -152,8 +152,20 @@ def check_solve_arguments(n: int, rhs, tol, maxiter, x0, on_failure):
     maxiter : int
     x0 : (n,) float array
         A fresh copy (zeros if ``x0`` is None).
+
+    Raises
+    ------
+    ValueError
+        For a malformed argument, or a right-hand side whose norm overflows float64
+        (its solve could only end in NaNs).
     """
     b = as_float_array("rhs", rhs, ndim=1, shape=(n,))
+    with np.errstate(over="ignore"):
+        norm = float(np.linalg.norm(b))
+    if not np.isfinite(norm):
+        raise ValueError(f"rhs: its norm overflows float64 (entries up to "
+                         f"{float(np.abs(b).max()):.3g}); rescale the problem (divide rhs by its "
+                         f"largest entry and multiply the solution by it)")
     tol = positive_scalar("tol", tol)
     if isinstance(maxiter, bool) or not isinstance(maxiter, (int, np.integer)) or maxiter < 1:
         raise ValueError(f"maxiter must be a positive integer, got {maxiter!r}")
@@ -172,6 +184,24 @@ def report_failure(report: SolveReport, on_failure: str, *, stacklevel: int = 3)
         raise ConvergenceError(text, report)
     if on_failure == "warn":
         warnings.warn(text, ConvergenceWarning, stacklevel=stacklevel)
+
+
+def require_finite(x: np.ndarray, report: SolveReport) -> None:
+    """Raise :class:`ConvergenceError` if the solution is not finite, whatever ``on_failure``.
+
+    A solution with NaN or Inf entries is never returned as a result.
+
+    Parameters
+    ----------
+    x : (M,) float array
+    report : SolveReport
+    """
+    bad = ~np.isfinite(x)
+    if bad.any():
+        raise ConvergenceError(
+            f"{report.method}: the solution is not finite ({int(bad.sum())} of {x.size} entries "
+            f"are NaN or Inf): the iteration overflowed float64; rescale the problem or check "
+            f"the matrix", report)
 
 
 #: Backends by name: ``(module of sparse_meshfree.solvers, class, keyword defaults)``,

@@ -346,12 +346,26 @@ class BoundaryConditions:
         Returns
         -------
         BoundaryConditions
+
+        Raises
+        ------
+        ValueError
+            If no ghost lies beyond the plane (a wall away from the domain's faces,
+            which would be silently ignored); ghosts there that an earlier rule claimed
+            are fine (the first rule wins).
         """
         if parity not in (1, -1):
             raise ValueError(f"parity must be 1 or -1, got {parity!r}")
         pts = self.particles.points
         side = self._domain_side(axis, position)
         beyond = self.unclaimed & ((pts[:, axis] - position) * side < 0.0)
+        if not (self.particles.ghost & ((pts[:, axis] - position) * side < 0.0)).any():
+            ghosts = pts[self.particles.ghost, axis]
+            span = (f"ghosts span xi_{axis} from {float(ghosts.min())!r} to "
+                    f"{float(ghosts.max())!r}" if ghosts.size else "there are no ghosts")
+            raise ValueError(f"the wall xi_{axis} = {position!r} has no ghost particle beyond "
+                             f"it ({span}): a wall must lie on a face of the domain, where the "
+                             f"ghosts carry its condition")
         images = mirror_images(pts, axis, position, beyond)
         missing = beyond & (images < 0)
         if missing.any():
