@@ -16,6 +16,7 @@ import sys
 import warnings
 
 from ..memory import MemoryBudgetError
+from ..solvers.base import ConvergenceError
 
 __all__ = ["build_parser", "main", "sub_commands"]
 
@@ -45,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code.
+
+    0 on success, 2 for an error (one line on stderr naming the argument, file or scene
+    key), 130 when interrupted with Ctrl-C (one line; no partial files left).
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -67,7 +72,14 @@ def main(argv: list[str] | None = None) -> int:
         warnings.showwarning = one_line_warning
         try:
             return int(args.func(args) or 0)
-        except (ValueError, TypeError, OSError, MemoryError) as exc:
+        except KeyboardInterrupt:
+            # every writer goes through files.atomic_write / StagedFiles, which removed
+            # its temporary files on the way up: nothing partial is left behind
+            end_bar = "\n" if sys.stderr.isatty() else ""  # below a progress bar, if any
+            print(f"{end_bar}{prefix}: interrupted (Ctrl-C); no partial files were left",
+                  file=sys.stderr)
+            return 130
+        except (ValueError, TypeError, OSError, MemoryError, ConvergenceError) as exc:
             # bad input, unreadable or unwritable files, sizes beyond memory: one line
             lines = str(exc).strip().splitlines() or [type(exc).__name__]
             # MemoryBudgetError says what was needed and what is available itself

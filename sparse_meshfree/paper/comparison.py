@@ -13,10 +13,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..convergence import observed_orders
+from ..convergence import eq38_label, observed_orders
 from .tables import PaperTable
 
-__all__ = ["RowComparison", "compare", "markdown_table", "text_table"]
+__all__ = ["RowComparison", "compare", "markdown_table", "order_label", "text_table"]
 
 NAMES = {"f": "f", "laplacian": "Δf", "gradient": "[∇f]_i", "divergence": "∇·V",
          "curl": "[∇×V]", "dissipation": "∇·(λ∇φ)"}  # noqa: RUF001 (the curl)
@@ -112,6 +112,18 @@ def compare(study, table: PaperTable) -> list[RowComparison]:
     return rows
 
 
+def order_label(table: PaperTable) -> str:
+    """The label of the tables' order column: Eq. 38 between the table's two finest levels.
+
+    Examples
+    --------
+    >>> from sparse_meshfree.paper.tables import TABLES
+    >>> order_label(TABLES[2])
+    'p-hat (Eq. 38, h = 0.0067 -> 0.005)'
+    """
+    return eq38_label(*table.h_printed[-2:])
+
+
 def _e(x):
     return "—" if x is None else f"{x:.4e}"
 
@@ -150,7 +162,9 @@ def text_table(rows: list[RowComparison], table: PaperTable, title: str = "") ->
         name = NAMES.get(r.operator, r.operator)
         lines.append(f"{name:<10}{'ours':<12}" + "".join(f"{_e(x):>13}" for x in r.ours)
                      + f"{_pct(r.relative):>13}{_p(r.order):>10}")
-        if any(x is not None for x in r.paper):
+        if all(x is None for x in r.paper):
+            lines.append(f"{'':<10}{'paper':<12}(no printed row in Table {table.number})")
+        else:
             lines.append(f"{'':<10}{'paper':<12}" + "".join(f"{_e(x):>13}" for x in r.paper)
                          + f"{_pct(r.paper_relative):>13}{_p(r.paper_order):>10}")
             diff = None if r.order is None or r.paper_order is None \
@@ -158,6 +172,8 @@ def text_table(rows: list[RowComparison], table: PaperTable, title: str = "") ->
             lines.append(f"{'':<10}{'paper/ours':<12}"
                          + "".join(f"{_r(x):>13}" for x in r.ratios) + f"{'':>13}"
                          + (f"{diff:>+10.4f}" if diff is not None else f"{'—':>10}"))
+    lines.append(f"p-hat column: {order_label(table)}; rel: ||e|| / Lambda at h = 0.01; "
+                 f"paper/ours: printed over ours (p-hat: printed minus ours)")
     return "\n".join(lines)
 
 
@@ -174,13 +190,16 @@ def markdown_table(rows: list[RowComparison], table: PaperTable) -> str:
     str
     """
     labels = [f"‖ε‖ h={s}" for s in table.h_printed]
-    head = ["Object", "", *labels, "rel. h=0.01", "p̂"]
+    head = ["Object", "", *labels, "rel. h=0.01", order_label(table)]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         name = NAMES.get(r.operator, r.operator)
         out.append("| " + " | ".join([name, "ours", *map(_e, r.ours), _pct(r.relative),
                                       _p(r.order)]) + " |")
-        if any(x is not None for x in r.paper):
+        if all(x is None for x in r.paper):
+            out.append("| " + " | ".join(["", "paper", f"(no printed row in Table {table.number})",
+                                          *[""] * (len(r.paper) + 1)]) + " |")
+        else:
             out.append("| " + " | ".join(["", "paper", *map(_e, r.paper),
                                           _pct(r.paper_relative), _p(r.paper_order)]) + " |")
             diff = None if r.order is None or r.paper_order is None \

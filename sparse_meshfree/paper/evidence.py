@@ -27,15 +27,106 @@ from ..moments import lattice_moments, moment_crossing
 from .comparison import NAMES, RowComparison, compare
 from .investigation import axis_ghost_excess, implied_orders, plane_wave_ratio, stencil_sensitivity
 from .problems import paper_problem
-from .reproduction import DEFAULT_3D_LEVELS, SCAN_DELTAS, Reproduction
+from .reproduction import CHECKED_3D_LEVELS, SCAN_DELTAS, Reproduction
 from .tables import TABLES
 
-__all__ = ["REPRODUCED", "Check", "GhostRule", "LambdaRow", "Table4Evidence", "Table6Evidence",
-           "checks", "closure_max", "delta_matches", "deviation", "ghost_rule", "lambda_rules",
-           "reproduced_orders", "table4_evidence", "table6_evidence"]
+__all__ = [
+    "NEAR",
+    "REPRODUCED",
+    "Check",
+    "GhostRule",
+    "LambdaRow",
+    "Table4Evidence",
+    "Table6Evidence",
+    "TableVerdict",
+    "checks",
+    "closure_max",
+    "delta_matches",
+    "deviation",
+    "ghost_rule",
+    "lambda_rules",
+    "reproduced_orders",
+    "table4_evidence",
+    "table6_evidence",
+    "table_verdicts",
+]
 
 #: A row's errors count as reproduced when both finest levels are within this of the print.
 REPRODUCED = 0.01
+
+#: A row is "near" the print when every level run is within this (but not within 1 %).
+NEAR = 0.03
+
+#: Where the report explains the rows of each table that do not match (section headings of
+#: ``verification.md``; the 2D section says that it is evidence, not an explanation).
+EXPLANATIONS = {
+    1: "verification.md, section 1 (the ghost values beyond x = 0)",
+    2: "verification.md, section 2 (the 2D derivative rows: not explained; the evidence)",
+    3: "verification.md, section 3 (the curl at delta = 2.5 and the finest columns)",
+}
+
+
+@dataclass(frozen=True)
+class TableVerdict:
+    """How one study's rows compare with the printed table.
+
+    Attributes
+    ----------
+    title : str
+        ``"Table 4 (2D, cartesian)"``.
+    matched : list of (str, float)
+        Rows within :data:`REPRODUCED` of the print at every level run, with the largest
+        deviation ``abs(printed/ours - 1)``.
+    near : list of (str, float)
+        Rows within :data:`NEAR` (but not within 1 %).
+    unmatched : list of (str, float, float)
+        Other rows: smallest and largest ratio printed/ours.
+    ours_only : list of str
+        Rows the paper does not print.
+    explanation : str or None
+        Where the report discusses the unmatched rows.
+    """
+
+    title: str
+    matched: list
+    near: list
+    unmatched: list
+    ours_only: list
+    explanation: str | None
+
+
+def table_verdicts(rep: Reproduction) -> list[TableVerdict]:
+    """One :class:`TableVerdict` per main study of a reproduction, in table order.
+
+    Parameters
+    ----------
+    rep : Reproduction
+
+    Returns
+    -------
+    list of TableVerdict
+    """
+    out = []
+    for dim in (1, 2, 3):
+        t = TABLES[dim]
+        for st in rep.main(dim):
+            label = st.coords if dim < 3 else f"delta = {st.delta:g}"
+            matched, near, unmatched, ours = [], [], [], []
+            for r in compare(st, t):
+                ratios = [x for x in r.ratios if x is not None]
+                if not ratios:
+                    ours.append(NAMES[r.operator])
+                    continue
+                worst = max(abs(x - 1.0) for x in ratios)
+                if worst <= REPRODUCED:
+                    matched.append((NAMES[r.operator], worst))
+                elif worst <= NEAR:
+                    near.append((NAMES[r.operator], worst))
+                else:
+                    unmatched.append((NAMES[r.operator], min(ratios), max(ratios)))
+            out.append(TableVerdict(f"Table {t.number} ({dim}D, {label})", matched, near,
+                                    unmatched, ours, EXPLANATIONS[dim] if unmatched else None))
+    return out
 
 
 @dataclass(frozen=True)
@@ -120,7 +211,9 @@ def checks(rep: Reproduction) -> list[Check]:
     """
     rows1 = compared_rows(rep, 1)
     t3 = TABLES[3]
-    cols = [k for k, h in enumerate(t3.h) if h in DEFAULT_3D_LEVELS]
+    checked = [h for h in CHECKED_3D_LEVELS if h in rep.levels_3d]
+    cols = [k for k, h in enumerate(t3.h) if h in checked]
+    levels = " and ".join(f"{h:g}" for h in checked) or "0.02 and 0.0125"
     rows3 = [r for st in rep.main(3) if st.delta == 2.0 for r in compare(st, t3)]
     orders = reproduced_orders(rep)
     worst = max((abs(a - b) for _, a, b in orders), default=None)
@@ -130,7 +223,7 @@ def checks(rep: Reproduction) -> list[Check]:
         Check("1D: f, divergence, dissipation",
               deviation(rows1, {"f", "divergence", "dissipation"}), 0.005,
               "max abs(printed/ours - 1)"),
-        Check("3D, delta = 2.0: h = 0.02 and 0.0125, every row", deviation(rows3, columns=cols),
+        Check(f"3D, delta = 2.0: h = {levels}, every row", deviation(rows3, columns=cols),
               0.01, "max abs(printed/ours - 1) over the 6 rows"),
         Check("Observed orders where the errors are reproduced", worst, 0.05,
               f"max abs(p-hat printed - ours) over the {len(orders)} rows whose two finest "

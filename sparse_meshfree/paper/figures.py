@@ -25,7 +25,7 @@ MARKERS = {"f": "o", "laplacian": "s", "gradient": "^", "divergence": "D", "curl
            "dissipation": "P"}
 
 
-def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> Path:
+def plot_convergence(studies, path, *, table=None, titles=None, suptitle="", file=None) -> Path:
     """Log-log error norm against h, one panel per study, with slope-2 guides.
 
     Parameters
@@ -38,6 +38,9 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> 
     titles : list of str, optional
         Panel titles.
     suptitle : str, optional
+
+    file : binary file object, optional
+        Write the PNG there (``path`` is then only returned), e.g. a staged file.
 
     Returns
     -------
@@ -68,7 +71,7 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="") -> 
                    title_fontsize=7)
     if suptitle:
         fig.suptitle(suptitle)
-    return save(fig, path)
+    return save(fig, path, file=file)
 
 
 def _sampled_level(study, level: int):
@@ -81,7 +84,7 @@ def _sampled_level(study, level: int):
 
 
 def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplacian",
-                                                        "dissipation")) -> Path:
+                                                        "dissipation"), file=None) -> Path:
     """Numerical (markers) and exact (line) values along ``xi_1`` (1D problems).
 
     Parameters
@@ -91,6 +94,9 @@ def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplac
     path : str or Path
     level : int, optional
     operators : sequence of str, optional
+
+    file : binary file object, optional
+        Write the PNG there (``path`` is then only returned), e.g. a staged file.
 
     Returns
     -------
@@ -109,10 +115,10 @@ def plot_profiles(study, path, *, level=0, operators=("f", "divergence", "laplac
         ax.set_xlabel(r"$\xi_1$")
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{study.coords}, h = {lv.h:g}, δ = {study.delta:g}")
-    return save(fig, path)
+    return save(fig, path, file=file)
 
 
-def plot_contours(study, path, *, level=0, problem=None) -> Path:
+def plot_contours(study, path, *, level=0, problem=None, file=None) -> Path:
     """Numerical (dashed) and exact (solid) contours of each operator (2D problems).
 
     Parameters
@@ -123,6 +129,9 @@ def plot_contours(study, path, *, level=0, problem=None) -> Path:
     level : int, optional
     problem : Problem, optional
         Draws the vector field ``V`` as a first panel (arrows).
+
+    file : binary file object, optional
+        Write the PNG there (``path`` is then only returned), e.g. a staged file.
 
     Returns
     -------
@@ -166,10 +175,10 @@ def plot_contours(study, path, *, level=0, problem=None) -> Path:
     for ax in axes[k:]:
         ax.set_visible(False)
     fig.suptitle(f"{study.coords}, h = {lv.h:g}, δ = {study.delta:g}")
-    return save(fig, path)
+    return save(fig, path, file=file)
 
 
-def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5) -> Path:
+def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5, file=None) -> Path:
     """Error against delta at each level, one panel per operator, paper's values as lines.
 
     Parameters
@@ -185,21 +194,34 @@ def plot_delta_scan(deltas, labels, scan, path, *, paper=None, delta0=1.5) -> Pa
     delta0 : float, optional
         The paper's delta, marked by a vertical line.
 
+    file : binary file object, optional
+        Write the PNG there (``path`` is then only returned), e.g. a staged file.
+
     Returns
     -------
     Path
     """
     ops = list(scan)
-    fig = figure(3.4 * len(ops), 3.2)
-    axes = fig.subplots(1, len(ops), squeeze=False)[0]
-    for ax, op in zip(axes, ops, strict=True):
+    cols = min(3, len(ops))
+    rows = math.ceil(len(ops) / cols)
+    fig = figure(4.0 * cols, 3.2 * rows + 0.6)
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax, op in zip(axes, ops, strict=False):
         for j, lab in enumerate(labels):
-            line, = ax.semilogy(deltas, scan[op][:, j], label=f"h = {lab}")
+            line, = ax.semilogy(deltas, scan[op][:, j], label=f"ours, h = {lab}")
             if paper is not None and paper.get(op) is not None:
                 ax.axhline(paper[op][j], color=line.get_color(), ls="--", lw=0.8)
         ax.axvline(delta0, color="k", lw=0.5)
         ax.set_title(TITLES.get(op, op))
-        ax.set_xlabel("δ")
-    axes[0].set_ylabel(r"$\|\varepsilon_h\|$ (ours: solid, paper at δ=1.5: dashed)")
-    axes[0].legend(fontsize=7)
-    return save(fig, path)
+        ax.set_xlabel(r"$\delta$ (support factor, $l = \delta h$)")
+        ax.set_ylabel(r"$\|\varepsilon_h\|$ (Eq. 36)")
+        ax.grid(True, which="both", lw=0.3)
+    for ax in axes[len(ops):]:
+        ax.set_visible(False)
+    handles, names = axes[0].get_legend_handles_labels()
+    handles.append(axes[0].plot([], [], "k--", lw=0.8)[0])
+    names.append(f"paper (printed at δ = {delta0:g}), colour of its h")
+    fig.legend(handles, names, loc="outside lower center", ncols=len(names), fontsize=8)
+    fig.suptitle(f"Table 4 (2D Cartesian): our error against δ at each h; vertical line: "
+                 f"the paper's δ = {delta0:g}")
+    return save(fig, path, file=file)

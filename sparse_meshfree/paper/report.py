@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import StagedFiles
 from .comparison import NAMES, compare, markdown_table
 from .evidence import (
     REPRODUCED,
@@ -38,40 +39,63 @@ __all__ = ["REPRODUCED", "Check", "checks", "reproduced_orders", "write_figures"
 _FIG_1D = {"cartesian": 1, "cylindrical": 2, "spherical": 3}
 
 
-def write_figures(rep: Reproduction, fig_dir: Path) -> dict[str, Path]:
+def write_figures(rep: Reproduction, fig_dir: Path, *, staged: StagedFiles | None = None
+                  ) -> dict[str, Path]:
     """Write every figure of the report.
 
     Parameters
     ----------
     rep : Reproduction
     fig_dir : Path
+    staged : StagedFiles, optional
+        Write through it (the figures then appear when it commits); default: each file
+        atomically on its own.
 
     Returns
     -------
     dict of str to Path
     """
     figs = {}
+    own = staged is None
+    staged = StagedFiles(fig_dir) if own else staged
+    with staged if own else _noop():
+        _figures(rep, fig_dir, staged, figs)
+    return figs
+
+
+class _noop:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+
+def _figures(rep, fig_dir, staged, figs):
+    def put(key, fn, name, *a, **k):
+        with staged.open(name) as fh:
+            figs[key] = fn(*a, fig_dir / name, file=fh, **k)
+
     for dim, number in ((1, 4), (2, 7), (3, 9)):
         studies = rep.main(dim)
         if not studies:
             continue
         titles = [st.coords if dim < 3 else f"δ = {st.delta:g}" for st in studies]
-        figs[f"convergence{dim}"] = plot_convergence(
-            studies, fig_dir / f"fig{number}_convergence_{dim}d.png", table=TABLES[dim],
-            titles=titles, suptitle=f"{dim}D: error norm against h (paper's Fig. {number})")
+        put(f"convergence{dim}", plot_convergence, f"fig{number}_convergence_{dim}d.png",
+            studies, table=TABLES[dim], titles=titles,
+            suptitle=f"{dim}D: error norm against h (paper's Fig. {number})")
     for st in rep.main(1):
-        figs[f"profiles/{st.coords}"] = plot_profiles(
-            st, fig_dir / f"fig{_FIG_1D[st.coords]}_profiles_1d_{st.coords}.png")
+        put(f"profiles/{st.coords}", plot_profiles,
+            f"fig{_FIG_1D[st.coords]}_profiles_1d_{st.coords}.png", st)
     for st, number in zip(rep.main(2), (5, 6), strict=False):
-        figs[f"contours/{st.coords}"] = plot_contours(
-            st, fig_dir / f"fig{number}_contours_2d_{st.coords}.png", problem=paper_problem(2))
+        put(f"contours/{st.coords}", plot_contours,
+            f"fig{number}_contours_2d_{st.coords}.png", st, problem=paper_problem(2))
     if rep.scan:
         t = TABLES[2]
         paper = {op: (t.row(op, "cartesian", 1.5).errors if t.row(op, "cartesian", 1.5)
                       else None) for op in rep.scan}
-        figs["scan"] = plot_delta_scan(np.array(SCAN_DELTAS), t.h_printed, rep.scan,
-                                       fig_dir / "table4_delta_scan.png", paper=paper)
-    return figs
+        put("scan", plot_delta_scan, "table4_delta_scan.png", np.array(SCAN_DELTAS),
+            t.h_printed, rep.scan, paper=paper)
 
 
 def _git_commit() -> str:
@@ -407,18 +431,24 @@ def _gap_3d(rep, lines):
 
 # -- the report ----------------------------------------------------------------------------
 def write_report(rep: Reproduction, out_dir, *, command: str = "sparse-meshfree reproduce",
-                 figures: bool = True) -> Path:
+                 figures: bool = True, full_link: bool = False) -> Path:
     """Write ``verification.md`` (and its figures under ``figures/``) into ``out_dir``.
+
+    Every file goes to a temporary file first; the figures, then the markdown, are
+    renamed into place once all are complete (an interrupted run leaves the previous
+    report as it was).
 
     Parameters
     ----------
     rep : Reproduction
     out_dir : str or Path
-        Usually the repository's ``docs/``.
+        ``./sparse-meshfree-output`` for a user's run, ``docs/`` for the committed report.
     command : str, optional
         The command line that made the report (recorded in it).
     figures : bool, optional
         Write the figures too.
+    full_link : bool, optional
+        Link ``full/verification.md`` (the committed report with every level).
 
     Returns
     -------
@@ -427,8 +457,17 @@ def write_report(rep: Reproduction, out_dir, *, command: str = "sparse-meshfree 
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    if figures:
-        write_figures(rep, out_dir / "figures")
+    with StagedFiles(out_dir) as staged_md, StagedFiles(out_dir / "figures") as staged_figs:
+        if figures:
+            write_figures(rep, out_dir / "figures", staged=staged_figs)
+        text = _markdown(rep, command, full_link)
+        with staged_md.open("verification.md", "w") as fh:
+            fh.write(text)
+    return out_dir / "verification.md"
+
+
+def _markdown(rep: Reproduction, command: str, full_link: bool) -> str:
+    """The text of ``verification.md``."""
     lines = [
         "# Verification: the paper's Tables 2, 4 and 6 from the assembled matrices", "",
         f"Generated by `{command}` on {datetime.date.today().isoformat()} (commit "
@@ -436,14 +475,17 @@ def write_report(rep: Reproduction, out_dir, *, command: str = "sparse-meshfree 
         f"{rep.seconds:.0f} s wall, peak RSS {rep.peak_memory_mib:.0f} MiB. Do not edit by "
         "hand: rerun the command.", ""]
     if not rep.full and 3 in rep.dims:
-        lines += ["This is the default run (3D at h = 0.02 and 0.0125). The same report with "
-                  "every level, made by `sparse-meshfree reproduce --full --out docs/full`, is "
-                  "[full/verification.md](full/verification.md).", ""]
+        run_3d = ", ".join(f"{h:g}" for h in rep.levels_3d)
+        lines += [f"This run has Table 6 at h = {run_3d} only. The same report with every "
+                  "level is made by `sparse-meshfree reproduce --full`"
+                  + (" (committed: [full/verification.md](full/verification.md))." if full_link
+                     else "."), ""]
     lines += [
         "Each error is the mean absolute error over the in-domain particles (Eq. 36) of an "
         "assembled CSR operator applied to the paper's test functions (Eqs. 39-53), against "
-        "their exact values. `paper/ours` is the printed value over ours; `p̂` is Eq. 38 "
-        "between the table's two finest levels (the printed p̂ column); the relative error "
+        "their exact values. `paper/ours` is the printed value over ours; the order column, "
+        "labelled `p-hat (Eq. 38, h = a -> b)`, is Eq. 38 between the table's two finest levels "
+        "(the printed p̂ column); the relative error "
         "is ‖ε‖ / Λ at h = 0.01, Λ the largest |exact| over the in-domain particles.", "",
         "## Checks", "", "| check | measured | target | |", "|---|---|---|---|"]
     for c in checks(rep):
@@ -470,6 +512,4 @@ def write_report(rep: Reproduction, out_dir, *, command: str = "sparse-meshfree 
     lines += ["## Where our figures differ from the paper's, and why", ""]
     for d in present:
         sections[d][1](rep, lines)
-    path = out_dir / "verification.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return "\n".join(lines) + "\n"

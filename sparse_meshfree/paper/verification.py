@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..convergence import convergence_slope, observed_orders
+from ..convergence import convergence_slope, finest_order, fitted_order, observed_orders
 from ..kernels import get_kernel
 from ..operators import Operators
 from ..particles import lattice
@@ -125,16 +125,23 @@ class Study:
         return convergence_slope(self.h, self.errors(operator))
 
     def to_json(self) -> dict:
-        """``{operator: {"h", "error", "relative_error", "order", "slope", "lambda"}}``.
+        """``{operator: {"h", "error", "relative_error", "order", "p_hat", "slope", ...}}``.
 
-        ``order`` holds Eq. 38 between successive levels, ``slope`` the
-        least-squares order over all of them.
+        ``order`` holds Eq. 38 between successive levels; ``p_hat`` is Eq. 38 between
+        the two finest (an :meth:`~sparse_meshfree.convergence.Order.to_json`, with its
+        label) and ``fit`` the least-squares slope over every level (likewise; ``slope``
+        is its value alone).
         """
         out = {}
         for op in self.operators:
+            p_hat = finest_order(self.h, self.errors(op))
+            fit = fitted_order(self.h, self.errors(op))
             entry = {"h": self.h, "error": self.errors(op),
                      "relative_error": self.relative_errors(op),
-                     "order": self.orders(op), "slope": self.slope(op),
+                     "order": self.orders(op),
+                     "order_label": "Eq. 38 between successive levels",
+                     "p_hat": None if p_hat is None else p_hat.to_json(),
+                     "fit": None if fit is None else fit.to_json(), "slope": self.slope(op),
                      "lambda": [lv.scales[op] for lv in self.levels]}
             if op in self.levels[0].component_errors:
                 entry["component_error"] = [list(lv.component_errors[op]) for lv in self.levels]
@@ -218,13 +225,19 @@ def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartes
     keep_samples : bool, optional
         Keep the numerical and exact values (for figures).
     progress : callable, optional
-        ``progress(rows_done, rows_total)`` after each block.
+        ``progress(rows_done, rows_total)``: once with 0 rows done before anything is
+        built (so a progress bar's clock starts with the level), then after each block.
 
     Returns
     -------
     Level
     """
     t0 = time.perf_counter()
+    if progress is not None:
+        rows = math.prod(max(1, round((b - a) / h)) for a, b in zip(problem.lower,
+                                                                       problem.upper,
+                                                                       strict=True))
+        progress(0, rows)
     names = tuple(problem.operators() if operators is None else operators)
     unknown = [n for n in names if n not in problem.operators()]
     if unknown:
