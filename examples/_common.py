@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import sparse_meshfree as sm
+from sparse_meshfree.convergence import finest_order, fitted_order
 from sparse_meshfree.moments import lattice_moments, moment_crossing
 from sparse_meshfree.solvers.boundary import BoundaryConditions
 
@@ -137,13 +138,24 @@ def print_levels(title: str, levels: list[Level]) -> None:
               f"{lv.setup_time:8.3f} {lv.solve_time:8.3f} {check:>9}  "
               f"({', '.join(f'{c:.4f}' for c in lv.max_error_at)})")
     growth = levels[-1].iterations / levels[0].iterations
-    print(f"least-squares order {slope:.3f}; iterations {levels[0].iterations} -> "
-          f"{levels[-1].iterations} ({growth:.2f}x)")
+    fit = fitted_order([lv.h for lv in levels], [lv.error for lv in levels])
+    p_hat = finest_order([lv.h for lv in levels], [lv.error for lv in levels])
+    print(f"order column: Eq. 38 between successive levels; {p_hat}; {fit} "
+          f"(= {slope:.3f}); iterations {levels[0].iterations} -> {levels[-1].iterations} "
+          f"({growth:.2f}x)")
+
+
+#: Where the examples write their figures (relative to the working directory; gitignored).
+OUTPUT = "sparse-meshfree-output/examples"
 
 
 def plot_levels(cases: dict[str, list[Level]], path: str, title: str) -> None:
-    """Error against h (with slope 2) and the residual histories, saved to ``path``."""
+    """Error against h (with slope 2) and the residual histories, saved to ``OUTPUT/path``."""
+    import os
+
     from sparse_meshfree.plotting import figure, save
+
+    path = os.path.join(OUTPUT, path)
 
     fig = figure(10, 4)
     ax1, ax2 = fig.subplots(1, 2)

@@ -52,6 +52,10 @@ class Particles:
         if n == 0:
             raise ValueError("points must hold at least one particle, got shape (0, d)")
         cs = get_coordinate_system(self.coords)
+        if d not in cs.dims and n in cs.dims and d > max(cs.dims):
+            raise ValueError(f"points has shape {pts.shape}: {n} particles of dimension {d}? "
+                             f"points must be (N, d), one row per particle; pass points.T "
+                             f"if these are {d} particles of dimension {n}")
         cs.check_dim(d)
         vol = self.volumes
         try:

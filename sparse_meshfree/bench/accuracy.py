@@ -18,6 +18,7 @@ first-order RKPM is available).
 from __future__ import annotations
 
 import gc
+import logging
 import time
 import warnings
 
@@ -107,7 +108,10 @@ def findiff_rows(p, cells, acc_list) -> list:
     """findiff's FD matrices of each accuracy order on the same lattice (with its ghosts)."""
     try:
         import findiff
-    except ImportError:
+    except ImportError:  # the report says so (bench/report.py)
+        logging.getLogger(__name__).warning(
+            "findiff is not installed: the finite-difference baseline is left out "
+            "(pip install '.[bench]')")
         return []
     pts = np.asarray(p.points)
     h = 1.0 / cells

@@ -48,12 +48,19 @@ def _target(preset, progress):
         markdown_table([
             {"k": "neighbour search", "v": f"{r['search_s']:.2f} s ({r['search_method']})"},
             {"k": "Laplacian assembly", "v": f"{r['laplacian_s']:.2f} s"},
-            {"k": "**search + assembly**", "v": f"**{r['total_s']:.2f} s** (target <= 15 s)"},
+            {"k": "**search + assembly**", "v": f"**{r['total_s']:.2f} s** (target <= 15 s"
+             + (" at 1e6 particles" if cells != TARGET_CELLS["full"] else "")
+             + (")" if r["total_s"] <= 15 else "; **over the target**)")},
             {"k": "memory estimate beforehand", "v": f"{r['estimate_s']:.2f} s, "
              f"{r['estimated_bytes'] / gib:.2f} GiB estimated"},
             {"k": "final CSR (data + indices + indptr)", "v": f"{r['csr_bytes'] / gib:.3f} GiB"},
             {"k": "peak RSS of the whole process", "v": f"{r['peak_rss'] / gib:.3f} GiB = "
-             f"**{r['peak_over_csr']:.2f}x the CSR** (target <= 3x)"},
+             f"**{r['peak_over_csr']:.2f}x the CSR** (target <= 3x"
+             + (")" if r["peak_over_csr"] <= 3 else
+                "; **over the target**" + (": at this small size the interpreter's own "
+                                           "memory weighs more than the matrix; the target is "
+                                           "for 1e6 particles, --preset full)"
+                                           if cells != TARGET_CELLS["full"] else ")"))},
             {"k": "peak RSS above the interpreter's start", "v":
              f"{(r['peak_rss'] - r['baseline_rss']) / gib:.3f} GiB = {r['added_over_csr']:.2f}x"},
         ], [("k", "quantity", ""), ("v", "value", "")]),
@@ -123,8 +130,11 @@ def _accuracy(preset, progress, img, csv_path):
     front_mem = [dict(r, bytes=f"{r['bytes'] / 1e6:.1f}")
                  for r in accuracy.pareto(rows, cost="bytes")]
     skipped = sum(1 for r in rows if r.get("note"))
+    has_findiff = any(r.get("method") == "findiff" for r in rows)
     text = [f"{sum(1 for r in rows if r.get('error') is not None)} (operator, parameters) "
-            f"points, {skipped} skipped over the memory budget.", "",
+            f"points, {skipped} skipped over the memory budget."
+            + ("" if has_findiff else " **findiff is not installed: the finite-difference "
+               "baseline is left out** (`pip install '.[bench]'`)."), "",
             "Pareto front in time (no other point is both faster and more accurate):", "",
             markdown_table(front, cols), "",
             "Pareto front in memory:", "", markdown_table(front_mem, cols)]
@@ -175,7 +185,11 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> s
         csv_path = os.path.join(os.path.dirname(os.path.abspath(write)), "accuracy_cost.csv")
     t0 = time.perf_counter()
     parts = []
-    titles = {"target": "The 1e6-particle Laplacian", "scaling": "Assembly time against N",
+    cells = TARGET_CELLS[preset]
+    titles = {"target": ("The 1e6-particle Laplacian" if preset == "full" else
+                         f"The {cells}^3-particle Laplacian (the 1e6 target at a small size; "
+                         f"--preset full runs 100^3)"),
+              "scaling": "Assembly time against N",
               "spmv": "SpMV against memory bandwidth",
               "dissipation": "A new lambda against a full assembly",
               "evaluation": "Assembled matrix against matrix-free evaluation",

@@ -15,13 +15,22 @@ def register(sub) -> None:
     """Add the ``bench`` command."""
     from ..bench.report import PRESETS, SECTIONS
 
-    p = sub.add_parser("bench", help="benchmarks: assembly, SpMV, dissipation, accuracy/cost")
+    p = sub.add_parser(
+        "bench", help="benchmarks: assembly, SpMV, dissipation, accuracy/cost",
+        description="Time the neighbour search and assembly, the sparse products, the "
+                    "new-lambda dissipation and the accuracy against cost (findiff as the "
+                    "peer baseline when installed: pip install '.[bench]'), and print the "
+                    "tables. The small preset takes about a minute; full is the sizes of "
+                    "docs/performance.md (minutes, up to 1e6 particles and about 6 GiB). A "
+                    "figure beyond its target is flagged.")
     p.add_argument("--preset", default="small", choices=PRESETS,
-                   help="small: seconds (default); full: the sizes of docs/performance.md")
+                   help="small: about a minute (default); full: the sizes of "
+                        "docs/performance.md")
     p.add_argument("--only", nargs="+", choices=SECTIONS, metavar="SECTION",
-                   help=f"run only these sections ({', '.join(SECTIONS)})")
+                   help=f"run only these sections, from: {', '.join(SECTIONS)} (default: all)")
     p.add_argument("--write", metavar="PATH",
-                   help="also write the markdown report there (plots in img/ beside it)")
+                   help="also write the markdown report there (plots in img/ beside it; "
+                        "default: print only)")
     p.set_defaults(func=run)
 
 

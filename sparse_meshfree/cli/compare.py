@@ -2,9 +2,9 @@
 
 For every case (the paper's 2D lattice, a jittered cloud without ghosts, the
 neighbourhood of the axis, ...) and every correction it prints the error of
-each operator at each spacing, the observed order (Eq. 35 between the two
-finest spacings, and the least-squares slope, Eq. 37) and the cost (neighbour
-search and assembly of all six operators, one run each, side by side).
+each operator at each spacing, the observed order (p-hat, Eq. 38 between the
+two finest spacings, and the least-squares slope over all of them) and the cost
+(neighbour search and assembly of all six operators, one run each, side by side).
 ``--markdown --output docs/corrections.md`` refreshes the tables of the docs
 between the ``<!-- compare:begin -->`` and ``<!-- compare:end -->`` markers.
 """
@@ -18,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..convergence import convergence_slope, observed_orders
+from ..convergence import convergence_slope, eq38_label, observed_orders, slope_label
 from ..correction import FirstOrder
+from ..files import atomic_write
 from ..paper.correction_study import EXACTNESS_CLOUDS, SETUPS, exactness, run_many
+from ._progress import ProgressBar
 
 #: The schemes compared: label -> correction.
 SCHEMES = {
@@ -46,11 +48,12 @@ def register(sub) -> None:
                    help=f"comma-separated cases, from: exactness, {', '.join(SETUPS)}, volumes "
                         f"(default: exactness,{','.join(CASES)},volumes)")
     p.add_argument("--schemes", default=",".join(SCHEMES),
-                   help=f"comma-separated schemes, from: {', '.join(SCHEMES)}")
+                   help=f"comma-separated schemes, from: {', '.join(SCHEMES)} (default: all)")
     p.add_argument("--markdown", action="store_true", help="markdown tables")
     p.add_argument("--output", type=Path, help="write there (between the compare markers if "
                                                "the file has them) instead of printing")
-    p.add_argument("--plot", type=Path, help="save a log-log figure of the errors (PNG)")
+    p.add_argument("--plot", type=Path, help="save a log-log figure of the errors of every "
+                                             "case run (PNG)")
     p.set_defaults(func=run)
 
 
@@ -62,8 +65,29 @@ def _parse(text, known, what):
     return items
 
 
+class _Work:
+    """The run's progress bar (work: particles of each case and spacing) and its log."""
+
+    bar: ProgressBar | None = None
+    done = 0.0
+
+    @classmethod
+    def add(cls, amount: float, label: str) -> None:
+        cls.done += amount
+        if cls.bar is not None:
+            cls.bar.update(cls.done, label=label)
+
+
+def _weight(setup, h) -> float:
+    """Work of one case at one spacing: its particle count, ``h^-d``."""
+    return float(h) ** -float(setup.dim) if hasattr(setup, "dim") else 1.0 / float(h) ** 2
+
+
 def _progress(msg):
-    print(msg, file=sys.stderr, flush=True)
+    if _Work.bar is not None:
+        _Work.bar.write(msg, file=sys.stderr)
+    else:
+        print(msg, file=sys.stderr, flush=True)
 
 
 def study(setup, hs, schemes):
@@ -79,6 +103,7 @@ def study(setup, hs, schemes):
                 errors[s][op].append(res["errors"][op])
             seconds[s].append(res["seconds"])
         pairs.append(results[0]["nnz"])
+        _Work.add(_weight(setup, h), f"compare {setup.name} h={h:.4g}")
         _progress(f"  {setup.name}: h = {h:.5g}, {results[0]['n']} targets, "
                   f"{results[0]['nnz']} pairs ({time.perf_counter() - t0:.1f} s)")
     return ({s: {op: np.array(v) for op, v in d.items()} for s, d in errors.items()},
@@ -104,7 +129,7 @@ def _rate(fn, hs, errors, index=None) -> float:
 
 
 def _case_report(setup, hs, errors, seconds, pairs, markdown):
-    headers = ["operator", "scheme", *(f"h = {h:.4g}" for h in hs), "order", "fit"]
+    headers = ["operator", "scheme", *(f"h = {h:.4g}" for h in hs), "p-hat", "slope"]
     rows = []
     for op in setup.operators:
         for s, per_op in errors.items():
@@ -120,8 +145,9 @@ def _case_report(setup, hs, errors, seconds, pairs, markdown):
                           f"{t[-1] / seconds[base][-1]:.2f}"])
     norm = "Eq. 36 mean |error|" if setup.norm == "mean" else "max |error|"
     title = f"{setup.name}: {setup.title}"
-    head = f"### {title}\n\n{norm}; order: Eq. 35 between the two finest h; fit: Eq. 37 slope" \
-        if markdown else f"== {title}\n   {norm}"
+    orders = f"p-hat: {eq38_label(hs[-2], hs[-1])}; slope: {slope_label(hs)}"
+    head = f"### {title}\n\n{norm}; {orders}" if markdown else \
+        f"== {title}\n   {norm}; {orders}"
     return "\n\n".join([head, _table(headers, rows, markdown), _table(cost_headers, cost_rows,
                                                                       markdown)])
 
@@ -130,7 +156,7 @@ def _volume_report(quick, markdown):
     """Errors on the jittered cloud with each volume estimate, for correction 0 and 1."""
     base = SETUPS["jittered"]
     hs = base.quick_hs if quick else base.hs[:-1]
-    headers = ["operator", "scheme", "volumes", *(f"h = {h:.4g}" for h in hs), "order"]
+    headers = ["operator", "scheme", "volumes", *(f"h = {h:.4g}" for h in hs), "p-hat"]
     rows = []
     results = {}
     for vols in ("nominal", "voronoi", "number_density"):
@@ -143,9 +169,11 @@ def _volume_report(quick, markdown):
                 e = errors[s][op]
                 rows.append([op, s, vols, *(f"{v:.3e}" for v in e),
                              f"{_rate(observed_orders, hs, e, -1):.2f}"])
+    orders = f"p-hat: {eq38_label(hs[-2], hs[-1])}"
     head = ("### volumes: the jittered cloud with nominal h^d, clipped Voronoi and "
-            "number-density volumes\n\nEq. 36 mean |error|" if markdown else
-            "== volumes: the jittered cloud with each volume estimate (mean |error|)")
+            f"number-density volumes\n\nEq. 36 mean |error|; {orders}" if markdown else
+            f"== volumes: the jittered cloud with each volume estimate (mean |error|; "
+            f"{orders})")
     return "\n\n".join([head, _table(headers, rows, markdown)])
 
 
@@ -167,30 +195,37 @@ def _exactness_report(schemes, markdown):
 
 
 def _plot(path, collected):
+    """Error against h: one row per case (every case run), one column per operator."""
     from matplotlib.ticker import NullFormatter
 
     from ..plotting import figure, save
 
     ops = ("gradient", "divergence", "laplacian", "dissipation")
-    names = [n for n in collected if n in ("lattice", "jittered", "axis", "axis-no-ghosts")] \
-        or list(collected)
-    fig = figure(3.2 * len(ops), 2.6 * len(names), layout="tight")
+    names = list(collected)
+    fig = figure(3.3 * len(ops), 2.3 * len(names) + 1.0)
     axes = fig.subplots(len(names), len(ops), squeeze=False)
     for row, name in zip(axes, names, strict=True):
         hs, errors = collected[name]
+        norm = "mean |error|" if SETUPS[name].norm == "mean" else "max |error|"
         for ax, op in zip(row, ops, strict=True):
             for s, per_op in errors.items():
-                ax.loglog(hs, per_op[op], "o-", ms=3, label=s)
-            ax.loglog(hs, per_op[op][-1] * (np.asarray(hs) / hs[-1]) ** 2, "k:", lw=0.8,
-                      label="slope 2")
+                ax.loglog(hs, per_op[op], "o-", ms=3,
+                          label="raw kernel" if s == "raw" else f"correction {s}")
+            ref = np.asarray(per_op[op])[-1] * (np.asarray(hs) / hs[-1]) ** 2
+            ax.loglog(hs, ref, "k:", lw=0.8, label="reference: slope 2")
             ax.set_title(f"{name}: {op}", fontsize=8)
             ax.set_xticks(hs, [f"1/{round(1 / h)}" for h in hs], minor=False)
             ax.set_xticks([], minor=True)
             ax.yaxis.set_minor_formatter(NullFormatter())
             ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=6)
+            ax.grid(True, which="both", lw=0.3)
+        row[0].set_ylabel(norm, fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("h", fontsize=8)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=8)
+    fig.suptitle("sparse-meshfree compare: error against h of each correction (rows: cases, "
+                 "columns: operators)")
     save(fig, path)
 
 
@@ -200,8 +235,25 @@ def run(args) -> int:
     schemes = _parse(args.schemes, SCHEMES, "schemes")
     if args.cases == ",".join(CASES):
         cases = ["exactness", *cases, "volumes"]
-    parts, collected = [], {}
     t0 = time.perf_counter()
+    total = 0.0
+    for name in cases:
+        if name == "exactness":
+            continue
+        base = SETUPS["jittered"] if name == "volumes" else SETUPS[name]
+        hs = base.quick_hs if args.quick else (base.hs[:-1] if name == "volumes" else base.hs)
+        total += sum(_weight(base, h) for h in hs) * (3 if name == "volumes" else 1)
+    with ProgressBar("compare", total, unit="particles") as bar:
+        _Work.bar, _Work.done = bar, 0.0
+        try:
+            parts, collected = _run_cases(args, cases, schemes)
+        finally:
+            _Work.bar = None
+    return _finish(args, parts, collected, t0)
+
+
+def _run_cases(args, cases, schemes):
+    parts, collected = [], {}
     for name in cases:
         _progress(f"{name} ...")
         if name == "volumes":
@@ -215,6 +267,10 @@ def run(args) -> int:
         errors, seconds, pairs = study(setup, hs, schemes)
         collected[name] = (hs, errors)
         parts.append(_case_report(setup, hs, errors, seconds, pairs, args.markdown))
+    return parts, collected
+
+
+def _finish(args, parts, collected, t0) -> int:
     command = "sparse-meshfree compare" + (" --quick" if args.quick else "") + \
         ("" if args.cases == ",".join(CASES) else f" --cases {args.cases}") + \
         ("" if args.schemes == ",".join(SCHEMES) else f" --schemes {args.schemes}")
@@ -230,6 +286,7 @@ def run(args) -> int:
     old = args.output.read_text() if args.output.exists() else ""
     if BEGIN in old and END in old:
         text = old[:old.index(BEGIN) + len(BEGIN)] + "\n\n" + text + "\n" + old[old.index(END):]
-    args.output.write_text(text)
+    with atomic_write(args.output, "w") as fh:
+        fh.write(text)
     _progress(f"written to {args.output}")
     return 0

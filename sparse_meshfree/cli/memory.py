@@ -5,18 +5,30 @@ from __future__ import annotations
 import numpy as np
 
 from .. import Operators, lattice
-from ..kernels import get_kernel
+from ..kernels import KERNELS, get_kernel
+from ..memory import available_memory, format_bytes
 from ..registry import OPERATOR_NAMES
 
 
 def register(sub) -> None:
     """Add the ``memory`` command."""
-    p = sub.add_parser("memory", help="memory estimate of a lattice's operators (no assembly)")
-    p.add_argument("--dim", type=int, default=3, choices=[1, 2, 3])
-    p.add_argument("--h", type=float, default=0.01, help="lattice spacing on [0, 1]^d")
-    p.add_argument("--delta", type=float, default=1.5)
-    p.add_argument("--kernel", default="cubic_spline")
-    p.add_argument("--dtype", default="float64", choices=["float64", "float32"])
+    p = sub.add_parser(
+        "memory", help="memory estimate of a lattice's operators (no assembly)",
+        description="Nonzeros and bytes of the neighbour pattern and of each operator of the "
+                    "unit lattice [0, 1]^d with full-support ghost layers, counted before "
+                    "anything is assembled, beside the memory the machine has available. "
+                    "Its defaults (3D, h = 0.01, delta = 1.5) are a large 3D case; `info` "
+                    "defaults to a small 1D one.")
+    p.add_argument("--dim", type=int, default=3, choices=[1, 2, 3],
+                   help="number of coordinates d (default: 3)")
+    p.add_argument("--h", type=float, default=0.01,
+                   help="lattice spacing on [0, 1]^d (default: 0.01)")
+    p.add_argument("--delta", type=float, default=1.5,
+                   help="support scale factor, l = delta h (default: 1.5)")
+    p.add_argument("--kernel", default="cubic_spline", choices=list(KERNELS),
+                   help="smoothing kernel (default: cubic_spline)")
+    p.add_argument("--dtype", default="float64", choices=["float64", "float32"],
+                   help="matrix entries (default: float64)")
     # no choices= here: argparse checks the value of an empty nargs="*" positional against
     # the choices as a whole, so every call without operators failed; estimate_memory
     # rejects unknown names itself
@@ -32,5 +44,10 @@ def run(args) -> int:
     ops = Operators.from_particles(p, delta=args.delta, kernel=args.kernel,
                                    dtype=np.dtype(args.dtype))
     print(ops)
-    print(ops.estimate_memory(*(args.operators or ["laplacian"])))
+    est = ops.estimate_memory(*(args.operators or ["laplacian"]))
+    print(est)
+    avail = available_memory()
+    if avail is not None:
+        fits = "fits" if est.total <= avail[0] else "does NOT fit"
+        print(f"available: {format_bytes(avail[0])} ({avail[1]}): the estimate {fits}")
     return 0
