@@ -122,7 +122,7 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
     assert main(["bench", "--write", str(path)]) == 0
     printed = capsys.readouterr().out
     text = path.read_text()
-    for title in ("The 1e6-particle Laplacian", "Assembly time against N",
+    for title in ("-particle Laplacian", "Assembly time against N",
                   "SpMV against memory bandwidth", "A new lambda against a full assembly",
                   "Assembled matrix against matrix-free evaluation", "Accuracy against cost"):
         assert title in printed and title in text

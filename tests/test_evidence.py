@@ -51,7 +51,7 @@ def test_checks_of_table2(rep1d):
     by_name = {c.name: c for c in checks(rep1d)}
     assert by_name["1D: every entry of Table 2"].passed
     assert by_name["1D: f, divergence, dissipation"].passed
-    assert by_name["3D, delta = 2.0: h = 0.02 and 0.0125, every row"].passed is None
+    assert by_name["3D, delta = 2.0: h = 0.02, every row"].passed is None
 
 
 def test_lambda_rules_classify_the_printed_relative_column(rep1d):

@@ -417,7 +417,7 @@ CLI_CASES = {
     "info --h 1e-12": (["info", "--h", "1e-12"], r"gives a lattice of 1e\+12 particles"),
     "info --delta 1e9": (["info", "--delta", "1e9"], r"ghost_layers=3000000000 gives a lattice"),
     "info --delta -1": (["info", "--delta", "-1"], r"ghost_layers must be >= 0, got -3|delta"),
-    "info --kernel": (["info", "--kernel", "gauss"], r"kernel='gauss' is not known"),
+    "info --kernel": (["info", "--kernel", "gauss"], r"argument --kernel: invalid choice: 'gauss'"),
     "info spherical 2D": (["info", "--coords", "spherical", "--dim", "2"],
                           r"coords='spherical' with points of dimension 2"),
     "memory hessian": (["memory", "hessian"], r"unknown operator 'hessian'"),

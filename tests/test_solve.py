@@ -143,7 +143,7 @@ def test_direct_solve():
     i = np.arange(1, 31)
     np.testing.assert_allclose(x, i * (31 - i) / 2.0, rtol=1e-10)
     assert rep.method == "direct" and rep.converged and rep.iterations == 0
-    assert "direct: SuperLU" in str(rep)
+    assert "direct: converged (SuperLU)" in str(rep)
     with pytest.raises(ValueError, match=r"matrix is singular"):
         direct_solve(sparse.csr_array(np.zeros((3, 3))), np.ones(3))
 

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 
+from ..files import atomic_write
 from . import accuracy, dissipation, evaluation, scaling, spmv
 from ._util import environment, markdown_table
 
@@ -146,7 +147,7 @@ def _accuracy(preset, progress, img, csv_path):
     if csv_path:
         keys = ["operator", "method", "kernel", "correction", "delta", "cells", "h", "per_row",
                 "error", "search", "assemble", "evaluate", "seconds", "bytes", "note"]
-        with open(csv_path, "w", newline="") as f:
+        with atomic_write(csv_path, "w") as f:
             w = csv.DictWriter(f, keys, extrasaction="ignore")
             w.writeheader()
             w.writerows(rows)
@@ -213,7 +214,7 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> s
             + ", ".join(f"{k} {v}" for k, v in env.items()) + ".\n")
     text = head + "\n" + "\n".join(parts)
     if write:
-        with open(write, "w") as f:
+        with atomic_write(write, "w") as f:
             f.write(_PREAMBLE.format(preset=preset) + text)
     return text
 

@@ -51,9 +51,10 @@ def register(sub) -> None:
                    help=f"comma-separated schemes, from: {', '.join(SCHEMES)} (default: all)")
     p.add_argument("--markdown", action="store_true", help="markdown tables")
     p.add_argument("--output", type=Path, help="write there (between the compare markers if "
-                                               "the file has them) instead of printing")
+                                               "the file has them) instead of printing "
+                                               "(default: print)")
     p.add_argument("--plot", type=Path, help="save a log-log figure of the errors of every "
-                                             "case run (PNG)")
+                                             "case run (PNG; default: no figure)")
     p.set_defaults(func=run)
 
 

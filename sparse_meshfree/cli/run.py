@@ -29,9 +29,11 @@ def register(sub) -> None:
     p.add_argument("--vtk", action="store_true", help="also write legacy VTK files")
     p.add_argument("--save-operators", type=Path, default=None, metavar="PATH",
                    help="save the last level's assembled operators to this .npz (its size "
-                        "is announced first when it is above 100 MB)")
+                        "is announced first when it is above 100 MB; default: not saved, "
+                        "unless the scene has a [cache] file)")
     p.add_argument("--summary-json", type=Path, default=None, metavar="PATH",
-                   help='write {"assembled": [...], "skipped": [...], ...} here')
+                   help='write {"assembled": [...], "skipped": [...], ...} here (default: '
+                        'only summary.json in the results directory)')
     p.add_argument("--allow-outside-paths", action="store_true",
                    help="let the scene's paths (particles.file, fields.*.file, cache.file, "
                         "output.directory) be absolute or lead outside the scene file's "

@@ -44,9 +44,11 @@ def register(sub) -> None:
                    help="neighbour pairs per assembly block (bounds memory, ~170 B per pair; "
                         "default: %(default)s)")
     p.add_argument("--json", type=Path, default=None, metavar="PATH",
-                   help='write {operator: {"h", "error", "relative_error", "order", ...}}')
+                   help='write {operator: {"h", "error", "relative_error", "order", "p_hat", '
+                        '...}} (default: not written)')
     p.add_argument("--plots", type=Path, default=None, metavar="DIR",
-                   help="write the error-vs-h figure and profiles (1D) or contours (2D)")
+                   help="write the error-vs-h figure and profiles (1D) or contours (2D) "
+                        "(default: no figures)")
     p.set_defaults(func=run)
 
 

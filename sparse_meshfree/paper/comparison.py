@@ -173,7 +173,7 @@ def text_table(rows: list[RowComparison], table: PaperTable, title: str = "") ->
                          + "".join(f"{_r(x):>13}" for x in r.ratios) + f"{'':>13}"
                          + (f"{diff:>+10.4f}" if diff is not None else f"{'—':>10}"))
     lines.append(f"p-hat column: {order_label(table)}; rel: ||e|| / Lambda at h = 0.01; "
-                 f"paper/ours: printed over ours (p-hat: printed minus ours)")
+                 f"ratio rows: printed error over ours (p-hat: printed minus ours)")
     return "\n".join(lines)
 
 

@@ -233,6 +233,7 @@ def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartes
     Level
     """
     t0 = time.perf_counter()
+    h = positive_scalar("h", h)
     if progress is not None:
         rows = math.prod(max(1, round((b - a) / h)) for a, b in zip(problem.lower,
                                                                        problem.upper,

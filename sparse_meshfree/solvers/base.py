@@ -99,8 +99,9 @@ class SolveReport:
     def __str__(self) -> str:
         status = "converged" if self.converged else "NOT CONVERGED"
         if self.method == "direct":
-            return (f"direct: {self.message}, relative residual {self.relative_residual:.2e}, "
-                    f"factorisation {self.setup_time:.3f} s, solve {self.solve_time:.3f} s")
+            return (f"direct: {status} ({self.message}), relative residual "
+                    f"{self.relative_residual:.2e} (tol {self.tol:.0e}), factorisation "
+                    f"{self.setup_time:.3f} s, solve {self.solve_time:.3f} s")
         amg = "" if self.levels is None else \
             f", {self.levels} levels, complexity {self.operator_complexity:.2f}"
         check = "" if self.direct_difference is None else \

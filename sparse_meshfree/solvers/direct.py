@@ -94,7 +94,7 @@ class DirectSolver:
         with np.errstate(over="ignore", invalid="ignore"):
             rel = relative_residual(a, x, b, float(np.linalg.norm(b)))
         ok = bool(np.isfinite(rel) and rel <= tol)
-        message = (f"SuperLU, relative residual {rel:.2e}" if ok else
+        message = ("SuperLU" if ok else
                    f"SuperLU: relative residual {rel:.2e} > tol {tol:.0e}: the matrix is "
                    f"singular or too ill-conditioned for this right-hand side (an "
                    f"inconsistent system has no solution)")

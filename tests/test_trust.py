@@ -1,0 +1,589 @@
+"""What is read and written can be trusted (issue 15).
+
+Saved operators are validated in full before use; scene paths stay inside the scene's
+directory; every file is written atomically and an interrupted writer leaves the previous
+file; Ctrl-C is one line and exit status 130; solves whose result is wrong or not finite
+say so; a request beyond the machine's memory is refused before it starts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pyamg
+import pytest
+
+import sparse_meshfree as sm
+from sparse_meshfree import files, memory
+from sparse_meshfree.cli import main
+from sparse_meshfree.memory import MemoryBudgetError
+from sparse_meshfree.scenes import output as scene_output
+from sparse_meshfree.scenes import storage
+from sparse_meshfree.scenes.runner import run_scene
+from sparse_meshfree.scenes.schema import SceneError, load_scene, parse_scene
+from sparse_meshfree.scenes.storage import SavedOperatorError
+from sparse_meshfree.solvers import ConvergenceError, ConvergenceWarning, direct_solve
+from sparse_meshfree.solvers.base import SolveReport, require_finite
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# -- saved operators -----------------------------------------------------------------------
+def _ops():
+    p = sm.lattice([0.0], [1.0], 0.02, ghost_layers=3)
+    return p, sm.Operators.from_particles(p, delta=1.0)
+
+
+@pytest.fixture
+def saved(tmp_path):
+    """A valid saved Laplacian (and gradient) and a function that tampers with it."""
+    _, ops = _ops()
+    path = storage.save_operators(ops, tmp_path / "ops.npz", names=["laplacian", "gradient"])
+
+    def tamper(change, redigest=True):
+        with np.load(path) as z:
+            arrays = {k: z[k] for k in z.files}
+        change(arrays)
+        meta = json.loads(str(arrays["fingerprint"]))
+        if redigest:  # a consistent digest: only the structural checks can catch it
+            for name in ("laplacian", "gradient"):
+                if f"{name}.data" in arrays and f"{name}.indptr" in arrays:
+                    meta["matrices"][name] = storage.matrix_digest(
+                        arrays[f"{name}.data"], arrays[f"{name}.indices"],
+                        arrays[f"{name}.indptr"], arrays[f"{name}.shape"])
+        arrays["fingerprint"] = np.array(json.dumps(meta))
+        np.savez(path, **arrays)
+        return path
+
+    return path, tamper
+
+
+def _set(key, fn):
+    def change(a):
+        a[key] = fn(a[key].copy())
+    return change
+
+
+def _pop(key):
+    return lambda a: a.pop(key)
+
+
+def _entry(k, value):
+    def fn(x):
+        x[k] = value
+        return x
+    return fn
+
+
+def _swap_in_row(x):
+    x[1], x[2] = x[2], x[1]  # row 0 of the 1D Laplacian holds three sorted columns
+    return x
+
+
+TAMPERED = {
+    "index past the end": (_set("laplacian.indices", _entry(5, 56)), True,
+                           r"'laplacian\.indices'\[5\] = 56 is outside the 56 columns"),
+    "index 2^31-1": (_set("laplacian.indices", _entry(0, 2**31 - 1)), True,
+                     r"is outside the 56 columns"),
+    "negative index": (_set("laplacian.indices", _entry(3, -1)), True, r"= -1 is outside"),
+    "indptr past nnz": (_set("laplacian.indptr", _entry(-1, 10**6)), True,
+                        r"'laplacian\.indptr' must run from 0 to nnz = 150"),
+    "indptr decreasing": (_set("laplacian.indptr", _entry(5, 0)), True,
+                          r"'laplacian\.indptr' decreases at row"),
+    "unsorted row": (_set("laplacian.indices", _swap_in_row), True,
+                     r"not strictly increasing in row 0 \(not canonical CSR"),
+    "NaN entry": (_set("laplacian.data", _entry(7, np.nan)), True,
+                  r"'laplacian\.data' holds 1 non-finite entries \(first: entry 7"),
+    "missing array": (_pop("laplacian.indptr"), False, r"array 'laplacian\.indptr' is missing"),
+    "integer data": (_set("laplacian.data", lambda x: x.astype(np.int64)), True,
+                     r"'laplacian\.data' must be a 1-D float64 array .* got dtype int64"),
+    "complex data": (_set("laplacian.data", lambda x: x.astype(complex)), True,
+                     r"got dtype complex128"),
+    "float32 data": (_set("laplacian.data", lambda x: x.astype(np.float32)), True,
+                     r"got dtype float32"),
+    "wrong shape": (_set("laplacian.shape", lambda x: np.array([50, 57])), True,
+                    r"'laplacian' has shape \(50, 57\); these operators need \(50, 56\)"),
+    "float indices": (_set("laplacian.indices", lambda x: x.astype(float)), True,
+                      r"'laplacian\.indices' must be a 1-D integer array"),
+    "changed value": (_set("laplacian.data", lambda x: x * (1 + 1e-6)), False,
+                      r"the arrays of 'laplacian' do not match the digest saved with them"),
+    "changed index, same digest": (_set("gradient.indices", _swap_in_row), False,
+                                   r"not strictly increasing|do not match the digest"),
+    "unknown operator": (lambda a: a.update(names=np.array(["laplacian", "nosuch"])), False,
+                         r"'names' must list distinct operators"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TAMPERED))
+def test_tampered_saved_operators_are_one_line_errors(saved, case):
+    path, tamper = saved
+    change, redigest, match = TAMPERED[case]
+    tamper(change, redigest)
+    _, fresh = _ops()
+    with pytest.raises(SavedOperatorError, match=match) as err:
+        storage.load_operators(fresh, path)
+    text = str(err.value)
+    assert text.startswith(str(path)) and "\n" not in text
+    assert fresh.assembled == ()  # nothing was loaded
+
+
+@pytest.mark.parametrize("content, match", [
+    (b"PK\x03\x04garbage" * 10, r"not a readable saved-operator file"),
+    (None, r"is a single \.npy array"),
+    (b"", r"not a readable saved-operator file"),
+])
+def test_unreadable_saved_operators(tmp_path, content, match):
+    path = tmp_path / "ops.npz"
+    if content is None:
+        with open(path, "wb") as fh:
+            np.save(fh, np.ones(3))
+    else:
+        path.write_bytes(content)
+    _, ops = _ops()
+    with pytest.raises(SavedOperatorError, match=match):
+        storage.load_operators(ops, path)
+
+
+def test_no_fingerprint_is_not_a_saved_operator_file(tmp_path):
+    np.savez(tmp_path / "x.npz", a=np.ones(3))
+    _, ops = _ops()
+    with pytest.raises(SavedOperatorError, match=r"x\.npz: not a saved-operator file \(it has "
+                                                 r"no fingerprint\)"):
+        storage.load_operators(ops, tmp_path / "x.npz")
+
+
+def test_valid_file_loads_identical_matrices(saved):
+    path, _ = saved
+    _, ops = _ops()
+    _, fresh = _ops()
+    assert set(storage.load_operators(fresh, path)) == {"gradient", "laplacian"}
+    for name in ("laplacian", "gradient"):
+        a, b = ops.assemble(name)[name], fresh.assemble(name)[name]
+        np.testing.assert_array_equal(a.toarray(), b.toarray())
+        assert b.has_canonical_format and not b.indices.flags.writeable
+    # an old-format file (no digests) is stale, not trusted: nothing loaded, no error
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["fingerprint"]))
+    meta["format"] = 1
+    meta.pop("matrices")
+    arrays["fingerprint"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+    _, other = _ops()
+    assert storage.load_operators(other, path) == ()
+
+
+CACHE_SCENE = """
+[domain]
+lower = [0.0]
+upper = [1.0]
+[discretisation]
+h = 0.02
+delta = 1.0
+[fields]
+f = "x**2"
+[[outputs]]
+operator = "laplacian"
+field = "f"
+exact = "2"
+[cache]
+file = "ops.npz"
+"""
+
+
+def test_tampered_cache_warns_and_reassembles(tmp_path):
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(CACHE_SCENE)
+    first = run_scene(load_scene(scene_file), out_dir=False)
+    with np.load(tmp_path / "ops.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["laplacian.indices"] = arrays["laplacian.indices"].copy()
+    arrays["laplacian.indices"][4] = 10**6
+    np.savez(tmp_path / "ops.npz", **arrays)
+    with pytest.warns(UserWarning, match=r"cache\.file: .*ops\.npz: 'laplacian\.indices'\[4\] = "
+                                         r"1000000 is outside the 56 columns; assembling anew"):
+        again = run_scene(load_scene(scene_file), out_dir=False)
+    assert again.assembled == ("laplacian",) and again.loaded == ()
+    assert again.levels[0].outputs["laplacian_f"]["error"] == \
+        first.levels[0].outputs["laplacian_f"]["error"]
+    # the reassembly replaced the bad cache with a valid one, which the next run loads
+    third = run_scene(load_scene(scene_file), out_dir=False)
+    assert third.loaded == ("laplacian",)
+
+
+# -- paths -----------------------------------------------------------------------------------
+BASE = """
+name = "base"
+[domain]
+lower = [0.0]
+upper = [1.0]
+[discretisation]
+h = 0.1
+delta = 1.0
+[fields]
+f = "x**2"
+[[outputs]]
+operator = "laplacian"
+field = "f"
+exact = "2"
+"""
+
+
+def _scene_file(directory, text=BASE, name="scene.toml"):
+    path = Path(directory) / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.mark.parametrize("edit, match", [
+    (('name = "base"', 'name = "../up"'), r"^name: '\.\./up' must be a plain file name"),
+    (('name = "base"', 'name = "/tmp/x"'), r"^name: '/tmp/x' must be a plain file name"),
+    (('name = "base"', 'name = ".."'), r"^name: '\.\.' must be a plain file name"),
+    (('exact = "2"', 'exact = "2"\nname = "../../x"'),
+     r"^outputs\[0\]\.name: '\.\./\.\./x' must be a plain file name"),
+    (('exact = "2"', 'exact = "2"\nname = "summary"'),
+     r"^outputs\[0\]\.name: 'summary' is taken by the files every run writes"),
+    (("", '[output]\ndirectory = "/tmp/elsewhere"'),
+     r"^output\.directory: '/tmp/elsewhere' is an absolute path; scene paths are relative to "
+     r"the scene file's directory .*--allow-outside-paths"),
+    (("", '[output]\ndirectory = "../out"'), r"^output\.directory: '\.\./out' leads to .*, "
+                                             r"outside "),
+    (("", '[output]\ndirectory = "a/../../out"'), r"^output\.directory: .* outside "),
+    (("", '[cache]\nfile = "../ops.npz"'), r"^cache\.file: '\.\./ops\.npz' leads to"),
+    (('f = "x**2"', 'f = {file = "../f.npz", key = "f"}'), r"^fields\.f\.file: '\.\./f\.npz'"),
+    (("", '[particles]\nsource = "npz"\nfile = "/etc/points.npz"'),
+     r"^particles\.file: '/etc/points\.npz' is an absolute path"),
+])
+def test_scene_paths_stay_inside(tmp_path, edit, match):
+    old, new = edit
+    text = BASE.replace(old, new) if old else BASE + "\n" + new + "\n"
+    with pytest.raises(SceneError, match=match):
+        load_scene(_scene_file(tmp_path, text))
+
+
+def test_symlink_out_of_the_scene_directory_is_refused(tmp_path):
+    inside, outside = tmp_path / "scene", tmp_path / "elsewhere"
+    inside.mkdir()
+    outside.mkdir()
+    (inside / "out").symlink_to(outside)
+    path = _scene_file(inside, BASE + '\n[output]\ndirectory = "out/run"\n')
+    with pytest.raises(SceneError, match=r"output\.directory: 'out/run' leads to .*elsewhere"):
+        load_scene(path)
+
+
+def test_outside_paths_when_allowed(tmp_path, capsys):
+    inside, outside = tmp_path / "scene", tmp_path / "elsewhere"
+    inside.mkdir()
+    path = _scene_file(inside, BASE + '\n[output]\ndirectory = "../elsewhere"\n')
+    assert main(["run", str(path), "--no-plots"]) == 2
+    assert "--allow-outside-paths" in capsys.readouterr().err
+    assert main(["run", str(path), "--no-plots", "--allow-outside-paths"]) == 0
+    assert (outside / "results.npz").exists()
+
+
+def test_output_directory_is_relative_to_the_scene_file(tmp_path, monkeypatch):
+    scene_dir, cwd = tmp_path / "scenes", tmp_path / "work"
+    scene_dir.mkdir()
+    cwd.mkdir()
+    path = _scene_file(scene_dir, BASE + '\n[output]\ndirectory = "out"\nplots = false\n')
+    monkeypatch.chdir(cwd)
+    result = run_scene(load_scene(path))
+    assert result.files[0] == scene_dir / "out" / "results.npz"
+    assert (scene_dir / "out" / "summary.json").exists() and not list(cwd.iterdir())
+
+
+def test_symlink_in_the_output_directory_is_not_followed(tmp_path):
+    path = _scene_file(tmp_path, BASE + '\n[output]\ndirectory = "out"\nplots = false\n')
+    run_scene(load_scene(path))
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me")
+    (tmp_path / "out" / "results.npz").unlink()
+    (tmp_path / "out" / "results.npz").symlink_to(precious)  # planted in a results directory
+    run_scene(load_scene(path))
+    assert precious.read_text() == "keep me"
+    link = tmp_path / "out" / "results.npz"
+    assert not link.is_symlink() and np.load(link)["h"].tolist() == [0.1]
+
+
+def test_results_of_another_scene_are_replaced_not_mixed(tmp_path):
+    out = tmp_path / "out"
+    first = _scene_file(tmp_path, BASE.replace('exact = "2"', 'exact = "2"\nname = "lap"'),
+                        "a.toml")
+    second = _scene_file(tmp_path, BASE.replace('name = "base"', 'name = "other"'), "b.toml")
+    run_scene(load_scene(first), out_dir=out, vtk=True)
+    assert {"lap.png", "L0.vtk"} <= {p.name for p in out.iterdir()}
+    said = []
+    run_scene(load_scene(second), out_dir=out, progress=said.append)
+    names = {p.name for p in out.iterdir()}
+    assert "lap.png" not in names and "L0.vtk" not in names  # the first run's files are gone
+    assert "laplacian_f.png" in names
+    assert json.loads((out / "summary.json").read_text())["scene"] == "other"
+    assert any("replacing the results of another scene, 'base'," in m for m in said), said
+    assert any("removed 2 files of the previous run" in m for m in said), said
+
+
+def test_foreign_files_in_the_output_directory_are_not_overwritten(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.npz").write_text("not ours")
+    with pytest.raises(SceneError, match=r"holds 'results\.npz', which is not the result of a "
+                                         r"scene run"):
+        run_scene(load_scene(_scene_file(tmp_path)), out_dir=out)
+    assert (out / "results.npz").read_text() == "not ours"
+
+
+# -- atomic writes -----------------------------------------------------------------------
+def _no_temporaries(directory):
+    return [p.name for p in Path(directory).rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_atomic_write_keeps_the_old_file_on_an_exception(tmp_path):
+    target = tmp_path / "a.json"
+    target.write_text("old")
+    for exc in (RuntimeError, KeyboardInterrupt):
+        with pytest.raises(exc), files.atomic_write(target, "w") as fh:
+            fh.write("partial")
+            raise exc
+        assert target.read_text() == "old" and not _no_temporaries(tmp_path)
+
+
+def test_atomic_write_replaces_a_symlink_not_its_target(tmp_path):
+    precious = tmp_path / "precious"
+    precious.write_text("keep")
+    link = tmp_path / "link"
+    link.symlink_to(precious)
+    with files.atomic_write(link, "w") as fh:
+        fh.write("new")
+    assert precious.read_text() == "keep" and link.read_text() == "new"
+    assert not link.is_symlink() and oct(link.stat().st_mode & 0o777) != "0o600"
+
+
+def test_staged_files_appear_together(tmp_path):
+    with pytest.raises(KeyboardInterrupt), files.StagedFiles(tmp_path) as st:
+        with st.open("a.txt", "w") as fh:
+            fh.write("a")
+        raise KeyboardInterrupt
+    assert not list(tmp_path.iterdir())
+    with files.StagedFiles(tmp_path, last="m.json") as st:
+        for name in ("m.json", "b.txt"):
+            with st.open(name, "w") as fh:
+                fh.write(name)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.txt", "m.json"]
+
+
+def test_interrupted_results_leave_the_previous_ones(tmp_path, monkeypatch):
+    """A run killed while writing (simulated by interrupting a plot) leaves the previous
+    results.npz and summary.json as they were, and no temporary file."""
+    path = _scene_file(tmp_path)
+    out = tmp_path / "out"
+    run_scene(load_scene(path), out_dir=out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(scene_output, "_plot_output", interrupted)
+    scene = parse_scene(tomllib.loads(BASE.replace("h = 0.1", "h = 0.05")), base=tmp_path)
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(scene, out_dir=out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert not _no_temporaries(out)
+
+
+def test_interrupted_cache_write_keeps_the_valid_cache(tmp_path, monkeypatch):
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(CACHE_SCENE)
+    run_scene(load_scene(scene_file), out_dir=False)
+    good = (tmp_path / "ops.npz").read_bytes()
+    real = np.savez
+
+    def savez_then_interrupt(file, **arrays):
+        real(file, **arrays)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(storage.np, "savez", savez_then_interrupt)
+    changed = CACHE_SCENE.replace("delta = 1.0", "delta = 1.2")  # stale: assembled and saved
+    scene_file.write_text(changed)
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(load_scene(scene_file), out_dir=False)
+    assert (tmp_path / "ops.npz").read_bytes() == good and not _no_temporaries(tmp_path)
+
+
+# -- Ctrl-C ------------------------------------------------------------------------------
+def test_ctrl_c_is_one_line_and_130(monkeypatch, capsys, tmp_path):
+    from sparse_meshfree.cli import reproduce as reproduce_cmd
+
+    def interrupted(**kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(reproduce_cmd, "reproduce", interrupted)
+    assert main(["reproduce", "--out", str(tmp_path / "o")]) == 130
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert err == ["sparse-meshfree reproduce: interrupted (Ctrl-C); no partial files were left"]
+    assert not (tmp_path / "o").exists()
+
+
+def test_sigint_on_the_main_job(tmp_path):
+    """A real SIGINT to ``reproduce`` once its first table is out: status 130, one line on
+    stderr, nothing written into its output directory."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "sparse_meshfree", "reproduce", "--out",
+                             str(tmp_path / "o")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    for line in proc.stdout:
+        if line.startswith("Table 2") or time.monotonic() > deadline:
+            break
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert proc.returncode == 130, err
+    assert lines == ["sparse-meshfree reproduce: interrupted (Ctrl-C); no partial files were "
+                     "left"], err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").rglob("*"))
+
+
+# -- silent wrong answers ----------------------------------------------------------------
+def test_parameter_named_like_a_coordinate_alias(tmp_path):
+    text = BASE + "\n[parameters]\nxi1 = 3.0\n"
+    with pytest.raises(SceneError, match=r"parameters\.xi1: clashes with a coordinate or "
+                                         r"constant name"):
+        load_scene(_scene_file(tmp_path, text))
+
+
+POISSON = """
+[domain]
+lower = [0.0, 0.0]
+upper = [1.0, 1.0]
+[discretisation]
+h = 0.1
+delta = 1.5
+[fields]
+[problem]
+type = "poisson"
+source = "SOURCE"
+exact = "0"
+[problem.boundary]
+dirichlet = "0"
+"""
+
+
+def test_neumann_wall_outside_the_domain_is_an_error(tmp_path):
+    text = POISSON.replace("SOURCE", "1") + \
+        "[[problem.boundary.neumann]]\naxis = 0\nposition = 2.0\n"
+    with pytest.raises(SceneError, match=r"problem\.boundary\.neumann\[0\]: the wall xi_0 = 2\.0 "
+                                         r"has no ghost particle beyond it"):
+        run_scene(load_scene(_scene_file(tmp_path, text)), out_dir=False)
+
+
+def test_direct_solve_of_a_singular_inconsistent_system_does_not_converge():
+    p = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 16, ghost_layers=4)
+    bc = sm.BoundaryConditions(p)
+    for axis in (0, 1):
+        bc.neumann(axis, 0.0).neumann(axis, 1.0)  # constants in the null space
+    a, b = bc.column_map().reduce(-sm.Operators.from_particles(p, delta=1.5).laplacian(), 1.0)
+    with pytest.warns(ConvergenceWarning, match=r"relative residual .* > tol 1e-08: the matrix "
+                                                r"is singular"):
+        _, report = direct_solve(a, b)
+    assert not report.converged and report.relative_residual > 0.1
+    with pytest.raises(ConvergenceError):
+        sm.make_solver(a, "direct").solve(b, on_failure="raise")
+    with pytest.raises(ValueError, match=r"tol must be finite and > 0"):
+        sm.make_solver(a, "direct").solve(b, tol=-1.0)
+
+
+def test_non_finite_solutions_are_errors():
+    report = SolveReport("cg+sa", True, 3, np.zeros(4), 0.0, 1e-8, 0.0, 0.0)
+    with pytest.raises(ConvergenceError, match=r"the solution is not finite \(1 of 3 entries"):
+        require_finite(np.array([1.0, np.nan, 2.0]), report)
+    a = sm.make_solver(pyamg.gallery.poisson((10, 10), format="csr"), "cg")
+    with pytest.raises(ValueError, match=r"rhs: its norm overflows float64"):
+        a.solve(np.full(100, 1e300))
+
+
+def test_overflowing_source_is_an_error_not_a_result(tmp_path, capsys):
+    scene = _scene_file(tmp_path, POISSON.replace("SOURCE", "1e300"))
+    assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert re.search(r"error: problem: rhs: its norm overflows float64", err[-1]), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_non_finite_output_is_an_error(tmp_path):
+    text = BASE.replace('f = "x**2"', 'f = "1e307 * x**2"')  # finite; its Laplacian is not
+    with pytest.raises(SceneError, match=r"outputs\.laplacian_f: the result is not finite at "):
+        run_scene(load_scene(_scene_file(tmp_path, text)), out_dir=False)
+
+
+# -- memory --------------------------------------------------------------------------------
+@pytest.fixture
+def small_machine(tmp_path, monkeypatch):
+    """The machine has 100 MB available (a patched /proc/meminfo, no cgroup limit)."""
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal: 1000000 kB\nMemAvailable: 97656 kB\n")
+    monkeypatch.setattr(memory, "MEMINFO", meminfo)
+    monkeypatch.setattr(memory, "CGROUP_FILES", ())
+    return 97656 * 1024
+
+
+def test_available_memory_reads_meminfo_and_cgroup(tmp_path, monkeypatch, small_machine):
+    assert memory.available_memory() == (small_machine, f"MemAvailable of {memory.MEMINFO}")
+    limit, usage = tmp_path / "limit", tmp_path / "usage"
+    limit.write_text(str(60 * 2**20))
+    usage.write_text(str(10 * 2**20))
+    monkeypatch.setattr(memory, "CGROUP_FILES", ((limit, usage),))
+    got = memory.available_memory()
+    assert got[0] == 50 * 2**20 and "control group" in got[1]
+
+
+def test_assembly_beyond_available_memory_fails_fast(small_machine):
+    pts = np.random.default_rng(0).uniform(0, 1, (30000, 2))
+    ops = sm.Operators(pts, 1 / 30000, h=1 / 173, delta=3000)  # every pair: 9e8 pairs
+    t0 = time.perf_counter()
+    with pytest.raises(MemoryBudgetError, match=r"(assembling laplacian|the neighbour search) "
+                                                r"would need about "
+                                                r"[0-9.]+ GiB, but the machine has 95\.37 MiB "
+                                                r"available \(MemAvailable of "):
+        ops.laplacian()
+    assert time.perf_counter() - t0 < 1.0
+    # with a budget too, the machine's figure is checked
+    ops = sm.Operators(pts, 1 / 30000, h=1 / 173, delta=3000, memory_budget="1 TiB")
+    with pytest.raises(MemoryBudgetError, match=r"available"):
+        ops.laplacian()
+
+
+def test_small_work_still_runs_on_a_small_machine(small_machine):
+    p = sm.lattice([0.0, 0.0], [1.0, 1.0], 0.05, ghost_layers=3)
+    assert sm.Operators.from_particles(p, delta=1.5).laplacian().nnz > 0
+
+
+@pytest.mark.parametrize("edit", [
+    ("h = 0.1", "h = 1e-9"),
+    ("delta = 1.0", "delta = 1.0\n[particles]\nghost_layers = 100000000"),
+])
+def test_scene_checks_memory_before_it_starts(tmp_path, small_machine, capsys, edit):
+    scene = _scene_file(tmp_path, BASE.replace(*edit))
+    t0 = time.perf_counter()
+    assert main(["run", str(scene), "--out", str(tmp_path / "out")]) == 2
+    assert time.perf_counter() - t0 < 1.0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(r"error: discretisation\.h: the level h = .* would need "
+                                       r"about .*, but the machine has 95\.37 MiB available",
+                                       err[0]), err
+
+
+def test_memory_command_states_what_is_available(capsys, small_machine):
+    assert main(["memory", "--dim", "3", "--h", "0.01"]) == 0
+    assert re.search(r"available: 95\.37 MiB \(MemAvailable of .*\): the estimate does NOT fit",
+                     capsys.readouterr().out)
+
