@@ -94,15 +94,19 @@ def _components(value: np.ndarray | None) -> list:
 
 def _field_panel(fig, ax, pts, vals, title, axes_names, cmap="viridis"):
     """Filled contours of ``vals`` at ``pts`` (2 columns), with a colour bar of its height."""
-    from mpl_toolkits.axes_grid1 import make_axes_locatable
-
-    tc = ax.tricontourf(pts[:, 0], pts[:, 1], vals, levels=20, cmap=cmap)
+    levels = 20
+    if cmap == "RdBu_r":  # an error: white at zero
+        top = float(np.abs(vals).max()) or 1.0
+        levels = np.linspace(-top, top, 21)
+    tc = ax.tricontourf(pts[:, 0], pts[:, 1], vals, levels=levels, cmap=cmap)
     ax.set_aspect("equal")
     ax.set_xlabel(axes_names[0])
     ax.set_ylabel(axes_names[1])
     ax.set_title(title, fontsize=9)
-    cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
-    fig.colorbar(tc, cax=cax)
+    cax = ax.inset_axes([1.03, 0.0, 0.045, 1.0])  # in axes units: exactly the plot's height
+    bar = fig.colorbar(tc, cax=cax)
+    bar.ax.tick_params(labelsize=7)
+    bar.formatter.set_powerlimits((-3, 4))
 
 
 def _plot_output(path, pts, value, exact, name, h, axes_names, file=None) -> Path:
@@ -131,7 +135,7 @@ def _plot_output(path, pts, value, exact, name, h, axes_names, file=None) -> Pat
                 row[0].plot(x, e[order], "-", lw=1, label="exact")
                 row[1].plot(x, (v - e)[order], "-", lw=1, color="tab:red")
                 row[1].axhline(0.0, color="k", lw=0.5)
-                row[1].set_title(f"error: numerical - exact of {what}", fontsize=9)
+                row[1].set_title(f"{what}: error (numerical - exact)", fontsize=9)
                 row[1].set_xlabel(axes_names[0])
                 row[1].set_ylabel(f"error of {what}")
             row[0].set_title(f"{what} (h = {h:g})", fontsize=9)
@@ -142,7 +146,7 @@ def _plot_output(path, pts, value, exact, name, h, axes_names, file=None) -> Pat
     cols = 3 if have_exact else 1
     extent = np.ptp(pts[:, 0]) / max(np.ptp(pts[:, 1]), 1e-300)
     width = 4.2 * cols
-    height = max(2.2, min(6.0, 4.2 / max(extent, 1e-3) + 0.9)) * len(comps)
+    height = max(2.2, min(5.0, 3.2 / max(extent, 1e-3) + 0.9)) * len(comps) + 0.4
     fig = figure(width, height)
     axes = fig.subplots(len(comps), cols, squeeze=False)
     for row, (k, (v, e)) in zip(axes, enumerate(comps), strict=True):
@@ -150,7 +154,7 @@ def _plot_output(path, pts, value, exact, name, h, axes_names, file=None) -> Pat
         _field_panel(fig, row[0], pts, v, f"{what}: numerical", axes_names)
         if e is not None:
             _field_panel(fig, row[1], pts, e, f"{what}: exact", axes_names)
-            _field_panel(fig, row[2], pts, v - e, "error: numerical - exact", axes_names,
+            _field_panel(fig, row[2], pts, v - e, f"{what}: error (numerical - exact)", axes_names,
                          cmap="RdBu_r")
     fig.suptitle(f"{name}, h = {h:g}{slice_note}")
     return save(fig, path, file=file)
@@ -178,6 +182,8 @@ def _plot_convergence(path, result, series, file=None) -> Path:
     ref = np.array([hs.max(), hs.min()])
     first = min(s[int(np.argmax(hs))] for s in series.values())
     ax.loglog(ref, first * (ref / ref[0]) ** 2, "k--", lw=1, label="reference: slope 2")
+    ax.set_xticks(hs, [f"{x:.4g}" for x in hs], minor=False)
+    ax.set_xticks([], minor=True)
     ax.set_xlabel("h")
     ax.set_ylabel(r"error $\|\varepsilon_h\|$ (Eq. 36)")
     ax.set_title(f"{result.scene.name}: error against h")
