@@ -17,6 +17,7 @@ from .kernels import get_kernel
 from .memory import (
     MemoryBudgetError,
     MemoryEstimate,
+    available_memory,
     check_available,
     estimate_memory,
     format_bytes,
@@ -306,7 +307,8 @@ class Operators:
     def pattern(self) -> NeighbourPattern:
         """The target-neighbour pattern, found on first use and shared by every operator."""
         if self._pattern is None:
-            self._check_budget(self.estimate_memory(), "the neighbour search")
+            if not self._fits_anyway(()):
+                self._check_budget(self.estimate_memory(), "the neighbour search")
             self._pattern = find_neighbours(self.particles.points, self.targets,
                                             self.support_radius, method=self.search,
                                             spacing=self.h)
@@ -369,6 +371,24 @@ class Operators:
         return estimate_memory(n_pairs=n_pairs, n_targets=m, n_columns=n, dim=self.dim,
                                names=names, dtype=self.dtype, exact=exact,
                                max_block_pairs=self.max_block_pairs, search_bytes=search_bytes)
+
+    def _fits_anyway(self, names) -> bool:
+        """True when even every pair (M x N) would fit in half the available memory.
+
+        Then no pair count (a k-d tree sample on irregular clouds) is needed before the
+        search; with a ``memory_budget``, or once the pattern exists (its count is exact
+        and free), the estimate is always made and checked.
+        """
+        if self.memory_budget is not None or self._pattern is not None:
+            return False
+        avail = available_memory()
+        if avail is None:
+            return True
+        bound = estimate_memory(n_pairs=self.n_targets * self.n_particles,
+                                n_targets=self.n_targets, n_columns=self.n_particles,
+                                dim=self.dim, names=names, dtype=self.dtype,
+                                max_block_pairs=self.max_block_pairs)
+        return 2 * bound.total <= avail[0]
 
     def _held_bytes(self) -> int:
         """Bytes of the pattern and of the cached matrices (shared arrays counted once)."""
@@ -436,7 +456,7 @@ class Operators:
             spec.check_dim(self.dim)
             keys.append(spec.piece or name)
         wanted = [k for k in dict.fromkeys(keys) if k not in self._cache]
-        if wanted:
+        if wanted and not self._fits_anyway(wanted):
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
             built = assembly.assemble(self.pattern, self._components, self.particles.volumes,

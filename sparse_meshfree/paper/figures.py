@@ -61,14 +61,17 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="", fil
             if len(h) > 1:  # slope-2 guide through the coarsest point, shifted down
                 ax.loglog(h, 0.5 * e[0] * (h / h[0]) ** 2, ls=":", lw=0.8,
                           color=line.get_color())
-        ax.set_xticks(h, [f"{x:.4g}" for x in h], minor=False)
+        ticks = sorted(set(h.tolist()) | (set(table.h) if table is not None else set()))
+        ax.set_xticks(ticks, [f"{x:.4g}" for x in ticks], minor=False)
         ax.set_xticks([], minor=True)
+        ax.tick_params(axis="x", labelsize=8)
         ax.set_xlabel("h")
-        ax.set_ylabel(r"$\|\varepsilon_h\|$")
+        ax.set_ylabel(r"$\|\varepsilon_h\|$ (Eq. 36)")
         ax.set_title(titles[k] if titles else f"{st.coords}, δ = {st.delta:g}")
         ax.grid(True, which="both", lw=0.3)
-    axes[0].legend(fontsize=7, title="filled: ours, open: paper\ndotted: slope 2",
-                   title_fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right center", fontsize=8,
+               title="filled: ours\nopen: paper\ndotted: slope 2", title_fontsize=8)
     if suptitle:
         fig.suptitle(suptitle)
     return save(fig, path, file=file)
