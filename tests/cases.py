@@ -104,3 +104,20 @@ def boundary_system(coords, upper, h, delta, rules) -> BoundarySystem:
     rhs = np.random.default_rng(11).normal(size=int(p.interior.sum()))
     a, b = cmap.reduce(op, rhs)
     return BoundarySystem(p, cmap, op, a, b)
+
+
+#: The smallest useful scene: a 1D Laplacian of x^2 (h = 0.1) with its exact value.
+SCENE_1D = """
+[domain]
+lower = [0.0]
+upper = [1.0]
+[discretisation]
+h = 0.1
+delta = 1.0
+[fields]
+f = "x**2"
+[[outputs]]
+operator = "laplacian"
+field = "f"
+exact = "2"
+"""

@@ -17,6 +17,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from cases import SCENE_1D
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy import sparse
@@ -318,20 +319,7 @@ def _write_scene(tmp_path, text, name="scene.toml"):
     return path
 
 
-BASE_TOML = """
-[domain]
-lower = [0.0]
-upper = [1.0]
-[discretisation]
-h = 0.1
-delta = 1.0
-[fields]
-f = "x**2"
-[[outputs]]
-operator = "laplacian"
-field = "f"
-exact = "2"
-"""
+BASE_TOML = SCENE_1D
 
 
 @pytest.fixture

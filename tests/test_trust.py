@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pyamg
 import pytest
+from cases import SCENE_1D
 
 import sparse_meshfree as sm
 from sparse_meshfree import files, memory
@@ -183,22 +184,7 @@ def test_valid_file_loads_identical_matrices(saved):
     assert storage.load_operators(other, path) == ()
 
 
-CACHE_SCENE = """
-[domain]
-lower = [0.0]
-upper = [1.0]
-[discretisation]
-h = 0.02
-delta = 1.0
-[fields]
-f = "x**2"
-[[outputs]]
-operator = "laplacian"
-field = "f"
-exact = "2"
-[cache]
-file = "ops.npz"
-"""
+CACHE_SCENE = SCENE_1D.replace("h = 0.1", "h = 0.02") + '[cache]\nfile = "ops.npz"\n'
 
 
 def test_tampered_cache_warns_and_reassembles(tmp_path):
@@ -222,21 +208,7 @@ def test_tampered_cache_warns_and_reassembles(tmp_path):
 
 
 # -- paths -----------------------------------------------------------------------------------
-BASE = """
-name = "base"
-[domain]
-lower = [0.0]
-upper = [1.0]
-[discretisation]
-h = 0.1
-delta = 1.0
-[fields]
-f = "x**2"
-[[outputs]]
-operator = "laplacian"
-field = "f"
-exact = "2"
-"""
+BASE = 'name = "base"\n' + SCENE_1D
 
 
 def _scene_file(directory, text=BASE, name="scene.toml"):

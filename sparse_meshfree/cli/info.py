@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import Operators, lattice
-from ..kernels import KERNELS
+from ._lattice import add_lattice_options
 
 
 def register(sub) -> None:
@@ -16,17 +16,7 @@ def register(sub) -> None:
                     "and print its sizes and pairs per row (no operator is assembled). Its "
                     "defaults (1D, h = 0.02, delta = 1.0) are the paper's Table 2 set-up; "
                     "`memory` defaults to a large 3D case.")
-    p.add_argument("--dim", type=int, default=1, choices=[1, 2, 3],
-                   help="number of coordinates d (default: 1)")
-    p.add_argument("--coords", default="cartesian",
-                   choices=["cartesian", "cylindrical", "spherical"],
-                   help="coordinate system (default: cartesian)")
-    p.add_argument("--h", type=float, default=0.02,
-                   help="lattice spacing on [0, 1]^d (default: 0.02)")
-    p.add_argument("--delta", type=float, default=1.0,
-                   help="support scale factor, l = delta h (default: 1.0)")
-    p.add_argument("--kernel", default="cubic_spline", choices=list(KERNELS),
-                   help="smoothing kernel (default: cubic_spline)")
+    add_lattice_options(p, dim=1, h=0.02, delta=1.0, coords=True)
     p.set_defaults(func=run)
 
 

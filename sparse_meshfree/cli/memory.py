@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from .. import Operators, lattice
-from ..kernels import KERNELS, get_kernel
+from ..kernels import get_kernel
 from ..memory import available_memory, format_bytes
 from ..registry import OPERATOR_NAMES
+from ._lattice import add_lattice_options
 
 
 def register(sub) -> None:
@@ -19,14 +20,7 @@ def register(sub) -> None:
                     "anything is assembled, beside the memory the machine has available. "
                     "Its defaults (3D, h = 0.01, delta = 1.5) are a large 3D case; `info` "
                     "defaults to a small 1D one.")
-    p.add_argument("--dim", type=int, default=3, choices=[1, 2, 3],
-                   help="number of coordinates d (default: 3)")
-    p.add_argument("--h", type=float, default=0.01,
-                   help="lattice spacing on [0, 1]^d (default: 0.01)")
-    p.add_argument("--delta", type=float, default=1.5,
-                   help="support scale factor, l = delta h (default: 1.5)")
-    p.add_argument("--kernel", default="cubic_spline", choices=list(KERNELS),
-                   help="smoothing kernel (default: cubic_spline)")
+    add_lattice_options(p, dim=3, h=0.01, delta=1.5, coords=False)
     p.add_argument("--dtype", default="float64", choices=["float64", "float32"],
                    help="matrix entries (default: float64)")
     # no choices= here: argparse checks the value of an empty nargs="*" positional against
