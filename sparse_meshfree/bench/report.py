@@ -155,7 +155,8 @@ def _accuracy(preset, progress, img, csv_path):
     return "\n".join(text), rows
 
 
-def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> str:
+def run_all(preset: str = "small", *, only=None, write=None, progress=None,
+            on_section=None) -> str:
     """Run the benchmarks and return (and optionally write) the markdown report.
 
     Parameters
@@ -168,6 +169,9 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> s
         points to ``accuracy_cost.csv``.
     progress : callable, optional
         ``progress(message)``.
+    on_section : callable, optional
+        ``on_section(done, total, name)`` before each section (``done`` sections finished)
+        and once at the end.
 
     Returns
     -------
@@ -195,7 +199,9 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> s
               "dissipation": "A new lambda against a full assembly",
               "evaluation": "Assembled matrix against matrix-free evaluation",
               "accuracy": "Accuracy against cost"}
-    for s in only:
+    for k, s in enumerate(only):
+        if on_section is not None:
+            on_section(k, len(only), s)
         if s == "target":
             body, _ = _target(preset, progress)
         elif s == "scaling":
@@ -209,6 +215,8 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None) -> s
         else:
             body, _ = _accuracy(preset, progress, img, csv_path)
         parts.append(f"## {titles[s]}\n\nCommand: `{_cmd(preset, s)}`\n\n{body}\n")
+    if on_section is not None:
+        on_section(len(only), len(only), "done")
     env = environment()
     head = (f"Preset `{preset}`, run in {time.perf_counter() - t0:.0f} s. Environment: "
             + ", ".join(f"{k} {v}" for k, v in env.items()) + ".\n")

@@ -10,6 +10,8 @@ from __future__ import annotations
 import sys
 import time
 
+from ._progress import ProgressBar
+
 
 def register(sub) -> None:
     """Add the ``bench`` command."""
@@ -39,11 +41,17 @@ def run(args) -> int:
     from ..bench.report import run_all
 
     t0 = time.perf_counter()
+    with ProgressBar("bench", unit="sections") as bar:
 
-    def progress(message):
-        print(f"[{time.perf_counter() - t0:7.1f} s] {message}", file=sys.stderr, flush=True)
+        def progress(message):
+            bar.write(f"[{time.perf_counter() - t0:7.1f} s] {message}", file=sys.stderr)
 
-    print(run_all(args.preset, only=args.only, write=args.write, progress=progress))
+        def on_section(done, total, name):
+            bar.update(done, total, label=f"bench {name}")
+
+        text = run_all(args.preset, only=args.only, write=args.write, progress=progress,
+                       on_section=on_section)
+    print(text)
     if args.write:
         print(f"wrote {args.write}", file=sys.stderr)
     return 0

@@ -29,9 +29,10 @@ def register(sub) -> None:
                     "print each table beside the printed values as soon as it is computed, "
                     "then one summary (what matched, what did not, where the report explains "
                     "it), and write the report (verification.md and figures/) into --out. "
-                    f"The default runs Table 6 at its first {DEFAULT_3D_LEVEL_COUNT} level(s) "
-                    "(h = 0.02), which keeps the run within two minutes on a loaded 2-core "
-                    "machine; --3d-levels 2 adds h = 0.0125, --full runs every level (h = "
+                    "The default runs Table 6 at its coarsest level (h = 0.02) and delta = 2.0 "
+                    "only, to keep the run within two minutes on a loaded 2-core machine; "
+                    "--3d-levels N runs N levels at both deltas (1: h = 0.02, 2: and 0.0125), "
+                    "--full runs every level (h = "
                     "0.008 at delta = 2.5 is about 1e9 pairs; the memory stays bounded by "
                     "--max-pairs). Nothing in the repository is written unless --docs is "
                     "given.")
@@ -39,8 +40,8 @@ def register(sub) -> None:
                    help="every Table 6 level (h = 0.02, 0.0125, 0.01, 0.008; ~15 min)")
     p.add_argument("--3d-levels", dest="levels_3d", type=int, default=None,
                    choices=[1, 2, 3, 4], metavar="N",
-                   help=f"Table 6 levels to run, coarse first: 1-4 (default: "
-                        f"{DEFAULT_3D_LEVEL_COUNT}; --full is 4)")
+                   help="Table 6 levels to run at both deltas, coarse first: 1-4 (default: "
+                        f"{DEFAULT_3D_LEVEL_COUNT} level at delta = 2.0 only; --full is 4)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help=f"directory of verification.md and figures/ (default: "
@@ -132,6 +133,9 @@ def summary_lines(rep, report_path: Path | None) -> list[str]:
         status = "pass" if c.passed else "FAIL"
         lines.append(f"  [{status}] {c.name}: {c.format(c.measured)} (target <= "
                      f"{c.format(c.target)}; {c.detail})")
+    if 3 in rep.dims and not rep.full and not any(st.delta == 2.5 for st in rep.main(3)):
+        lines.append("  skipped: Table 6 at delta = 2.5 (not in the default run: "
+                     "--3d-levels 1 runs it at h = 0.02)")
     for s in rep.skipped:
         est = "?" if s.seconds is None else f"~{s.seconds:.0f} s"
         lines.append(f"  skipped: 3D delta={s.delta:g} h={s.h:g} ({s.pairs:.2e} pairs, {est}): "

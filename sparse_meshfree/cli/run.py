@@ -9,6 +9,7 @@ from pathlib import Path
 from ..files import atomic_write
 from ..scenes.runner import run_scene
 from ..scenes.schema import load_scene
+from ._progress import ProgressBar
 
 
 def register(sub) -> None:
@@ -51,9 +52,29 @@ def run(args) -> int:
     print(f"scene {scene.name!r}: {scene.dim}D {scene.coords}, delta={scene.delta:g}, "
           f"kernel={scene.kernel}, correction={scene.correction}")
     print(f"needs: {', '.join(scene.operators_needed)}")
-    result = run_scene(scene, h=args.h, out_dir=args.out, plots=not args.no_plots,
-                       vtk=True if args.vtk else None, save_operators_to=args.save_operators,
-                       progress=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
+    bars = []
+
+    def say(message):
+        if bars:
+            bars[-1].write("  " + message, file=sys.stderr)
+        else:
+            print("  " + message, file=sys.stderr, flush=True)
+        if message.startswith("level "):  # a level starts: its bar's clock starts now
+            if bars:
+                bars.pop().close()
+            bars.append(ProgressBar(message.split(";")[0], unit="rows"))
+
+    def work(done, total):
+        if bars:
+            bars[-1].update(done, total)
+
+    try:
+        result = run_scene(scene, h=args.h, out_dir=args.out, plots=not args.no_plots,
+                           vtk=True if args.vtk else None,
+                           save_operators_to=args.save_operators, progress=say, work=work)
+    finally:
+        for bar in bars:
+            bar.close()
     for lv in result.levels:
         print(f"h={lv.h:g}: N={lv.particles.n}, M={len(lv.targets)}, neighbour search "
               f"{lv.neighbour_seconds:.3f} s, assembly {lv.assembly_seconds:.3f} s")

@@ -476,7 +476,9 @@ def _markdown(rep: Reproduction, command: str, full_link: bool) -> str:
         "hand: rerun the command.", ""]
     if not rep.full and 3 in rep.dims:
         run_3d = ", ".join(f"{h:g}" for h in rep.levels_3d)
-        lines += [f"This run has Table 6 at h = {run_3d} only. The same report with every "
+        deltas = sorted({st.delta for st in rep.main(3)})
+        at = "" if len(deltas) > 1 else f" and δ = {deltas[0]:g}" if deltas else ""
+        lines += [f"This run has Table 6 at h = {run_3d}{at} only. The same report with every "
                   "level is made by `sparse-meshfree reproduce --full`"
                   + (" (committed: [full/verification.md](full/verification.md))." if full_link
                      else "."), ""]

@@ -6,8 +6,9 @@ that explain where our figures differ.
 no correction). :func:`reproduce` runs them and returns a
 :class:`Reproduction`, which :mod:`sparse_meshfree.paper.report` turns into
 ``docs/verification.md``. The default plan runs every 1D and 2D level and the
-first :data:`DEFAULT_3D_LEVEL_COUNT` 3D level(s) of both deltas (``levels_3d`` runs
-more, ``full=True`` all four). Skipped levels are listed with their size and the time
+first :data:`DEFAULT_3D_LEVEL_COUNT` 3D level(s) at the deltas of
+:data:`DEFAULT_3D_DELTAS` (``levels_3d`` runs that many levels of both deltas,
+``full=True`` all four). Skipped levels are listed with their size and the time
 they would take at the measured rate.
 """
 
@@ -27,8 +28,8 @@ from .problems import paper_problem
 from .tables import TABLES, PaperTable
 from .verification import Study, run_study
 
-__all__ = ["DEFAULT_3D_LEVELS", "DEFAULT_3D_LEVEL_COUNT", "SCAN_DELTAS", "Reproduction", "Run",
-           "Skipped", "plan", "plan_work", "reproduce"]
+__all__ = ["DEFAULT_3D_DELTAS", "DEFAULT_3D_LEVELS", "DEFAULT_3D_LEVEL_COUNT", "SCAN_DELTAS",
+           "Reproduction", "Run", "Skipped", "plan", "plan_work", "reproduce"]
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +39,10 @@ DEFAULT_3D_LEVEL_COUNT = 1
 
 #: The 3D levels of the default run.
 DEFAULT_3D_LEVELS = TABLES[3].h[:DEFAULT_3D_LEVEL_COUNT]
+
+#: Table 6 deltas of the default run: delta = 2.5 doubles the 3D work (60 % of the main job
+#: with one core busy); ``levels_3d`` or ``full=True`` run both.
+DEFAULT_3D_DELTAS = (2.0,)
 
 #: Table 6 levels that the "3D, delta = 2.0, every row" check compares (where the paper's
 #: rows and ours agree to 1 %; the finer ones part, see the report).
@@ -142,8 +147,9 @@ def plan(*, full: bool = False, variants: bool = True, dims=(1, 2, 3),
     full : bool, optional
         Every 3D level (``h = 0.01, 0.008`` too: about 5e8 and 1e9 pairs).
     levels_3d : int, optional
-        Number of Table 6 levels, coarse first (default :data:`DEFAULT_3D_LEVEL_COUNT`;
-        ignored with ``full``).
+        Number of Table 6 levels, coarse first, at both deltas (default:
+        :data:`DEFAULT_3D_LEVEL_COUNT` level at :data:`DEFAULT_3D_DELTAS`; ignored with
+        ``full``).
     variants : bool, optional
         Include the investigation's variants.
     dims : collection of int, optional
@@ -158,12 +164,13 @@ def plan(*, full: bool = False, variants: bool = True, dims=(1, 2, 3),
         raise ValueError(f"dims must be a non-empty subset of (1, 2, 3), got {dims!r}")
     runs = []
     run_3d = _levels_3d(full, levels_3d)
+    deltas_3d = TABLES[3].deltas if (full or levels_3d is not None) else DEFAULT_3D_DELTAS
     for dim in sorted(set(dims)):
         t = TABLES[dim]
         hs = t.h if dim < 3 else run_3d
         for coords in t.coords:
             mirror = t.mirror_axis[coords]
-            for delta in t.deltas:
+            for delta in (deltas_3d if dim == 3 else t.deltas):
                 name = f"{dim}d/{coords}" + (f"/delta{delta:g}" if dim == 3 else "")
                 runs.append(Run(name, dim, coords, delta, hs, mirror,
                                 keep_samples=(0,) if dim < 3 else ()))

@@ -318,7 +318,7 @@ def _check_finite(value: np.ndarray, where: str, points: np.ndarray) -> None:
 
 
 def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
-              save_operators_to=None, progress=None) -> SceneResult:
+              save_operators_to=None, progress=None, work=None) -> SceneResult:
     """Run a scene.
 
     Parameters
@@ -337,7 +337,9 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         Save the assembled operators of the last level here (the scene's ``[cache] file`` is
         used, read and written, when this is not given).
     progress : callable, optional
-        ``progress(message)`` for each step.
+        ``progress(message)`` for each step (a level starts with ``"level k/n: ..."``).
+    work : callable, optional
+        ``work(rows_done, rows_total)`` during each level's assembly, from 0 rows on.
 
     Returns
     -------
@@ -369,7 +371,9 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
             _ = ops.pattern
             lv.neighbour_seconds = time.perf_counter() - t0
             t0 = time.perf_counter()
-            ops.assemble(*todo)
+            if work is not None:
+                work(0, ops.n_targets)
+            ops.assemble(*todo, progress=work)
             lv.assembly_seconds = time.perf_counter() - t0
         for name in needed:
             mat = ops.assemble(name)[name]
