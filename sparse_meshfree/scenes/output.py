@@ -20,6 +20,7 @@ from ..convergence import finest_order
 from ..files import StagedFiles, atomic_write, large_output_note
 from ..plotting import figure, save
 from .schema import SceneError
+from .series import plot_history, series_arrays, write_series_index
 
 __all__ = ["MANIFEST", "write_results", "write_vtk"]
 
@@ -222,10 +223,13 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
     """Write a scene's results.
 
     Files: ``results.npz`` (per level ``L<k>.points`` of the targets and, per output,
-    ``L<k>.<name>`` and ``L<k>.<name>.exact``), ``summary.json`` (the manifest), one
-    PNG per output (numerical, exact and error panels; and ``convergence.png`` for
-    refinement sequences), and ``L<k>.vtk`` per level when ``vtk``. All are renamed into
-    place together when every one is complete (see the module docstring).
+    ``L<k>.<name>`` and ``L<k>.<name>.exact``; a transient problem's final solution as
+    ``L<k>.solution`` and its records as ``L<k>.times``, ``L<k>.series``),
+    ``summary.json`` (the manifest), one PNG per output (numerical, exact and error
+    panels; ``convergence.png`` for refinement sequences, ``history.png`` for a transient
+    problem), and ``L<k>.vtk`` per level when ``vtk`` (with the records as
+    ``L<k>_<j>.vtk`` and their index ``L<k>.vtk.series``). All are renamed into place
+    together when every one is complete (see the module docstring).
 
     Parameters
     ----------
@@ -244,7 +248,7 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
     directory = Path(directory)
     scene = result.scene
     arrays = {"h": np.array([lv.h for lv in result.levels])}
-    vtk_data = []
+    vtk_data, transient = [], []
     for k, lv in enumerate(result.levels):
         pts = np.asarray(lv.particles.points)[lv.targets]
         arrays[f"L{k}.points"] = pts
@@ -262,13 +266,19 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
                 arrays[f"L{k}.solution.exact"] = lv.problem["exact"]
                 point_data["solution_exact"] = lv.problem["exact"]
         vtk_data.append((pts, point_data))
+        if lv.problem is not None and "series" in lv.problem:  # a transient problem
+            arrays.update(series_arrays(k, lv.problem))
+            transient.append((k, lv.problem))
     lv = result.levels[-1]
     panels = {name: (out["value"], out["exact"]) for name, out in lv.outputs.items()}
     if lv.problem is not None and "solution" in lv.problem:
         panels["solution"] = (lv.problem["solution"], lv.problem.get("exact"))
     names = ["results.npz", MANIFEST]
     names += [f"L{k}.vtk" for k in range(len(result.levels))] if vtk else []
-    names += [f"{n}.png" for n in panels] + ["convergence.png"] if plots else []
+    names += [f"{n}.png" for n in panels] + ["convergence.png", "history.png"] if plots else []
+    if vtk:
+        names += [f"L{k}.vtk.series" for k, _ in transient]
+        names += [f"L{k}_{j:04d}.vtk" for k, pr in transient for j in range(len(pr["series"]))]
     old_scene, old_files = _previous(directory, names)
     if old_scene is not None:
         whose = "the previous results" if old_scene == scene.name else \
@@ -289,6 +299,17 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
                 with staged.open(f"L{k}.vtk") as fh:
                     _vtk(fh, pts, data)
                 files.append(directory / f"L{k}.vtk")
+            for k, problem in transient:  # one VTK file per record, and their index
+                pts = vtk_data[k][0]
+                steps = []
+                for j, u in enumerate(problem["series"]):
+                    with staged.open(f"L{k}_{j:04d}.vtk") as fh:
+                        _vtk(fh, pts, {"solution": u})
+                    steps.append(directory / f"L{k}_{j:04d}.vtk")
+                with staged.open(f"L{k}.vtk.series", "w") as fh:
+                    index = write_series_index(directory / f"L{k}.vtk.series", steps,
+                                               problem["times"], file=fh)
+                files += [*steps, index]
         if plots:
             axes_names = scene.coordinate_names[:scene.dim]
             pts = np.asarray(lv.particles.points)[lv.targets]
@@ -296,6 +317,12 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
                 with staged.open(f"{name}.png") as fh:
                     files.append(_plot_output(directory / f"{name}.png", pts, value, exact,
                                               name, lv.h, axes_names, file=fh))
+            if lv.problem is not None and "series" in lv.problem:
+                with staged.open("history.png") as fh:
+                    files.append(plot_history(
+                        directory / "history.png", pts, lv.problem,
+                        f"{scene.name}: solution in time (h={lv.h:g})",
+                        scene.coordinate_names, file=fh))
             series = _convergence_series(result)
             if series:
                 with staged.open("convergence.png") as fh:

@@ -38,6 +38,7 @@ from .namespace import Namespace
 from .problems import solve_problem
 from .schema import Scene, SceneError
 from .storage import SavedOperatorError, load_operators, save_operators, saved_bytes
+from .transient import solve_transient
 
 __all__ = ["LevelResult", "SceneResult", "check_scene_memory", "run_scene"]
 
@@ -399,7 +400,9 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
                 entry["error"], entry["relative_error"] = _error(value, exact)
             lv.outputs[out.name] = entry
         if scene.problem is not None:
-            lv.problem = solve_problem(scene, ops, particles, fields, ns_all)
+            solver = solve_transient if scene.problem["type"] == "transient_heat" else \
+                solve_problem
+            lv.problem = solver(scene, ops, particles, fields, ns_all)
         if k == len(levels_h) - 1:
             # an explicit destination is always written; the cache only when this run
             # assembled something (a cache that was loaded is not rewritten)
