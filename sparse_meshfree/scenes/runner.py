@@ -40,7 +40,8 @@ from .schema import Scene, SceneError
 from .storage import SavedOperatorError, load_operators, save_operators, saved_bytes
 from .transient import solve_transient
 
-__all__ = ["LevelResult", "SceneResult", "check_scene_memory", "run_scene"]
+__all__ = ["LevelResult", "SceneResult", "check_scene_memory", "field_values",
+           "level_particles", "output_entry", "resolutions", "run_scene", "scene_result"]
 
 log = logging.getLogger(__name__)
 
@@ -146,24 +147,39 @@ def _jsonable(d):
     return out
 
 
-def _particles(scene: Scene, h: float) -> Particles:
+def level_particles(scene: Scene, h: float, part=None) -> Particles:
+    """The particles of one level of a scene.
+
+    Parameters
+    ----------
+    scene : Scene
+    h : float
+    part : (int, int), optional
+        ``(k, count)``: only the ``k``-th of ``count`` contiguous ranges (one MPI rank's).
+
+    Returns
+    -------
+    Particles
+    """
     src = scene.particles
     if src["source"] == "lattice":
         g = src.get("ghost_layers")
         if g is None:
             g = math.ceil(get_kernel(scene.kernel).radius * scene.delta) + 1
         try:
-            return lattice(scene.lower, scene.upper, h, ghost_layers=g, coords=scene.coords)
+            return lattice(scene.lower, scene.upper, h, ghost_layers=g, coords=scene.coords,
+                           part=part)
         except ValueError as exc:
             raise SceneError(f"discretisation.h: {exc}") from None
     path = scene.resolve(src["file"])
     with _open_npz(path, "particles.file") as z:
-        missing = [k for k in ("points", "volumes") if k not in z]
+        missing = [k for k in ("points", "volumes") if k not in z.files]
         if missing:
             raise SceneError(f"particles.file: {path} has no array {missing[0]!r} "
                              f"(needs points, volumes, optional interior)")
         points, volumes = (_npz_array(z, k, path, "particles.file") for k in ("points", "volumes"))
-        interior = _npz_array(z, "interior", path, "particles.file") if "interior" in z else None
+        interior = _npz_array(z, "interior", path, "particles.file") if "interior" in z.files \
+            else None
     if interior is not None:
         if interior.dtype != bool and not np.isin(interior, (0, 1)).all():
             raise SceneError(f"particles.file: 'interior' in {path} must be booleans (or 0/1), "
@@ -172,6 +188,10 @@ def _particles(scene: Scene, h: float) -> Particles:
     if points.ndim != 2 or points.shape[1] != scene.dim:
         raise SceneError(f"particles.file: points in {path} must have shape (N, {scene.dim}), "
                          f"got {points.shape}")
+    if part is not None:  # a file is read whole; each rank keeps its range
+        keep = np.array_split(np.arange(len(points)), part[1])[part[0]]
+        points, volumes = points[keep], volumes[keep] if np.ndim(volumes) else volumes
+        interior = None if interior is None else interior[keep]
     try:
         return Particles(points, volumes, coords=scene.coords, interior=interior, h=h)
     except (ValueError, TypeError) as exc:
@@ -207,7 +227,24 @@ def _npz_array(z, key: str, path: Path, where: str) -> np.ndarray:
         raise SceneError(f"{where}: array {key!r} in {path} cannot be read ({exc})") from None
 
 
-def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
+def field_values(scene: Scene, name: str, ns: Namespace, rows=None, n_rows=None) -> np.ndarray:
+    """A scene field at the namespace's points.
+
+    Parameters
+    ----------
+    scene : Scene
+    name : str
+    ns : Namespace
+        The points (``(n, d)``) expressions are evaluated at.
+    rows : (n,) int array, optional
+        For a field read from a file: the rows to take (default all).
+    n_rows : int, optional
+        For a field read from a file: the rows it must have (default ``ns.n``).
+
+    Returns
+    -------
+    (n,) or (n, d) float array
+    """
     spec = scene.fields[name]
     where = f"fields.{name}"
     if isinstance(spec, str):
@@ -216,7 +253,8 @@ def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
         return np.stack([ns.evaluate(e, f"{where}[{c}]") for c, e in enumerate(spec)], axis=1)
     path = scene.resolve(spec["file"])
     with _open_npz(path, f"{where}.file") as z:
-        if spec["key"] not in z:
+        # z.files, not z: numpy < 1.25 answers "key in z" by loading the array
+        if spec["key"] not in z.files:
             raise SceneError(f"{where}.key: {spec['key']!r} is not in {path}; "
                              f"allowed: {', '.join(z.files)}")
         a = _npz_array(z, spec["key"], path, where)
@@ -224,12 +262,13 @@ def _field_values(scene: Scene, name: str, ns: Namespace) -> np.ndarray:
             raise SceneError(f"{where}: array {spec['key']!r} in {path} must hold real numbers, "
                              f"got dtype {a.dtype}")
         a = a.astype(float)
-    if a.shape not in ((ns.n,), (ns.n, scene.dim)):
-        raise SceneError(f"{where}: array {spec['key']!r} must have shape ({ns.n},) or "
-                         f"({ns.n}, {scene.dim}), got {a.shape}")
+    n = ns.n if n_rows is None else n_rows
+    if a.shape not in ((n,), (n, scene.dim)):
+        raise SceneError(f"{where}: array {spec['key']!r} must have shape ({n},) or "
+                         f"({n}, {scene.dim}), got {a.shape}")
     if not np.isfinite(a).all():
         raise SceneError(f"{where}: array {spec['key']!r} is not finite everywhere")
-    return a
+    return a if rows is None else a[rows]
 
 
 def _error(value, exact):
@@ -237,6 +276,93 @@ def _error(value, exact):
     err = error_norm(value, exact)
     scale = max_magnitude(exact)
     return err, (err / scale if scale > 0 else None)
+
+
+def output_entry(out, value, ns_t) -> dict:
+    """One entry of ``LevelResult.outputs``: the value, its exact value and errors.
+
+    Parameters
+    ----------
+    out : Output
+    value : (M,) or (M, c) float array
+        The output at the targets.
+    ns_t : Namespace
+        The targets' points.
+
+    Returns
+    -------
+    dict
+    """
+    _check_finite(value, f"outputs.{out.name}")  # never written as a result
+    entry = {"value": value, "exact": None, "error": None, "relative_error": None}
+    if out.exact is not None:
+        ex = out.exact if isinstance(out.exact, list) else [out.exact]
+        exact = np.stack([ns_t.evaluate(e, f"outputs.{out.name}.exact") for e in ex], axis=1)
+        exact = exact[:, 0] if value.ndim == 1 else exact
+        entry["exact"] = exact
+        entry["error"], entry["relative_error"] = _error(value, exact)
+    return entry
+
+
+def _orders(scene, levels_h, levels) -> dict:
+    """Both orders (:func:`_order_pair`) of every output and the solution, 2+ levels."""
+    orders = {}
+    if len(levels) < 2:
+        return orders
+    for out in scene.outputs:
+        errs = [lv.outputs[out.name]["error"] for lv in levels]
+        if all(e is not None for e in errs):
+            orders[out.name] = _order_pair(levels_h, errs)
+    if scene.problem is not None and all(lv.problem.get("error") is not None for lv in levels):
+        orders["solution"] = _order_pair(levels_h, [lv.problem["error"] for lv in levels])
+    return orders
+
+
+def scene_result(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk, *,
+                 say=None) -> SceneResult:
+    """The :class:`SceneResult` of the levels run, with its files written.
+
+    Parameters
+    ----------
+    scene : Scene
+    levels_h : list of float
+    levels : list of LevelResult
+    assembled, loaded : set of str
+    out_dir, plots, vtk
+        As in :func:`run_scene` (``out_dir=False`` writes nothing).
+    say : callable, optional
+        ``say(message)``: what the writer replaced, large outputs before they are written.
+
+    Returns
+    -------
+    SceneResult
+    """
+    result = SceneResult(
+        scene=scene,
+        assembled=tuple(n for n in OPERATOR_NAMES if n in assembled),
+        loaded=tuple(n for n in OPERATOR_NAMES if n in loaded and n not in assembled),
+        skipped=tuple(n for n in OPERATOR_NAMES if n not in assembled and n not in loaded),
+        levels=levels, orders=_orders(scene, levels_h, levels), files=[],
+    )
+    if out_dir is not False:
+        from .output import write_results
+
+        directory = Path(out_dir or scene.output_directory or Path("results") / scene.name)
+        result.files = write_results(
+            result, directory, say=say,
+            plots=scene.output.get("plots", True) if plots is None else plots,
+            vtk=scene.output.get("vtk", False) if vtk is None else vtk)
+    return result
+
+
+def resolutions(scene, h) -> list[float]:
+    """The resolutions to run: the scene's, or the override ``h`` (a float or a list).
+
+    Returns
+    -------
+    list of float
+    """
+    return scene.h if h is None else (list(h) if np.ndim(h) else [float(h)])
 
 
 def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
@@ -247,7 +373,7 @@ def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
     return ops.apply(out.operator, fields[out.field], lam=lam)
 
 
-def _orders(h, err) -> dict:
+def _order_pair(h, err) -> dict:
     """``{"p_hat": Order or None, "slope": Order or None}`` of one output over the levels."""
     return {"p_hat": finest_order(h, err), "slope": fitted_order(h, err)}
 
@@ -307,14 +433,13 @@ def check_scene_memory(scene: Scene, levels_h) -> None:
                 f"ghost_layers")
 
 
-def _check_finite(value: np.ndarray, where: str, points: np.ndarray) -> None:
+def _check_finite(value: np.ndarray, where: str) -> None:
     """SceneError naming ``where`` if ``value`` is not finite everywhere (never written)."""
     bad = ~np.isfinite(value)
     if bad.any():
         rows = np.flatnonzero(bad.reshape(len(value), -1).any(axis=1))
-        k = int(rows[0])
         raise SceneError(f"{where}: the result is not finite at {rows.size} of {len(value)} "
-                         f"particles (first at {points[k].tolist()}): the values overflow "
+                         f"particles (first: target {int(rows[0])}): the values overflow "
                          f"float64; rescale the fields")
 
 
@@ -346,14 +471,14 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     -------
     SceneResult
     """
-    levels_h = scene.h if h is None else (list(h) if np.ndim(h) else [float(h)])
+    levels_h = resolutions(scene, h)
     needed = scene.operators_needed
     say = progress or (lambda msg: None)
     levels, assembled, loaded = [], set(), set()
     cache = scene.resolve(scene.cache) if scene.cache else None
     check_scene_memory(scene, levels_h)
     for k, hk in enumerate(levels_h):
-        particles = _particles(scene, hk)
+        particles = level_particles(scene, hk)
         ops = Operators.from_particles(particles, h=hk, delta=scene.delta, kernel=scene.kernel,
                                        correction=scene.correction)
         lv = LevelResult(h=hk, particles=particles, targets=np.asarray(ops.targets))
@@ -385,20 +510,9 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
         loaded.update(got)
         ns_all = Namespace(scene, np.asarray(particles.points))
         ns_t = Namespace(scene, np.asarray(particles.points)[lv.targets])
-        fields = {name: _field_values(scene, name, ns_all) for name in scene.fields}
-        inner = np.asarray(particles.points)[lv.targets]
+        fields = {name: field_values(scene, name, ns_all) for name in scene.fields}
         for out in scene.outputs:
-            value = _apply(ops, out, fields, ns_all)
-            _check_finite(value, f"outputs.{out.name}", inner)
-            entry = {"value": value, "exact": None, "error": None, "relative_error": None}
-            if out.exact is not None:
-                ex = out.exact if isinstance(out.exact, list) else [out.exact]
-                exact = np.stack([ns_t.evaluate(e, f"outputs.{out.name}.exact") for e in ex],
-                                 axis=1)
-                exact = exact[:, 0] if value.ndim == 1 else exact
-                entry["exact"] = exact
-                entry["error"], entry["relative_error"] = _error(value, exact)
-            lv.outputs[out.name] = entry
+            lv.outputs[out.name] = output_entry(out, _apply(ops, out, fields, ns_all), ns_t)
         if scene.problem is not None:
             solver = solve_transient if scene.problem["type"] == "transient_heat" else \
                 solve_problem
@@ -413,28 +527,5 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
                     say(note)
                 save_operators(ops, target, names=needed)
         levels.append(lv)
-    orders = {}
-    if len(levels) > 1:
-        for out in scene.outputs:
-            errs = [lv.outputs[out.name]["error"] for lv in levels]
-            if all(e is not None for e in errs):
-                orders[out.name] = _orders(levels_h, errs)
-        if scene.problem is not None and all(lv.problem.get("error") is not None
-                                             for lv in levels):
-            orders["solution"] = _orders(levels_h, [lv.problem["error"] for lv in levels])
-    result = SceneResult(
-        scene=scene,
-        assembled=tuple(n for n in OPERATOR_NAMES if n in assembled),
-        loaded=tuple(n for n in OPERATOR_NAMES if n in loaded and n not in assembled),
-        skipped=tuple(n for n in OPERATOR_NAMES if n not in assembled and n not in loaded),
-        levels=levels, orders=orders, files=[],
-    )
-    if out_dir is not False:
-        from .output import write_results
-
-        directory = Path(out_dir or scene.output_directory or Path("results") / scene.name)
-        result.files = write_results(
-            result, directory, say=say,
-            plots=scene.output.get("plots", True) if plots is None else plots,
-            vtk=scene.output.get("vtk", False) if vtk is None else vtk)
-    return result
+    return scene_result(scene, levels_h, levels, assembled, loaded, out_dir, plots, vtk,
+                        say=say)

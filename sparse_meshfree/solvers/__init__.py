@@ -8,7 +8,9 @@
 * :mod:`~sparse_meshfree.solvers.properties`: what a solver needs to know about a
   matrix (symmetry, signs, dominance);
 * backends: :mod:`~sparse_meshfree.solvers.amg` (pyamg, the default),
-  :mod:`~sparse_meshfree.solvers.direct` (SuperLU);
+  :mod:`~sparse_meshfree.solvers.direct` (SuperLU),
+  :mod:`~sparse_meshfree.solvers.petsc` (PETSc KSP with GAMG or hypre; petsc4py is
+  imported only when it is used);
 * :func:`solve`: one call from ``A, b`` to ``x, report``;
 * time-dependent and nonlinear heat: :mod:`~sparse_meshfree.solvers.coefficients`
   (``lambda(u, x, t)``, ``q(u, x, t)``), :mod:`~sparse_meshfree.solvers.heat` (the
@@ -39,6 +41,7 @@ from .direct import DirectSolver, direct_solve
 from .folding import FoldPlan
 from .heat import HeatState, HeatSystem
 from .nonlinear import NonlinearReport, solve_stage
+from .petsc import PETScSolver
 from .properties import SYMMETRY_TOL, ZERO_ROW_SUM, MatrixProperties, matrix_properties
 from .reuse import ReuseCounts, ReusingSolver
 from .schemes import SCHEMES
@@ -64,6 +67,7 @@ __all__ = [
     "MatrixProperties",
     "NonlinearConvergenceError",
     "NonlinearReport",
+    "PETScSolver",
     "ReuseCounts",
     "ReusingSolver",
     "SolveReport",
