@@ -1,6 +1,6 @@
 """correction=1: no convergence block at the paper's 2D set-up, and convergence at the axis.
 
-Observed orders are Eq. 35 between consecutive spacings (halving h); the
+Observed orders are Eq. 38 between consecutive spacings (halving h); the
 failure messages print them.
 """
 
