@@ -15,7 +15,15 @@ from .coordinates import NEAR_AXIS
 from .correction import get_correction
 from .diagnostics import Diagnostics, diagnose
 from .kernels import get_kernel
-from .memory import MemoryBudgetError, MemoryEstimate, estimate_memory, format_bytes, parse_bytes
+from .memory import (
+    MemoryBudgetError,
+    MemoryEstimate,
+    available_memory,
+    check_available,
+    estimate_memory,
+    format_bytes,
+    parse_bytes,
+)
 from .neighbours import (
     SEARCH_METHODS,
     NeighbourPattern,
@@ -103,7 +111,10 @@ class Operators:
         new dissipation first estimates what it needs (see
         :meth:`estimate_memory`) and raises
         :class:`~sparse_meshfree.memory.MemoryBudgetError` before allocating
-        anything if that would exceed the budget. Default: no limit.
+        anything if that would exceed the budget. Default: no limit. With or
+        without a budget, a step whose estimate exceeds the memory the machine
+        has available (:func:`~sparse_meshfree.memory.available_memory`) raises
+        the same error, stating both figures, before it starts.
     pattern : NeighbourPattern, optional
         The pattern of another :class:`Operators` with the same points, targets
         and support radius (e.g. another correction or a kernel of the same
@@ -298,7 +309,7 @@ class Operators:
     def pattern(self) -> NeighbourPattern:
         """The target-neighbour pattern, found on first use and shared by every operator."""
         if self._pattern is None:
-            if self.memory_budget is not None:
+            if not self._fits_anyway(()):
                 self._check_budget(self.estimate_memory(), "the neighbour search")
             self._pattern = find_neighbours(self.particles.points, self.targets,
                                             self.support_radius, method=self.search,
@@ -376,6 +387,24 @@ class Operators:
                                max_block_pairs=self.max_block_pairs, search_bytes=search_bytes,
                                max_count=max_count, first_order=self.correction.order == 1)
 
+    def _fits_anyway(self, names) -> bool:
+        """True when even every pair (M x N) would fit in half the available memory.
+
+        Then no pair count (a k-d tree sample on irregular clouds) is needed before the
+        search; with a ``memory_budget``, or once the pattern exists (its count is exact
+        and free), the estimate is always made and checked.
+        """
+        if self.memory_budget is not None or self._pattern is not None:
+            return False
+        avail = available_memory()
+        if avail is None:
+            return True
+        bound = estimate_memory(n_pairs=self.n_targets * self.n_particles,
+                                n_targets=self.n_targets, n_columns=self.n_particles,
+                                dim=self.dim, names=names, dtype=self.dtype,
+                                max_block_pairs=self.max_block_pairs)
+        return 2 * bound.total <= avail[0]
+
     def _held_bytes(self) -> int:
         """Bytes of the pattern and of the cached matrices (shared arrays counted once)."""
         seen, total = set(), 0
@@ -392,11 +421,16 @@ class Operators:
         return total
 
     def _check_budget(self, estimate: MemoryEstimate, what: str, *, new_bytes=None) -> None:
-        """Raise MemoryBudgetError if ``what`` would take this object over its budget."""
-        held = self._held_bytes()
+        """Raise MemoryBudgetError if ``what`` would take this object over its budget, or
+        need more than the machine has available (checked with or without a budget)."""
         if new_bytes is None:
             new_bytes = estimate.total if self._pattern is None else \
                 estimate.operator_bytes + estimate.workspace_bytes
+        check_available(new_bytes, what, "coarsen h, lower delta, assemble fewer operators at "
+                                         "once or use dtype=float32")
+        if self.memory_budget is None:
+            return
+        held = self._held_bytes()
         need = held + new_bytes
         if need <= self.memory_budget:
             return
@@ -437,7 +471,7 @@ class Operators:
             spec.check_dim(self.dim)
             keys.append(spec.piece or name)
         wanted = [k for k in dict.fromkeys(keys) if k not in self._cache]
-        if wanted and self.memory_budget is not None:
+        if wanted and not self._fits_anyway(wanted):
             self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
             # the first assembly fills the pattern row by row (one pass for the search's
@@ -708,9 +742,8 @@ class Operators:
 
     def _entries_for(self, out, lap, pat, method: str) -> np.ndarray:
         """The entries to write: fresh ones, or those of ``out`` (checked) refilled in place."""
-        if out is None:
-            if self.memory_budget is not None:
-                self._check_budget(None, f"a new {method} matrix", new_bytes=lap.data.nbytes)
+        if out is None:  # checked against the budget, if any, and the machine's memory
+            self._check_budget(None, f"a new {method} matrix", new_bytes=lap.data.nbytes)
             return np.empty_like(lap.data)
         if not (isinstance(out, sparse.csr_array) and out.shape == lap.shape
                 and _same_buffer(out.indices, pat.indices)

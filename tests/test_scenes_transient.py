@@ -103,7 +103,7 @@ def test_transient_scene_converges_in_space():
     """The example scene: nonlinear r-z, second order in h at a fixed small dt."""
     result = run_scene(load_scene(SCENES / "transient_heat.toml"), h=[1 / 16, 1 / 32, 1 / 64],
                        out_dir=False)
-    assert result.orders["solution"] >= 1.9, result.orders
+    assert result.orders["solution"]["slope"].value >= 1.9, result.orders
 
 
 def test_picard_and_adaptive_scenes():

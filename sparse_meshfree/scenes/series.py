@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import atomic_write
 from ..plotting import figure, save
 
 __all__ = ["plot_history", "series_arrays", "write_series_index"]
@@ -21,12 +22,20 @@ def series_arrays(k: int, problem: dict) -> dict:
     return out
 
 
-def write_series_index(path, files, times) -> Path:
-    """ParaView's file-series index (``.vtk.series``, JSON) of one VTK file per time."""
+def write_series_index(path, files, times, *, file=None) -> Path:
+    """ParaView's file-series index (``.vtk.series``, JSON) of one VTK file per time.
+
+    Written atomically, or into ``file`` (a text file object) when given.
+    """
     path = Path(path)
     entries = [{"name": Path(f).name, "time": float(t)} for f, t in zip(files, times,
                                                                          strict=True)]
-    path.write_text(json.dumps({"file-series-version": "1.0", "files": entries}, indent=1))
+    text = json.dumps({"file-series-version": "1.0", "files": entries}, indent=1)
+    if file is not None:
+        file.write(text)
+        return path
+    with atomic_write(path, "w") as fh:
+        fh.write(text)
     return path
 
 
@@ -46,7 +55,7 @@ def _profile(points: np.ndarray, names) -> tuple[np.ndarray, str]:
 
 
 def plot_history(path, points: np.ndarray, problem: dict, title: str,
-                 names=("xi1", "xi2", "xi3")) -> Path:
+                 names=("xi1", "xi2", "xi3"), *, file=None) -> Path:
     """Profiles along the first axis at the recorded times, and the error (or range) in time.
 
     Parameters
@@ -60,6 +69,8 @@ def plot_history(path, points: np.ndarray, problem: dict, title: str,
     title : str
     names : sequence of str, optional
         The coordinates' names (axis labels).
+    file : binary file object, optional
+        Write the PNG there (``path`` is then only returned).
 
     Returns
     -------
@@ -87,7 +98,7 @@ def plot_history(path, points: np.ndarray, problem: dict, title: str,
         ax2.legend(fontsize=8)
     ax2.grid(True, which="both", alpha=0.3)
     fig.suptitle(title)
-    return save(fig, path)
+    return save(fig, path, file=file)
 
 
 def figure_colours(n: int) -> list:
