@@ -40,9 +40,9 @@ DEFAULT_3D_LEVEL_COUNT = 1
 #: The 3D levels of the default run.
 DEFAULT_3D_LEVELS = TABLES[3].h[:DEFAULT_3D_LEVEL_COUNT]
 
-#: Table 6 deltas of the default run: delta = 2.5 doubles the 3D work (60 % of the main job
-#: with one core busy); ``levels_3d`` or ``full=True`` run both.
-DEFAULT_3D_DELTAS = (2.0,)
+#: Table 6 deltas of the default run: both of the paper's (with the compiled assembly the
+#: default run takes 46 s on this 2-core machine with one core busy; measured in the README).
+DEFAULT_3D_DELTAS = tuple(TABLES[3].deltas)
 
 #: Table 6 levels that the "3D, delta = 2.0, every row" check compares (where the paper's
 #: rows and ours agree to 1 %; the finer ones part, see the report).
