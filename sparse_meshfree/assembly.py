@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
+from . import coordinates, pairs
 from ._compiled._threads import run_rows, threads
 from ._compiled.kernels import kernel_id, kernel_scales
 from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
@@ -36,9 +37,7 @@ from ._compiled.rows import (
     paper_rows,
 )
 from ._compiled.search import SearchPlan, no_fill, read_only
-from .coordinates import AXIS_TOLERANCE
 from .neighbours import index_dtype
-from .pairs import COINCIDENCE_TOLERANCE
 from .registry import OPERATOR_NAMES, OPERATORS
 
 __all__ = ["DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "SLAB_PAIRS", "SYSTEMS", "RowSystems",
@@ -256,11 +255,12 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     corr_id = correction.compiled_id
     first_order = corr_id == 1
     s0, s1 = kernel_scales(kernel, dim, smoothing_length)
-    cut = COINCIDENCE_TOLERANCE * smoothing_length
+    # module constants read at call time (tools/hard_cases_report.py switches the guards off)
+    cut = pairs.COINCIDENCE_TOLERANCE * smoothing_length
     fparams = dict(smoothing_length=smoothing_length, value_scale=s0, gradient_scale=s1,
                    coincidence_squared=cut * cut,
                    max_condition=getattr(correction, "max_condition", np.inf),
-                   axis_cut=AXIS_TOLERANCE * smoothing_length)
+                   axis_cut=coordinates.AXIS_TOLERANCE * smoothing_length)
     counts = pattern.counts
     want_systems = set(systems) if first_order else set()
     iparams = dict(dim=dim, kernel=kernel_id(kernel), correction=corr_id,

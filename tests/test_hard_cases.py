@@ -551,3 +551,20 @@ def test_cell_search_with_extent_far_beyond_the_support(spread):
     assert np.array_equal(cells.pattern.indptr, tree.pattern.indptr)
     assert np.array_equal(cells.pattern.indices, tree.pattern.indices)
     _all_matrices(cells)
+
+
+def test_guard_constants_are_read_at_assembly_time(monkeypatch):
+    """tools/hard_cases_report.py switches the guards off through the module constants."""
+    from sparse_meshfree import pairs
+
+    p = sm.lattice([0, 0], [1, 1], 1 / 8, ghost_layers=3)
+    pts = np.array(p.points)
+    pts[0] = pts[1] + [1e-12 * 1.5 / 8, 0.0]  # a near-duplicate of particle 1
+
+    def largest():
+        ops = sm.Operators(pts, p.volumes, h=1 / 8, delta=1.5, targets=np.arange(len(pts)))
+        return float(np.abs(ops.laplacian().data).max())
+
+    guarded = largest()
+    monkeypatch.setattr(pairs, "COINCIDENCE_TOLERANCE", 1e-140)
+    assert largest() > 1e6 * guarded
