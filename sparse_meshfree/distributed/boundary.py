@@ -56,15 +56,18 @@ class DistributedColumnMap:
         local = ops.local
         if local is None:
             self.columns = np.zeros(0, dtype=np.int64)
-            self.local = collective(ops.comm, "the boundary rules", lambda: None)
+            collective(ops.comm, "the boundary rules", lambda: None)
+            self.local = None
+            _check_walls(ops.comm, None)
             self._unknown_numbers = np.zeros(0, dtype=np.int64)
             return
         self.columns = np.unique(np.asarray(local.pattern.indices))
         rec = ops._local_records[self.columns]
         particles = Particles(rec["x"], rec["b"], coords=ops.coords_name,
                               interior=rec["row"] >= 0, h=ops.h)
-        self.local = collective(ops.comm, "the boundary rules",
-                                lambda: _resolve(rules, particles))
+        self.local, walls = collective(ops.comm, "the boundary rules",
+                                       lambda: _resolve(rules, particles))
+        _check_walls(ops.comm, walls)
         self._unknown_numbers = rec["t"][self.local.unknowns]
 
     def reduce(self, name: str, rhs, *, lam=None, scale: float = 1.0):
@@ -107,9 +110,22 @@ class DistributedColumnMap:
         return pattern.create(a_data), ops.vector(b, kind="targets")
 
 
-def _resolve(rules, particles) -> object:
-    bc = rules(BoundaryConditions(particles))
+def _resolve(rules, particles) -> tuple:
+    """This rank's column map, and its walls (checked over every rank by :func:`_check_walls`)."""
+    bc = rules(BoundaryConditions(particles, check_walls=False))
     if not isinstance(bc, BoundaryConditions):
         raise TypeError(f"rules must return the BoundaryConditions they were given, got "
                         f"{type(bc).__name__}")
-    return bc.column_map()
+    return bc.column_map(), bc.walls
+
+
+def _check_walls(comm, walls) -> None:
+    """A wall with no ghost beyond it on any rank is an error on every rank (collective).
+
+    A rank sees its own and halo particles only, so one rank finding no ghost beyond a
+    wall says nothing; no rank finding one is the serial error.
+    """
+    every = [w for w in comm.allgather(walls) if w is not None]
+    for k in range(len(every[0]) if every else 0):
+        if not any(w[k][1] for w in every):
+            raise ValueError(every[0][k][2])

@@ -69,7 +69,8 @@ def _solve(scene, ops, fields, ns_owned):
     name, lam, (rhs_text, rhs_where) = problem_terms(scene, fields, ns_owned)
     rhs = Namespace(scene, ops.target_points).evaluate(rhs_text, rhs_where)
     def rules(bc):  # the serial rules, on the particles of each rank's columns
-        return boundary_rules(scene, bc.particles, lambda points: Namespace(scene, points))
+        return boundary_rules(scene, bc.particles, lambda points: Namespace(scene, points),
+                              bc=bc)
 
     a, b = ops.column_map(rules).reduce(name, rhs, lam=lam, scale=-1.0)
     sol = scene.problem["solver"]

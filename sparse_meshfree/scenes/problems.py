@@ -32,7 +32,7 @@ def _point_function(ns_factory, text, where):
     return values
 
 
-def boundary_rules(scene, particles, ns_at) -> BoundaryConditions:
+def boundary_rules(scene, particles, ns_at, *, bc=None) -> BoundaryConditions:
     """The scene's ``[problem.boundary]`` as rules: axis, Neumann walls, then Dirichlet.
 
     Parameters
@@ -41,6 +41,9 @@ def boundary_rules(scene, particles, ns_at) -> BoundaryConditions:
     particles : Particles
     ns_at : callable
         ``ns_at(points)``: the :class:`Namespace` the boundary expressions see there.
+    bc : BoundaryConditions, optional
+        Rules to add to (of ``particles``; e.g. the distributed column map's, which
+        checks the walls over every rank); default new ones.
 
     Returns
     -------
@@ -48,7 +51,7 @@ def boundary_rules(scene, particles, ns_at) -> BoundaryConditions:
     """
     pr = scene.problem
     bnd = pr["boundary"]
-    bc = BoundaryConditions(particles)
+    bc = BoundaryConditions(particles) if bc is None else bc
     if bnd["axis"] == "symmetry":
         try:
             bc.symmetry_axis()

@@ -270,6 +270,17 @@ class BoundaryConditions:
     ----------
     particles : Particles
         E.g. from :func:`~sparse_meshfree.particles.lattice` with ghost layers.
+    check_walls : bool, optional
+        A mirror, Neumann or symmetry rule whose plane has no ghost beyond it is a
+        ``ValueError`` (default). ``False`` records it in :attr:`walls` instead, for
+        callers that see a part of the particles only and decide over all parts
+        (the distributed column map).
+
+    Attributes
+    ----------
+    walls : list of (str, bool, str)
+        For each mirror-type rule: its description, whether ghosts lie beyond its
+        plane, and the message of the error when none do.
 
     Examples
     --------
@@ -284,10 +295,12 @@ class BoundaryConditions:
     [[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]]
     """
 
-    def __init__(self, particles: Particles):
+    def __init__(self, particles: Particles, *, check_walls: bool = True):
         if not isinstance(particles, Particles):
             raise TypeError(f"particles must be a Particles set, got {type(particles).__name__}")
         self.particles = particles
+        self.check_walls = bool(check_walls)
+        self.walls: list[tuple[str, bool, str]] = []
         n = particles.n
         self._claimed = ~particles.ghost  # unknowns are never claimed by a rule
         self._image = np.full(n, -1, dtype=np.int64)
@@ -362,13 +375,16 @@ class BoundaryConditions:
         pts = self.particles.points
         side = self._domain_side(axis, position)
         beyond = self.unclaimed & ((pts[:, axis] - position) * side < 0.0)
-        if not (self.particles.ghost & ((pts[:, axis] - position) * side < 0.0)).any():
-            ghosts = pts[self.particles.ghost, axis]
-            span = (f"ghosts span xi_{axis} from {float(ghosts.min())!r} to "
-                    f"{float(ghosts.max())!r}" if ghosts.size else "there are no ghosts")
-            raise ValueError(f"the wall xi_{axis} = {position!r} has no ghost particle beyond "
-                             f"it ({span}): a wall must lie on a face of the domain, where the "
-                             f"ghosts carry its condition")
+        found = bool((self.particles.ghost & ((pts[:, axis] - position) * side < 0.0)).any())
+        ghosts = pts[self.particles.ghost, axis]
+        span = (f"ghosts span xi_{axis} from {float(ghosts.min())!r} to "
+                f"{float(ghosts.max())!r}" if ghosts.size else "there are no ghosts")
+        message = (f"the wall xi_{axis} = {position!r} has no ghost particle beyond it "
+                   f"({span}): a wall must lie on a face of the domain, where the ghosts "
+                   f"carry its condition")
+        self.walls.append((f"xi_{axis} = {position!r}", found, message))
+        if not found and self.check_walls:
+            raise ValueError(message)
         images = mirror_images(pts, axis, position, beyond)
         missing = beyond & (images < 0)
         if missing.any():

@@ -83,3 +83,17 @@ def test_distributed_solve_is_the_serial_solution(comm, name, preconditioner):
         return None
 
     verdict(comm, check)
+
+
+def test_a_wall_is_checked_over_every_rank(comm):
+    """A Neumann wall is fine when only some ranks see ghosts beyond it, and an error on
+    every rank when none does (the serial rule, decided over all ranks)."""
+    h = 1 / 16
+    p = sm.lattice([0.0, 0.0], [1.0, 0.5], h, ghost_layers=3)
+    parts = pieces(p.n, comm.size, seed=3)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=h, delta=1.5,
+                               targets=p.interior[mine], comm=comm)
+    ops.column_map(lambda bc: bc.neumann(axis=0, position=0.0).dirichlet(0.0))
+    with pytest.raises(ValueError, match=r"the wall xi_0 = -0.5 has no ghost particle"):
+        ops.column_map(lambda bc: bc.neumann(axis=0, position=-0.5).dirichlet(0.0))
