@@ -36,7 +36,14 @@ from .convergence import (
     relative_error,
 )
 from .coordinates import CoordinateSystem, get_coordinate_system
-from .correction import Correction, FirstOrder, NoCorrection, Shepard, get_correction
+from .correction import (
+    Correction,
+    FirstOrder,
+    HighOrder,
+    NoCorrection,
+    Shepard,
+    get_correction,
+)
 from .diagnostics import Diagnostics
 from .fields import split_components, stack_components
 from .kernels import CubicSpline, Kernel, QuinticSpline, WendlandC2, get_kernel
@@ -92,6 +99,7 @@ __all__ = [
     "DirectSolver",
     "FirstOrder",
     "HeatSystem",
+    "HighOrder",
     "Kernel",
     "MatrixProperties",
     "MemoryBudgetError",

@@ -8,9 +8,10 @@ core: per row, the kernel values, the correction (and its small dense
 systems), then each requested operator's entries written in order straight
 into the final CSR arrays. Operators requested together share the pass (one
 kernel evaluation per pair); a row is computed by one thread, sequentially, so
-the matrices do not depend on the number of threads. For ``correction=1`` it
+the matrices do not depend on the number of threads. For ``correction >= 1`` it
 reports the rows whose correction matrices were ill-conditioned (the fallback
-policy of :class:`~sparse_meshfree.correction.FirstOrder`).
+policies of :class:`~sparse_meshfree.correction.FirstOrder` and
+:class:`~sparse_meshfree.correction.HighOrder`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from scipy import sparse
 
 from . import coordinates, pairs
 from ._compiled._threads import run_rows, threads
+from ._compiled.high_order import high_order_rows
 from ._compiled.kernels import kernel_id, kernel_scales
 from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
 from ._compiled.layout import block_index_arrays, row_chunks
@@ -38,6 +40,7 @@ from ._compiled.rows import (
 )
 from ._compiled.search import SearchPlan, no_fill, read_only
 from .neighbours import index_dtype
+from .polynomials import basis_table
 from .registry import OPERATOR_NAMES, OPERATORS
 
 __all__ = ["DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "SLAB_PAIRS", "SYSTEMS", "RowSystems",
@@ -52,13 +55,13 @@ DEFAULT_BLOCK_PAIRS = 1 << 16
 #: Pairs per parallel call (``progress`` is called after each).
 SLAB_PAIRS = 1 << 22
 
-#: The correction matrices of ``correction=1``, in the rows of ``RowSystems.condition``.
+#: The correction matrices of ``correction >= 1``, in the rows of ``RowSystems.condition``.
 SYSTEMS = ("interpolation", "gradient", "laplacian")
 
 
 @dataclass(frozen=True)
 class RowSystems:
-    """Condition numbers and usable rows of the correction matrices of ``correction=1``.
+    """Condition numbers and usable rows of the correction matrices of ``correction >= 1``.
 
     Attributes
     ----------
@@ -68,24 +71,39 @@ class RowSystems:
         system); NaN where a row was certified usable by a bound without the
         exact number (exact everywhere with ``exact=True``).
     ok : dict of str to (M,) bool array
-        Rows that used the consistent scheme (the others fell back).
+        Rows that used the consistent scheme of the requested degree (the others
+        fell back).
+    degree : dict of str to (M,) int8 array or None
+        ``correction >= 2``: the polynomial degree each row reached (0: the paper's
+        Shepard scheme); ``None`` otherwise.
     """
 
     condition: dict
     ok: dict
+    degree: dict | None = None
 
 
 def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None:
     """Apply the singular-row policy of ``corr`` (raise or log) to the computed systems."""
     if not check:
         return
-    what = {"interpolation": ("linear RKPM moment matrix", "the Shepard (correction=0) kernel"),
-            "gradient": ("kernel-gradient matrix", "the Shepard (correction=0) kernel gradient"),
-            "laplacian": (f"{corr.laplacian} Laplacian system", "Eq. 8 (Shepard kernel)")}
+    high = systems.degree is not None
+    if high:
+        what = {name: (f"degree-{_wanted(corr, name)} {kind}", "lower degrees")
+                for name, kind in (("interpolation", "RKPM moment matrix"),
+                                   ("gradient", "GMLS gradient system"),
+                                   ("laplacian", "GMLS Laplacian system"))}
+    else:
+        what = {"interpolation": ("linear RKPM moment matrix",
+                                  "the Shepard (correction=0) kernel"),
+                "gradient": ("kernel-gradient matrix",
+                             "the Shepard (correction=0) kernel gradient"),
+                "laplacian": (f"{corr.laplacian} Laplacian system", "Eq. 8 (Shepard kernel)")}
     bad = {}
     for name in computed:
         rows = ~systems.ok[name]
-        if name == "laplacian" and corr.laplacian == "renormalised" and "gradient" in computed:
+        if not high and name == "laplacian" and corr.laplacian == "renormalised" \
+                and "gradient" in computed:
             rows &= systems.ok["gradient"]  # rows with a bad gradient matrix: reported there
         if rows.any():
             bad[name] = rows
@@ -96,20 +114,31 @@ def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None
 
     def detail(name, r):
         cond = systems.condition[name][r]
+        reached = (f"; it reached degree {int(systems.degree[name][r])}" if high else "")
         return (f"the {what[name][0]} of target {r} (particle {int(pattern.targets[r])}, "
                 f"{int(counts[r])} neighbours incl. itself) has condition number {cond:.3g} > "
-                f"max_condition={corr.max_condition:g}")
+                f"max_condition={corr.max_condition:g}{reached}")
 
     firsts = {name: int(np.flatnonzero(rows)[0]) for name, rows in bad.items()}
+    label = f"correction={corr.order}"
     if corr.on_singular == "raise":
         name = min(firsts, key=lambda s: (firsts[s], SYSTEMS.index(s)))
-        raise ValueError(f"correction=1: {detail(name, firsts[name])} (too few or degenerate "
-                         f"neighbours; increase delta, or use FirstOrder(on_singular='fallback'))")
+        raise ValueError(f"{label}: {detail(name, firsts[name])} (too few or degenerate "
+                         f"neighbours; increase delta, or use {type(corr).__name__}("
+                         f"on_singular='fallback'))")
     for name, rows in bad.items():
-        log.warning("correction=1: %d of %d %srows fall back to %s; first: %s. See "
-                    "Operators.diagnostics()", int(rows.sum()), m,
-                    "Laplacian " if name == "laplacian" else "", what[name][1],
+        target = what[name][1]
+        if high:
+            target += f" (lowest {int(systems.degree[name][rows].min())}; 0: Shepard)"
+        log.warning("%s: %d of %d %srows fall back to %s; first: %s. See "
+                    "Operators.diagnostics()", label, int(rows.sum()), m,
+                    "Laplacian " if name == "laplacian" else "", target,
                     detail(name, firsts[name]))
+
+
+def _wanted(corr, name) -> int:
+    """The degree ``corr`` (a higher order) requests of system ``name``."""
+    return corr.laplacian_degree if name == "laplacian" else corr.order
 
 
 def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
@@ -145,11 +174,12 @@ def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
 
 
 def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, *,
-                    first_order: bool = False, n_threads: int | None = None) -> int:
+                    first_order: bool = False, basis: int = 0,
+                    n_threads: int | None = None) -> int:
     """Bytes a pass allocates beside the matrices it returns (an upper bound).
 
     The packed particles ``(N, 4)``, the neighbour counts, the per-row condition
-    numbers and flags of ``correction=1``, and each thread's scratch of one row.
+    numbers and flags of ``correction >= 1``, and each thread's scratch of one row.
 
     Parameters
     ----------
@@ -160,7 +190,10 @@ def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, 
     dim : int
         Number of coordinates d.
     first_order : bool, optional
-        ``correction=1`` (per-row conditions and flags of three systems).
+        ``correction >= 1`` (per-row conditions and flags of three systems).
+    basis : int, optional
+        ``correction >= 2``: monomials of its largest degree (each thread's basis,
+        weighted basis and moment matrices).
     n_threads : int, optional
         Threads (default :func:`~sparse_meshfree._compiled._threads.threads`).
 
@@ -169,8 +202,10 @@ def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, 
     int
     """
     nt = threads() if n_threads is None else int(n_threads)
-    per_row = 8 * 3 + (3 * 8 + 3 * 1 if first_order else 0)  # counts, chunks; conditions
-    scratch = 8 * max(int(max_count), 1) * (SCRATCH_ROWS + 2 * dim) + 8 * 9 * 9 * 8
+    per_row = 8 * 3 + (3 * 8 + 2 * 3 if first_order else 0)  # counts, chunks; conditions
+    nb = int(basis)
+    scratch = 8 * max(int(max_count), 1) * (SCRATCH_ROWS + 2 * dim + 2 * nb) + 8 * 9 * 9 * 8 \
+        + 8 * (4 * nb + 2) * nb
     return 32 * int(n_particles) + per_row * int(n_targets) + nt * scratch + 4096
 
 
@@ -253,7 +288,8 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
         xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
         fill = no_fill(xb, pattern.indices.dtype)
     corr_id = correction.compiled_id
-    first_order = corr_id == 1
+    first_order = corr_id >= 1  # the correction has systems (and their conditions)
+    high = corr_id == 2
     s0, s1 = kernel_scales(kernel, dim, smoothing_length)
     # module constants read at call time (tools/hard_cases_report.py switches the guards off)
     cut = pairs.COINCIDENCE_TOLERANCE * smoothing_length
@@ -286,8 +322,17 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     common = (read_only(pattern.indptr), read_only(pattern.indices),
               read_only(pattern.self_positions), read_only(pattern.targets), xb, fp, ip,
               tuple(outs), fill)
-    rows, extra = (first_order_rows, (mono, moment_of, first, cond, ok)) if first_order else \
-        (paper_rows, ())
+    degree = np.zeros((3, rows_m), dtype=np.int8)
+    if high:
+        qmax = correction.laplacian_degree
+        table = basis_table(dim, qmax)
+        sizes = np.searchsorted(table[:, 4], np.arange(qmax + 1), side="right")
+        degrees = np.array([correction.order, correction.laplacian_degree], dtype=np.int64)
+        rows, extra = high_order_rows, (table, sizes, degrees, cond, ok, degree)
+    elif first_order:
+        rows, extra = first_order_rows, (mono, moment_of, first, cond, ok)
+    else:
+        rows, extra = paper_rows, ()
     for c0 in range(0, len(bounds) - 1, per_slab):
         c1 = min(c0 + per_slab, len(bounds) - 1)
         for flags in run_rows(rows, bounds[c0:c1 + 1], *common, *extra):
@@ -299,11 +344,13 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     row_systems = None
     if first_order:
         row_systems = RowSystems({s: cond[i] for i, s in enumerate(SYSTEMS)},
-                                 {s: ok[i] for i, s in enumerate(SYSTEMS)})
+                                 {s: ok[i] for i, s in enumerate(SYSTEMS)},
+                                 {s: degree[i] for i, s in enumerate(SYSTEMS)} if high else None)
         computed = [s for s in SYSTEMS
                     if s in want_systems or (s in names) or
                     (s == "gradient" and ({"curl", "divergence"} & set(names) or (
-                        "laplacian" in names and correction.laplacian == "renormalised")))]
+                        "laplacian" in names and not high
+                        and correction.laplacian == "renormalised")))]
         _messages(correction, pattern, row_systems, computed, check)
     out = {}
     for name in names:

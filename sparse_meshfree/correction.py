@@ -5,7 +5,9 @@ A correction turns ``W_ij`` and ``grad_i W_ij`` into ``W^R_ij`` and
 (the degree of the polynomials it reproduces) registered in
 :data:`CORRECTIONS`: ``None`` the raw kernel, ``0`` Shepard (the paper's),
 ``1`` :class:`FirstOrder` (linear RKPM values and the Bonet-Lok kernel-gradient
-correction; see ``docs/corrections.md``). A class declares the formulas and
+correction; see ``docs/corrections.md``), ``2, 3, 4`` :class:`HighOrder`
+(polynomial reproduction of degree ``p``: RKPM values, GMLS derivatives; see
+``docs/higher-order.md``). A class declares the formulas and
 the parameters; the compiled row pass evaluates them
 (:mod:`sparse_meshfree._compiled.corrections`, by :attr:`Correction.compiled_id`).
 """
@@ -13,13 +15,14 @@ the parameters; the compiled row pass evaluates them
 from __future__ import annotations
 
 import numbers
+from typing import ClassVar
 
 import numpy as np
 
 from .second_derivatives import LAPLACIAN_SCHEMES
 
-__all__ = ["CORRECTIONS", "Correction", "FirstOrder", "NoCorrection", "Shepard",
-           "get_correction"]
+__all__ = ["CORRECTIONS", "Correction", "FirstOrder", "FourthOrder", "HighOrder", "NoCorrection",
+           "SecondOrder", "Shepard", "ThirdOrder", "get_correction"]
 
 
 class Correction:
@@ -35,7 +38,8 @@ class Correction:
         (Eqs. 4-9 with the metric factors of Eq. 11) or ``"consistent"`` (the
         exact metric and a Laplacian exact for quadratics).
     compiled_id : int
-        Its id in the compiled row pass (``-1`` raw, ``0`` Shepard, ``1`` first order).
+        Its id in the compiled row pass (``-1`` raw, ``0`` Shepard, ``1`` first order,
+        ``2`` the higher orders).
 
     Notes
     -----
@@ -143,21 +147,153 @@ class FirstOrder(Correction):
         if not isinstance(laplacian, str) or laplacian not in LAPLACIAN_SCHEMES:
             raise ValueError(f"laplacian must be one of {list(LAPLACIAN_SCHEMES)}, "
                              f"got {laplacian!r}")
-        if isinstance(max_condition, bool) or not isinstance(max_condition, (int, float)) \
-                or not max_condition >= 1.0:
-            raise ValueError(f"max_condition must be a number >= 1, got {max_condition!r}")
-        if not isinstance(on_singular, str) or on_singular not in ("fallback", "raise"):
-            raise ValueError(f"on_singular must be 'fallback' or 'raise', got {on_singular!r}")
         self.laplacian = laplacian
-        self.max_condition = float(max_condition)
-        self.on_singular = on_singular
+        self.max_condition, self.on_singular = _check_policy(max_condition, on_singular)
 
     def __repr__(self) -> str:
         return (f"FirstOrder(laplacian={self.laplacian!r}, max_condition={self.max_condition:g}, "
                 f"on_singular={self.on_singular!r})")
 
 
-CORRECTIONS: dict[int | None, type[Correction]] = {None: NoCorrection, 0: Shepard, 1: FirstOrder}
+def _check_policy(max_condition, on_singular) -> tuple[float, str]:
+    if isinstance(max_condition, bool) or not isinstance(max_condition, (int, float)) \
+            or not max_condition >= 1.0:
+        raise ValueError(f"max_condition must be a number >= 1, got {max_condition!r}")
+    if not isinstance(on_singular, str) or on_singular not in ("fallback", "raise"):
+        raise ValueError(f"on_singular must be 'fallback' or 'raise', got {on_singular!r}")
+    return float(max_condition), on_singular
+
+
+class HighOrder(Correction):
+    """Polynomial reproduction of degree ``p = 2, 3, 4``: ``correction=p``.
+
+    With ``d_ij = x_j - x_i``, the monomials ``P(d) = [(d / l)^alpha]``,
+    ``|alpha| <= q`` (:mod:`~sparse_meshfree.polynomials`) and the kernel
+    weights ``omega_ij = b_j W_ij``:
+
+    * values (Eq. 4): RKPM of degree ``p`` (Liu, Jun & Zhang 1995),
+      ``W^R_ij = W_ij P(d_ij) . M_i^-1 e_0``, ``M_i = sum_j omega_ij P P^T``:
+      interpolation reproduces every polynomial of degree ``p``;
+    * gradients (Eqs. 5-7): generalised moving least squares (GMLS; Mirzaei,
+      Schaback & Dehghan 2012) in difference form, the gradient of the
+      ``omega``-weighted least-squares fit of ``f_j - f_i`` by the monomials of
+      degree ``1..p``: ``G_a,ij = omega_ij P~(d_ij) . A_i^-1 e_a / l``,
+      ``A_i = sum_j omega_ij P~ P~^T`` (``P~``: ``P`` without the constant), and
+      ``-sum_{j != i} G_a,ij`` on the diagonal; the gradient, curl and divergence
+      are exact for degree ``p`` (divergence with the exact metric of
+      ``correction=1``, ``+ k u_1i / xi_1i`` and ``(1 + k) d u_1 / d xi_1`` on the
+      axis);
+    * Laplacian (Eq. 8) and dissipation (Eq. 9): the same GMLS fit of degree
+      ``laplacian_degree`` with the targets of ``correction=1``'s least-squares
+      Laplacian (``Lap_cart + (k / xi_1) d/d xi_1``, the limit form on the axis),
+      exact for polynomials of that degree; the dissipation
+      ``D(lam) = (diag(lam) L_off + L_off diag(lam)) / 2 - diag(row sums)`` is
+      exact where ``phi``, ``lam`` and ``lam phi`` are.
+
+    All three are leading blocks of one moment matrix, so a row costs one
+    moment matrix of the largest degree and one Cholesky factorisation per
+    system.
+
+    Parameters
+    ----------
+    laplacian_degree : int, optional
+        Degree of the Laplacian's fit, ``>= max(2, p)``; default ``p`` rounded up
+        to even (2, 4, 4 for ``p = 2, 3, 4``): an odd degree adds little on
+        near-symmetric supports, and the degree-4 fit gives the ``p = 3``
+        Laplacian third-order truncation error on irregular clouds.
+    max_condition : float, optional
+        A system whose 2-norm condition number exceeds this (default ``1e6``; or is
+        singular) is retried at the next lower degree: the row falls back degree by degree to
+        1 (values, gradients) or 2 (Laplacian), then to the paper's Shepard
+        kernel (Eqs. 4-8). :meth:`~sparse_meshfree.operators.Operators.diagnostics`
+        reports the degree each row reached.
+    on_singular : {"fallback", "raise"}, optional
+        ``"fallback"`` (default): rows below the requested degree are logged in one
+        warning per operator; ``"raise"``: a ``ValueError`` naming the first.
+
+    Notes
+    -----
+    The support each degree needs: see :meth:`recommended_delta`. A row needs at
+    least as many neighbours (with non-zero kernel weight) as monomials,
+    ``C(d + q, q) - 1`` in difference form, and in practice twice that.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sparse_meshfree import Operators
+    >>> x = np.sort(np.random.default_rng(0).uniform(0, 1, 60))[:, None]
+    >>> ops = Operators(x, 1 / 60, h=1 / 60, delta=2.0, correction=3)
+    >>> bool(np.allclose(ops.gradient() @ x[:, 0] ** 3, 3 * x[:, 0] ** 2))
+    True
+    """
+
+    order = 2
+    scheme = "consistent"
+    compiled_id = 2
+
+    #: Per order and dim: the smallest ``delta`` (support ``2 delta h``; steps of 0.25, not
+    #: below ``correction=1``'s 1.5) at which every system of every row of a 45 %-jittered
+    #: cloud with ghosts has a condition number below 1e3, 1000 times under the default
+    #: ``max_condition`` (``tests/test_high_order.py``; ``docs/higher-order.md``).
+    RECOMMENDED_DELTA: ClassVar[dict] = {2: {1: 1.5, 2: 1.5, 3: 1.5},
+                                         3: {1: 1.75, 2: 1.75, 3: 1.75},
+                                         4: {1: 1.75, 2: 1.75, 3: 1.75}}
+
+    def __init__(self, *, laplacian_degree: int | None = None, max_condition: float = 1e6,
+                 on_singular: str = "fallback"):
+        p = self.order
+        default = max(2, p + p % 2)
+        if laplacian_degree is None:
+            laplacian_degree = default
+        if isinstance(laplacian_degree, (bool, np.bool_)) or not isinstance(
+                laplacian_degree, numbers.Integral) or not max(2, p) <= laplacian_degree <= 4:
+            raise ValueError(f"laplacian_degree must be an integer from {max(2, p)} to 4, got "
+                             f"{laplacian_degree!r}")
+        self.laplacian_degree = int(laplacian_degree)
+        self.max_condition, self.on_singular = _check_policy(max_condition, on_singular)
+
+    @classmethod
+    def recommended_delta(cls, dim: int) -> float:
+        """The ``delta`` to use with this order in ``dim`` coordinates (``docs/higher-order.md``).
+
+        Parameters
+        ----------
+        dim : int
+            1, 2 or 3.
+
+        Returns
+        -------
+        float
+        """
+        if dim not in (1, 2, 3):
+            raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
+        return cls.RECOMMENDED_DELTA[cls.order][dim]
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(laplacian_degree={self.laplacian_degree}, "
+                f"max_condition={self.max_condition:g}, on_singular={self.on_singular!r})")
+
+
+class SecondOrder(HighOrder):
+    """``correction=2``: :class:`HighOrder` of degree 2 (Laplacian of degree 2)."""
+
+    order = 2
+
+
+class ThirdOrder(HighOrder):
+    """``correction=3``: :class:`HighOrder` of degree 3 (Laplacian of degree 4)."""
+
+    order = 3
+
+
+class FourthOrder(HighOrder):
+    """``correction=4``: :class:`HighOrder` of degree 4 (Laplacian of degree 4)."""
+
+    order = 4
+
+
+CORRECTIONS: dict[int | None, type[Correction]] = {None: NoCorrection, 0: Shepard, 1: FirstOrder,
+                                                   2: SecondOrder, 3: ThirdOrder, 4: FourthOrder}
 
 
 def get_correction(correction) -> Correction:

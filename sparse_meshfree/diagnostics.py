@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly import SYSTEMS, run_pass
-from .correction import FirstOrder
+from .correction import FirstOrder, HighOrder
 
 __all__ = ["DIAGNOSED_OPERATORS", "Diagnostics", "diagnose"]
 
@@ -63,6 +63,11 @@ class Diagnostics:
         the divergence and curl follow the gradient).
     residual : dict of str to (M,) float array
         Largest dimensionless residual of the reproducing conditions per row.
+    degree : dict of str to (M,) int array
+        The polynomial degree each row reproduces by construction: ``correction >= 2``
+        the degree its system reached (lower where it fell back, 0: the Shepard
+        scheme), ``correction=1`` 1 (Laplacian 2), 0 where it fell back;
+        ``correction=0`` 0 (``None``: -1, nothing on a general cloud).
     """
 
     correction: int | None
@@ -71,6 +76,7 @@ class Diagnostics:
     condition: dict = field(default_factory=dict)
     fallback: dict = field(default_factory=dict)
     residual: dict = field(default_factory=dict)
+    degree: dict = field(default_factory=dict)
 
     def summary(self) -> str:
         """A few lines: per operator, the worst condition number and residual, fallback count."""
@@ -83,7 +89,9 @@ class Diagnostics:
             singular = int((~np.isfinite(cond)).sum())
             lines.append(f"  {name:13s} max condition {worst:>9s} ({singular} singular), "
                          f"fallback rows {int(self.fallback[name].sum())}, "
-                         f"max residual {self.residual[name].max():.2e}")
+                         f"max residual {self.residual[name].max():.2e}"
+                         + (f", degree {int(self.degree[name].min())}-"
+                            f"{int(self.degree[name].max())}" if name in self.degree else ""))
         return "\n".join(lines)
 
 
@@ -165,12 +173,18 @@ def diagnose(ops) -> Diagnostics:
     condition = {name: np.ones(m) for name in DIAGNOSED_OPERATORS}
     fallback = {name: np.zeros(m, dtype=bool) for name in DIAGNOSED_OPERATORS}
     corr = ops.correction
-    if isinstance(corr, FirstOrder):  # one pass solving every system, exact conditions
+    base = -1 if corr.order is None else 0
+    degree = {name: np.full(m, base, dtype=np.int64) for name in DIAGNOSED_OPERATORS}
+    if isinstance(corr, (FirstOrder, HighOrder)):  # one pass solving every system
         _, systems = run_pass(ops.pattern, ops.particles.points, ops.particles.volumes,
                               ops.kernel, l, corr, ops.coords, (), systems=SYSTEMS,
                               exact=True, check=False, max_block_pairs=ops.max_block_pairs)
         for name in DIAGNOSED_OPERATORS:
             condition[name] = systems.condition[name]
             fallback[name] = ~systems.ok[name]
+            if systems.degree is not None:
+                degree[name] = systems.degree[name].astype(np.int64)
+            else:
+                degree[name] = np.where(systems.ok[name], 2 if name == "laplacian" else 1, 0)
     return Diagnostics(ops.correction.order, np.asarray(ops.targets), ops.pattern.counts.copy(),
-                       condition, fallback, residual)
+                       condition, fallback, residual, degree)

@@ -34,6 +34,7 @@ from .neighbours import (
     search_workspace_bytes,
 )
 from .particles import Particles
+from .polynomials import basis_size
 from .registry import OPERATOR_NAMES, get_operator
 from .validation import as_float_array, index_array, positive_scalar
 from .volumes import VOLUME_METHODS, estimate_volumes
@@ -385,7 +386,10 @@ class Operators:
         return estimate_memory(n_pairs=n_pairs, n_targets=m, n_columns=n, dim=self.dim,
                                names=names, dtype=self.dtype, exact=exact,
                                max_block_pairs=self.max_block_pairs, search_bytes=search_bytes,
-                               max_count=max_count, first_order=self.correction.order == 1)
+                               max_count=max_count,
+                               first_order=(self.correction.order or 0) >= 1,
+                               basis=(basis_size(self.dim, self.correction.laplacian_degree)
+                                      if hasattr(self.correction, "laplacian_degree") else 0))
 
     def _fits_anyway(self, names) -> bool:
         """True when even every pair (M x N) would fit in half the available memory.
