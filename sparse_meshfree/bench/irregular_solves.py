@@ -1,0 +1,231 @@
+"""Poisson and heat solves on jittered clouds with the higher-order corrections (issue 18).
+
+``-Lap u = g`` and ``u_t = Lap u + q`` on the unit square with the manufactured
+solution ``u = sin(pi x) sin(pi y) + exp(x) y`` (times ``exp(-t)`` for the heat
+equation), on ``fraction``-jittered cell-centred clouds in two set-ups:
+
+* ``"ghosts"``: jittered ghost layers beyond every face carry the exact values;
+* ``"boundary"``: no ghosts; one layer of boundary particles on the faces (the
+  cell centres of each face, jittered along it, and the four corners) carries
+  the Dirichlet values, and the rows next to the boundary have one-sided
+  supports (where a row cannot carry the requested degree it falls back degree
+  by degree, see :class:`~sparse_meshfree.correction.HighOrder`).
+
+The matrices of ``correction >= 1`` are not symmetric; every solve goes through
+the solver layer (:func:`~sparse_meshfree.solvers.base.make_solver`) and reports
+its iterations, so the study says which settings converge and how the
+iterations grow with ``N``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..operators import Operators
+from ..particles import Particles
+from ..solvers.base import make_solver
+from ..solvers.boundary import BoundaryConditions
+from ..solvers.coefficients import Coefficient
+from ..solvers.heat import HeatSystem
+from ..solvers.transient import integrate
+
+__all__ = ["SolveRow", "cloud", "exact", "heat", "poisson", "render", "source"]
+
+
+def exact(x, t=None):
+    """``u = sin(pi x) sin(pi y) + exp(x) y`` (times ``exp(-t)`` when ``t`` is given);
+    ``x`` of shape ``(P, 2)``."""
+    u = np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) + np.exp(x[:, 0]) * x[:, 1]
+    return u if t is None else u * np.exp(-t)
+
+
+def source(x):
+    """``g = -Lap u`` of :func:`exact` (at ``t = 0``)."""
+    return 2 * np.pi**2 * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) \
+        - np.exp(x[:, 0]) * x[:, 1]
+
+
+def cloud(h: float, setup: str, *, fraction: float = 0.3, delta: float = 2.0,
+          seed: int = 0) -> Particles:
+    """The jittered cloud of ``setup`` (``"ghosts"`` or ``"boundary"``) at spacing ``h``.
+
+    Parameters
+    ----------
+    h : float
+        Spacing (``1 / h`` cells per side).
+    setup : {"ghosts", "boundary"}
+    fraction : float, optional
+        Jitter amplitude in units of ``h``.
+    delta : float, optional
+        Sizes the ghost layers (``ceil(2 delta) + 1``).
+    seed : int, optional
+
+    Returns
+    -------
+    Particles
+        ``interior`` marks the unknowns; volumes ``h^2`` (boundary particles
+        ``h^2 / 2``, corners ``h^2 / 4``).
+    """
+    if setup not in ("ghosts", "boundary"):
+        raise ValueError(f"setup must be 'ghosts' or 'boundary', got {setup!r}")
+    n = round(1.0 / h)
+    rng = np.random.default_rng(seed)
+    layers = int(np.ceil(2 * delta)) + 1 if setup == "ghosts" else 0
+    c = (np.arange(-layers, n + layers) + 0.5) * h
+    gx, gy = np.meshgrid(c, c, indexing="ij")
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    pts = pts + rng.uniform(-fraction * h, fraction * h, size=pts.shape)
+    inside = ((pts > 0) & (pts < 1)).all(axis=1) if layers else np.ones(len(pts), bool)
+    vol = np.full(len(pts), h * h)
+    if setup == "boundary":
+        s = (np.arange(n) + 0.5) * h + rng.uniform(-fraction * h, fraction * h, size=(4, n))
+        faces = [np.stack([s[0], np.zeros(n)], 1), np.stack([s[1], np.ones(n)], 1),
+                 np.stack([np.zeros(n), s[2]], 1), np.stack([np.ones(n), s[3]], 1),
+                 np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])]
+        edge = np.concatenate(faces)
+        vol = np.concatenate([vol, np.full(4 * n, h * h / 2), np.full(4, h * h / 4)])
+        pts = np.concatenate([pts, edge])
+        inside = np.concatenate([inside, np.zeros(len(edge), bool)])
+    return Particles(pts, vol, interior=inside, h=h)
+
+
+@dataclass
+class SolveRow:
+    """One solve of the study."""
+
+    problem: str
+    setup: str
+    correction: int
+    delta: float
+    h: float
+    unknowns: int
+    nnz_per_row: float
+    method: str
+    converged: bool
+    iterations: int
+    max_error: float
+    mean_error: float
+    assembly_seconds: float
+    solve_seconds: float
+    reduced_rows: int  # rows below the requested Laplacian degree
+
+
+def _operators(p, correction, delta):
+    t0 = time.perf_counter()
+    ops = Operators.from_particles(p, delta=delta, correction=correction)
+    lap = ops.laplacian()
+    reduced = 0
+    if correction >= 2:
+        reduced = int((ops.diagnostics().degree["laplacian"]
+                       < ops.correction.laplacian_degree).sum())
+    return ops, lap, time.perf_counter() - t0, reduced
+
+
+def poisson(h: float, setup: str, correction: int, delta: float, *, method: str = "gmres",
+            fraction: float = 0.3, seed: int = 0, tol: float = 1e-10,
+            maxiter: int = 500) -> SolveRow:
+    """Solve ``-Lap u = g`` (Dirichlet values on the ghosts or boundary particles).
+
+    Parameters
+    ----------
+    h : float
+    setup : {"ghosts", "boundary"}
+    correction : int
+    delta : float
+    method : str, optional
+        Solver backend (``"gmres"``: pyamg smoothed aggregation + GMRES,
+        ``"direct"``, ``"petsc"``, ...).
+    fraction, seed : optional
+        The cloud (:func:`cloud`).
+    tol, maxiter : optional
+        Of the Krylov solve.
+
+    Returns
+    -------
+    SolveRow
+        Errors over the unknowns.
+    """
+    p = cloud(h, setup, fraction=fraction, delta=delta, seed=seed)
+    ops, lap, t_asm, reduced = _operators(p, correction, delta)
+    cmap = BoundaryConditions(p).dirichlet(exact).column_map()
+    a, b = cmap.reduce(-lap, source(p.points[p.interior]))
+    t0 = time.perf_counter()
+    solver = make_solver(a, method)
+    u, report = solver.solve(b, tol=tol, maxiter=maxiter, on_failure="ignore")
+    t_solve = time.perf_counter() - t0
+    err = np.abs(u - exact(p.points[p.interior]))
+    return SolveRow("poisson", setup, correction, delta, h, a.shape[0],
+                    ops.pattern.nnz / ops.n_targets, method, bool(report.converged),
+                    int(report.iterations), float(err.max()), float(err.mean()), t_asm,
+                    t_solve, reduced)
+
+
+def heat(h: float, setup: str, correction: int, delta: float, *, method: str = "gmres",
+         end: float = 0.1, steps: int = 10, fraction: float = 0.3, seed: int = 0) -> SolveRow:
+    """Integrate ``u_t = Lap u + q`` to ``end`` with BDF2 (``u = exp(-t) u_0``, exact data).
+
+    The source is ``q = u_t - Lap u = exp(-t) (g - u_0)`` with ``g`` of
+    :func:`source`; the boundary values follow ``exp(-t)``. The error at ``end``
+    over the unknowns mixes the time error (BDF2, ``O(dt^2)``) and the space error.
+
+    Parameters
+    ----------
+    h, setup, correction, delta, method, fraction, seed
+        As :func:`poisson`.
+    end : float, optional
+    steps : int, optional
+
+    Returns
+    -------
+    SolveRow
+        ``iterations``: Krylov iterations of the whole run.
+    """
+    p = cloud(h, setup, fraction=fraction, delta=delta, seed=seed)
+    ops, _, t_asm, reduced = _operators(p, correction, delta)
+    inner = p.points[p.interior]
+    g0, u0 = source(inner), exact(inner)
+
+    def boundary(t):
+        return BoundaryConditions(p).dirichlet(lambda x: exact(x, t))
+
+    def q(u, x, t):
+        return np.exp(-t) * (g0 - u0)
+
+    system = HeatSystem(ops, boundary, 1.0,
+                        heat_source=Coefficient(q, uses_u=False, uses_x=False))
+    t0 = time.perf_counter()
+    result = integrate(system, u0, end=end, steps=steps, scheme="bdf2", method=method)
+    t_solve = time.perf_counter() - t0
+    err = np.abs(result.u - exact(inner, end))
+    its = int(result.report.linear_iterations)
+    return SolveRow("heat", setup, correction, delta, h, len(inner),
+                    ops.pattern.nnz / ops.n_targets, method, True, its, float(err.max()),
+                    float(err.mean()), t_asm, t_solve, reduced)
+
+
+def render(rows) -> str:
+    """A markdown table of :class:`SolveRow` s, with the max-norm orders between levels."""
+    out = ["| problem | set-up | correction | delta | h | unknowns | nnz/row | method | "
+           "converged | iterations | max error | order | mean error | rows below degree |",
+           "|" + " --- |" * 14]
+    prev = {}
+    for r in rows:
+        key = (r.problem, r.setup, r.correction, r.delta, r.method)
+        order = ""
+        if key in prev:
+            h0, e0 = prev[key]
+            order = f"{np.log(e0 / r.max_error) / np.log(h0 / r.h):.2f}"
+        prev[key] = (r.h, r.max_error)
+        out.append(f"| {r.problem} | {r.setup} | {r.correction} | {r.delta:g} | 1/{1 / r.h:.0f} "
+                   f"| {r.unknowns} | {r.nnz_per_row:.1f} | {r.method} | "
+                   f"{'yes' if r.converged else 'NO'} | {r.iterations} | {r.max_error:.2e} | "
+                   f"{order} | {r.mean_error:.2e} | {r.reduced_rows} |")
+    return "\n".join(out)
+
+
+def as_dicts(rows) -> list[dict]:
+    """The rows as plain dicts (for JSON)."""
+    return [asdict(r) for r in rows]
