@@ -40,7 +40,7 @@ from ._compiled.rows import (
 )
 from ._compiled.search import SearchPlan, no_fill, read_only
 from .neighbours import index_dtype
-from .polynomials import basis_table
+from .polynomials import basis_size, basis_table, moment_index
 from .registry import OPERATOR_NAMES, OPERATORS
 
 __all__ = ["DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "SLAB_PAIRS", "SYSTEMS", "RowSystems",
@@ -174,7 +174,7 @@ def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
 
 
 def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, *,
-                    first_order: bool = False, basis: int = 0,
+                    first_order: bool = False, degree: int = 0,
                     n_threads: int | None = None) -> int:
     """Bytes a pass allocates beside the matrices it returns (an upper bound).
 
@@ -191,9 +191,9 @@ def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, 
         Number of coordinates d.
     first_order : bool, optional
         ``correction >= 1`` (per-row conditions and flags of three systems).
-    basis : int, optional
-        ``correction >= 2``: monomials of its largest degree (each thread's basis,
-        weighted basis and moment matrices).
+    degree : int, optional
+        ``correction >= 2``: its largest polynomial degree (each thread's monomials up
+        to twice it, weighted basis and moment matrices).
     n_threads : int, optional
         Threads (default :func:`~sparse_meshfree._compiled._threads.threads`).
 
@@ -203,9 +203,10 @@ def workspace_bytes(n_particles: int, n_targets: int, max_count: int, dim: int, 
     """
     nt = threads() if n_threads is None else int(n_threads)
     per_row = 8 * 3 + (3 * 8 + 2 * 3 if first_order else 0)  # counts, chunks; conditions
-    nb = int(basis)
-    scratch = 8 * max(int(max_count), 1) * (SCRATCH_ROWS + 2 * dim + 2 * nb) + 8 * 9 * 9 * 8 \
-        + 8 * (4 * nb + 2) * nb
+    nb = basis_size(dim, degree) if degree else 0
+    ne = basis_size(dim, 2 * degree) if degree else 0
+    scratch = 8 * max(int(max_count), 1) * (SCRATCH_ROWS + 2 * dim + nb + ne) \
+        + 8 * 9 * 9 * 8 + 8 * (4 * nb + 2) * nb + 8 * ne
     return 32 * int(n_particles) + per_row * int(n_targets) + nt * scratch + 4096
 
 
@@ -325,10 +326,11 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     degree = np.zeros((3, rows_m), dtype=np.int8)
     if high:
         qmax = correction.laplacian_degree
-        table = basis_table(dim, qmax)
-        sizes = np.searchsorted(table[:, 4], np.arange(qmax + 1), side="right")
+        table = basis_table(dim, 2 * qmax)
+        sizes = np.searchsorted(table[:, 4], np.arange(2 * qmax + 1), side="right")
         degrees = np.array([correction.order, correction.laplacian_degree], dtype=np.int64)
-        rows, extra = high_order_rows, (table, sizes, degrees, cond, ok, degree)
+        rows, extra = high_order_rows, (table, moment_index(dim, qmax), sizes, degrees, cond,
+                                        ok, degree)
     elif first_order:
         rows, extra = first_order_rows, (mono, moment_of, first, cond, ok)
     else:

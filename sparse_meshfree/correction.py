@@ -231,10 +231,10 @@ class HighOrder(Correction):
     scheme = "consistent"
     compiled_id = 2
 
-    #: Per order and dim: the smallest ``delta`` (support ``2 delta h``; steps of 0.25, not
-    #: below ``correction=1``'s 1.5) at which every system of every row of a 45 %-jittered
-    #: cloud with ghosts has a condition number below 1e3, 1000 times under the default
-    #: ``max_condition`` (``tests/test_high_order.py``; ``docs/higher-order.md``).
+    #: Per order and dim: ``delta`` (support ``2 delta h``) for clouds with and without
+    #: ghosts. With full supports every row of a 45 %-jittered cloud has condition numbers
+    #: below 1.5e3 from 1.5 on; without ghosts, at 1.5 rows next to the boundary reach 1e6
+    #: for ``p >= 3`` and at 1.75 none falls back (``docs/higher-order.md``).
     RECOMMENDED_DELTA: ClassVar[dict] = {2: {1: 1.5, 2: 1.5, 3: 1.5},
                                          3: {1: 1.75, 2: 1.75, 3: 1.75},
                                          4: {1: 1.75, 2: 1.75, 3: 1.75}}

@@ -250,7 +250,7 @@ def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, n
                     dtype=np.float64, exact: bool = True,
                     max_block_pairs: int = DEFAULT_BLOCK_PAIRS, search_bytes: int = 0,
                     max_count: int | None = None, first_order: bool = False,
-                    basis: int = 0) -> MemoryEstimate:
+                    degree: int = 0) -> MemoryEstimate:
     """Bytes of the pattern and of the operators ``names``, from the pair count.
 
     Parameters
@@ -277,8 +277,8 @@ def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, n
         mean plus 64.
     first_order : bool, optional
         ``correction >= 1`` (per-row condition numbers and fallback flags).
-    basis : int, optional
-        ``correction >= 2``: monomials of its largest degree (per-thread scratch).
+    degree : int, optional
+        ``correction >= 2``: its largest polynomial degree (per-thread scratch).
 
     Returns
     -------
@@ -305,7 +305,7 @@ def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, n
         ops.append(OperatorMemory(name, (br * m, bc * n), nnz, nnz * itemsize, index_bytes))
     if max_count is None:
         max_count = 2 * int(n_pairs) // max(m, 1) + 64
-    work = workspace_bytes(n, m, max_count, dim, first_order=first_order, basis=basis) \
+    work = workspace_bytes(n, m, max_count, dim, first_order=first_order, degree=degree) \
         + 48 * (int(n_pairs) // max(int(max_block_pairs), 1) + 1)
     return MemoryEstimate(n_pairs=int(n_pairs), exact=bool(exact), pattern_bytes=pattern_bytes,
                           operators=tuple(ops), workspace_bytes=max(work, int(search_bytes)))

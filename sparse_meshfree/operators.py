@@ -34,7 +34,6 @@ from .neighbours import (
     search_workspace_bytes,
 )
 from .particles import Particles
-from .polynomials import basis_size
 from .registry import OPERATOR_NAMES, get_operator
 from .validation import as_float_array, index_array, positive_scalar
 from .volumes import VOLUME_METHODS, estimate_volumes
@@ -388,8 +387,7 @@ class Operators:
                                max_block_pairs=self.max_block_pairs, search_bytes=search_bytes,
                                max_count=max_count,
                                first_order=(self.correction.order or 0) >= 1,
-                               basis=(basis_size(self.dim, self.correction.laplacian_degree)
-                                      if hasattr(self.correction, "laplacian_degree") else 0))
+                               degree=getattr(self.correction, "laplacian_degree", 0))
 
     def _fits_anyway(self, names) -> bool:
         """True when even every pair (M x N) would fit in half the available memory.

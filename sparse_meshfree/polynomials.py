@@ -7,7 +7,10 @@ that the basis of every lower degree is a leading block of it: the moment matrix
 of degree ``q - 1`` is a leading sub-matrix of that of degree ``q``, and a row
 falling back to a lower degree solves a smaller leading system of the same
 moments. Index 0 is the constant. The compiled pass builds the basis row by row
-from :func:`basis_table` (each monomial is its parent times one coordinate).
+from :func:`basis_table` (each monomial is its parent times one coordinate), up
+to degree ``2 q``: the moment matrix has only as many distinct entries as there
+are monomials of degree ``<= 2 q`` (:func:`moment_index`), 165 instead of 630 in
+3D at ``q = 4``.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from math import comb
 
 import numpy as np
 
-__all__ = ["basis_size", "basis_table", "monomials"]
+__all__ = ["basis_size", "basis_table", "moment_index", "monomials"]
 
 
 def basis_size(dim: int, degree: int) -> int:
@@ -88,3 +91,24 @@ def basis_table(dim: int, degree: int) -> np.ndarray:
                     axis if deg == 2 and e[axis] == 2 else -1, deg, 0)
     table.setflags(write=False)
     return table
+
+
+@cache
+def moment_index(dim: int, degree: int) -> np.ndarray:
+    """Which monomial of degree ``<= 2 degree`` each moment-matrix entry is, ``(P, P)`` int64.
+
+    Entry ``(u, v)`` of ``sum_j omega_j P_u P_v`` is the moment of monomial
+    ``moment_index[u, v]`` of :func:`monomials` ``(dim, 2 degree)`` (whose leading
+    ``P`` rows are the basis of ``degree``).
+
+    Examples
+    --------
+    >>> moment_index(1, 2).tolist()
+    [[0, 1, 2], [1, 2, 3], [2, 3, 4]]
+    """
+    exps = monomials(dim, degree)
+    index = {tuple(e): u for u, e in enumerate(monomials(dim, 2 * degree))}
+    out = np.array([[index[tuple(a + b)] for b in exps] for a in exps], dtype=np.int64)
+    out = out.reshape(len(exps), len(exps))
+    out.setflags(write=False)
+    return out

@@ -30,22 +30,26 @@ __all__ = ["high_order_rows", "polynomial_moments"]
 
 
 @numba.njit(cache=True, nogil=True)
-def polynomial_moments(cnt, n, sep, l, omega, table, basis, wb, mom):
-    """The basis ``P(d_ij)`` (``basis``, ``(>= n, >= cnt)``), ``omega_j P`` (``wb``) and the
-    moments ``M = sum_j omega_j P P^T`` (``mom``, ``(>= n, >= n)``) of the first ``n``
-    monomials of ``table`` (:func:`~sparse_meshfree.polynomials.basis_table`)."""
+def polynomial_moments(cnt, n, ne, sep, l, omega, table, moment_of, ext, wb, moments, mom):
+    """The monomials of degree ``<= 2 q`` per pair (``ext``, ``(>= ne, >= cnt)``; its first
+    ``n`` rows are the basis ``P(d_ij)``), ``omega_j P`` (``wb``), their ``ne`` distinct
+    moments and the moment matrix ``M = sum_j omega_j P P^T`` (``mom``, ``(>= n, >= n)``),
+    from :func:`~sparse_meshfree.polynomials.basis_table` of degree ``2 q`` and
+    :func:`~sparse_meshfree.polynomials.moment_index`."""
     inv_l = 1.0 / l
     for p in range(cnt):
-        basis[0, p] = 1.0
-        wb[0, p] = omega[p]
-    for u in range(1, n):
+        ext[0, p] = 1.0
+    for u in range(1, ne):
         par, ax = table[u, 0], table[u, 1]
         for p in range(cnt):
-            basis[u, p] = basis[par, p] * (-sep[ax, p] * inv_l)
-            wb[u, p] = omega[p] * basis[u, p]
+            ext[u, p] = ext[par, p] * (-sep[ax, p] * inv_l)
+    for e in range(ne):
+        moments[e] = dot(omega, ext[e], cnt)
     for u in range(n):
-        for v in range(u, n):
-            mom[u, v] = mom[v, u] = dot(wb[u], basis[v], cnt)
+        for p in range(cnt):
+            wb[u, p] = omega[p] * ext[u, p]
+        for v in range(n):
+            mom[u, v] = moments[moment_of[u, v]]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -138,11 +142,13 @@ def _laplacian(cnt, sp, degree, sizes, table, sub, wb, l, hoop_l, axis_f, max_co
 
 @numba.njit(cache=True, nogil=True)
 def high_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fill, table,
-                    sizes, degrees, cond, ok, reached):
+                    moment_of, sizes, degrees, cond, ok, reached):
     """Rows ``[r0, r1)`` of the requested operators for ``correction=p >= 2``.
 
     As :func:`~sparse_meshfree._compiled.rows.first_order_rows`, with the basis
-    ``table`` and its ``sizes`` (``sizes[q]``: monomials of degree ``<= q``),
+    ``table`` (up to twice the largest degree), ``moment_of``
+    (:func:`~sparse_meshfree.polynomials.moment_index`) and ``sizes`` (``sizes[q]``:
+    monomials of degree ``<= q``),
     ``degrees = (p, Laplacian degree)``, and per row and system (interpolation,
     gradient, Laplacian) ``cond`` (of the requested degree's system), ``ok``
     (the requested degree was reached) and ``reached`` (the degree used;
@@ -158,12 +164,13 @@ def high_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs
     p_deg, l_deg = degrees[0], degrees[1]
     top = max(p_deg if (values or gradients) else 0, l_deg if laplacian else 0)
     nb = sizes[top]
+    ne = sizes[2 * top]
     sep = np.zeros((3, maxc))
     r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
     vals, lap, tmp, rj = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
     omega = np.empty(maxc)
     grads = np.empty((d, maxc))
-    basis, wb = np.empty((nb, maxc)), np.empty((nb, maxc))
+    ext, wb, moments = np.empty((ne, maxc)), np.empty((nb, maxc)), np.empty(ne)
     mom, sub, wk = np.empty((nb, nb)), np.empty((nb, nb)), np.empty((nb, nb))
     c = np.empty((nb + 2, nb))
     rhs, coef = np.zeros((nb, d)), np.zeros((nb, d))
@@ -175,7 +182,7 @@ def high_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs
                                              fill, cols, where, sep, r2, bv, w, f, rj)
         for p in range(cnt):
             omega[p] = bv[p] * w[p]
-        polynomial_moments(cnt, nb, sep, l, omega, table, basis, wb, mom)
+        polynomial_moments(cnt, nb, ne, sep, l, omega, table, moment_of, ext, wb, moments, mom)
         _difference_system(nb, mom, sub)
         inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
         if values:

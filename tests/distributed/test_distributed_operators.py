@@ -1,5 +1,5 @@
 """DistributedOperators against the serial Operators: every operator, coordinate system,
-correction 0 and 1, on any number of ranks (``mpiexec -n P``)."""
+corrections 0, 1 and 3, on any number of ranks (``mpiexec -n P``)."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def lam_of(points):
     return 1.0 + points[:, -1] ** 2 + 0.5 * np.abs(points[:, 0])
 
 
-@pytest.mark.parametrize("correction", [0, 1])
+@pytest.mark.parametrize("correction", [0, 1, 3])
 def test_every_operator_gathers_to_the_serial_matrix(comm, case, correction):
     s = Split(case, comm, seed=len(case.name), correction=correction)
     ops = s.ops
