@@ -175,8 +175,16 @@ def stencils(points, k: int, targets=None, *, tree=None):
 
 
 def _monomials(x: np.ndarray, exps: np.ndarray) -> np.ndarray:
-    """``(..., P)`` values of the monomials ``exps`` at ``x`` of shape ``(..., d)``."""
-    return np.prod(x[..., None, :] ** exps, axis=-1)
+    """``(c, k, P)`` values of the monomials ``exps`` at ``x`` of shape ``(c, k, d)``."""
+    top = int(exps.max())
+    powers = np.empty((*x.shape, top + 1))
+    powers[..., 0] = 1.0
+    for e in range(1, top + 1):  # a few powers, each a whole-array product
+        powers[..., e] = powers[..., e - 1] * x
+    out = powers[:, :, 0, exps[:, 0]]
+    for a in range(1, x.shape[2]):
+        out = out * powers[:, :, a, exps[:, a]]
+    return out
 
 
 def _rhs(local: np.ndarray, exps: np.ndarray, names) -> np.ndarray:
@@ -208,9 +216,11 @@ def _weights(pts, centres, nb, exps, names):
     local /= scale[:, None, None]
     c, k, _ = local.shape
     n_poly = len(exps)
-    diff = local[:, :, None, :] - local[:, None, :, :]
+    norms = np.einsum("ckd,ckd->ck", local, local)
+    sq = norms[:, :, None] + norms[:, None, :] - 2.0 * (local @ local.transpose(0, 2, 1))
+    r = np.sqrt(np.maximum(sq, 0.0))
     system = np.zeros((c, k + n_poly, k + n_poly))
-    system[:, :k, :k] = np.sqrt(np.einsum("cijd,cijd->cij", diff, diff)) ** 3
+    system[:, :k, :k] = r * r * r
     p = _monomials(local, exps)
     system[:, :k, k:] = p
     system[:, k:, :k] = p.transpose(0, 2, 1)
@@ -289,7 +299,7 @@ def operators(points, names=OPERATORS, *, degree: int = 3, k: int | None = None,
     exps = monomial_exponents(dim, degree)
     _, nb = stencils(pts, k, idx)
     size = k + len(exps)
-    chunk = max(1, int(chunk_bytes) // (8 * (size * size + k * k * (dim + 1))))
+    chunk = max(1, int(chunk_bytes) // (8 * (size * size + 3 * k * k)))
     widths = [1 if name == "laplacian" else dim for name in names]
     out = np.empty((sum(widths), len(idx), k))
     for start in range(0, len(idx), chunk):
