@@ -7,7 +7,15 @@ import pytest
 
 import sparse_meshfree as sm
 from sparse_meshfree import jit
-from sparse_meshfree.bench import accuracy, dissipation, evaluation, report, scaling, spmv
+from sparse_meshfree.bench import (
+    accuracy,
+    dissipation,
+    evaluation,
+    irregular,
+    report,
+    scaling,
+    spmv,
+)
 from sparse_meshfree.bench._util import unit_lattice
 from sparse_meshfree.bench.functions import exact, fields
 from sparse_meshfree.cli import main
@@ -122,6 +130,8 @@ def tiny(monkeypatch):
         "cells": [5], "delta": [1.5], "kernel": ["cubic_spline"], "correction": [0, None],
         "acc": [2]})
     monkeypatch.setitem(report.TARGET_CELLS, "small", 6)
+    monkeypatch.setitem(irregular.PRESETS, "small", {"h": [1 / 8, 1 / 16], "jitter": [0.0, 0.3],
+                                                     "repeat": 1})
 
 
 def test_bench_command_end_to_end(tiny, tmp_path, capsys):
@@ -131,11 +141,13 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
     text = path.read_text()
     for title in ("-particle Laplacian", "Assembly time against N",
                   "SpMV against memory bandwidth", "A new lambda against a full assembly",
-                  "Assembled matrix against matrix-free evaluation", "Accuracy against cost"):
+                  "Assembled matrix against matrix-free evaluation", "Accuracy against cost",
+                  "Accuracy against cost on irregular clouds"):
         assert title in printed and title in text
     assert "python -m sparse_meshfree bench --preset small --only spmv" in text
     assert "Pareto front in time" in text and "findiff" in text
-    for img in ("scaling.png", "accuracy_time.png", "accuracy_memory.png"):
+    for img in ("scaling.png", "accuracy_time.png", "accuracy_memory.png",
+                "irregular_pareto.png"):
         assert (tmp_path / "img" / img).stat().st_size > 1000
     assert (tmp_path / "accuracy_cost.csv").read_text().count("\n") > 10
 

@@ -17,6 +17,10 @@ module              measures
 ``evaluation``      assembled matrix against matrix-free evaluation
 ``accuracy``        error against time and memory over h, delta, kernel
                     and correction, with findiff as a baseline
+``irregular``       error against nonzeros a row and assembly time on 2D
+                    lattices and jittered clouds: every correction, the
+                    RBF-FD baseline and findiff (issue 18)
+``rbf_fd``          the RBF-FD baseline (r^3 + polynomials, k nearest)
 ``target``          the 1e6-particle 3D Laplacian (time, peak memory)
 ==================  ====================================================
 """

@@ -15,13 +15,14 @@ import sys
 import time
 
 from ..files import atomic_write
-from . import accuracy, compiled, dissipation, evaluation, scaling, spmv
+from . import accuracy, compiled, dissipation, evaluation, irregular, scaling, spmv
 from ._util import environment, markdown_table
 
 __all__ = ["PRESETS", "SECTIONS", "run_all"]
 
 PRESETS = ("small", "full")
-SECTIONS = ("compiled", "target", "scaling", "spmv", "dissipation", "evaluation", "accuracy")
+SECTIONS = ("compiled", "target", "scaling", "spmv", "dissipation", "evaluation", "accuracy",
+            "irregular")
 
 #: Cells per axis of the 1e6 target run, per preset.
 TARGET_CELLS = {"small": 30, "full": 100}
@@ -195,6 +196,15 @@ def _accuracy(preset, progress, img, csv_path):
     return "\n".join(text), rows
 
 
+def _irregular(preset, progress, img):
+    rows = irregular.run(preset, progress=progress)
+    text = [irregular.markdown(rows).rstrip()]
+    if img:
+        irregular.plot(rows, os.path.join(img, "irregular_pareto.png"))
+        text += ["", "![error against nonzeros a row and time](img/irregular_pareto.png)"]
+    return "\n".join(text), rows
+
+
 def run_all(preset: str = "small", *, only=None, write=None, progress=None,
             on_section=None) -> str:
     """Run the benchmarks and return (and optionally write) the markdown report.
@@ -239,7 +249,8 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
               "spmv": "SpMV against memory bandwidth",
               "dissipation": "A new lambda against a full assembly",
               "evaluation": "Assembled matrix against matrix-free evaluation",
-              "accuracy": "Accuracy against cost"}
+              "accuracy": "Accuracy against cost",
+              "irregular": "Accuracy against cost on irregular clouds (RBF-FD baseline)"}
     for k, s in enumerate(only):
         if on_section is not None:
             on_section(k, len(only), s)
@@ -255,6 +266,8 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
             body, _ = _dissipation(preset, progress)
         elif s == "evaluation":
             body, _ = _evaluation(preset, progress)
+        elif s == "irregular":
+            body, _ = _irregular(preset, progress, img)
         else:
             body, _ = _accuracy(preset, progress, img, csv_path)
         parts.append(f"## {titles[s]}\n\nCommand: `{_cmd(preset, s)}`\n\n{body}\n")
