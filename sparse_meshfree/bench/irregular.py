@@ -450,14 +450,10 @@ def plot(rows, path):
         for j, cost in enumerate(("per_row", "seconds")):
             ax = axes[i, j]
             pts = [r for r in mine if cost == "seconds" or r["h"] == finest]
-            labels = list(dict.fromkeys(r["label"] for r in pts))
             for r in pts:
                 fam = r["family"]
                 ax.scatter(r[cost], r["error"], c=_COLOURS.get(fam, "grey"),
-                           marker=markers[labels.index(r["label"]) % len(markers)
-                                          if fam == "findiff" else
-                                          families.index(fam) % len(markers)],
-                           s=30, alpha=0.8)
+                           marker=markers[families.index(fam) % len(markers)], s=30, alpha=0.8)
                 if cost == "per_row":
                     ax.annotate(r["label"].replace("RBF-FD ", "").replace("correction", "c"),
                                 (r[cost], r["error"]), fontsize=6, xytext=(3, 3),
@@ -465,7 +461,8 @@ def plot(rows, path):
             f = fr[(c, cost)]
             ax.step([r[cost] for r in f], [r["error"] for r in f], where="post", c="red",
                     lw=1)
-            ax.set_xscale("log")
+            if cost == "seconds":
+                ax.set_xscale("log")
             ax.set_yscale("log")
             ax.grid(True, which="both", alpha=0.3)
             ax.set_ylabel("mean |Laplacian error|")
@@ -504,7 +501,7 @@ def issue_comparison(rows, cloud_name: str = "30% jitter") -> list:
                         "issue_order": order, "note": "not run"})
             continue
         key = f"e{round(1 / s['h'])}"
-        measured = f"{s[key]:.3g}"
+        measured = f"{s[key]:.2e}"
         if label.startswith("RBF-FD") and ref_key and key in ref:
             measured += f" ({ref[key] / s[key]:.0f}x smaller)"
         out.append({"label": label, "h": _fmt_h(s["h"]), "issue_nnz": nnz,
