@@ -94,3 +94,26 @@ def test_failures_are_recorded(monkeypatch):
         irregular.run("tiny", corrections=[7])
     with pytest.raises(ValueError, match="preset must be one of"):
         irregular.run("huge")
+
+
+def test_new_correction_orders_are_picked_up(monkeypatch):
+    """An order added to CORRECTIONS (here a stand-in for 2) runs at deltas 1.5 to 2.25."""
+    from sparse_meshfree import correction
+
+    monkeypatch.setitem(correction.CORRECTIONS, 2, correction.FirstOrder)
+    monkeypatch.setitem(irregular.PRESETS, "tiny", {**TINY, "h": [1 / 8], "jitter": [0.3]})
+    rows = irregular.run("tiny")
+    labels = [r["label"] for r in rows if r["label"].startswith("correction 2")]
+    assert labels == [f"correction 2, delta {d:g}" for d in (1.5, 1.75, 2.0, 2.25)]
+    assert all(r.get("error") is not None for r in rows if r["label"] in labels)
+
+
+def test_logged_warnings_are_recorded():
+    import logging
+
+    def build():
+        logging.getLogger("sparse_meshfree.assembly").warning("3 rows fall back to Shepard")
+        return 1
+
+    seconds, out, notes = irregular._timed(build, 2)
+    assert out == 1 and seconds >= 0 and notes == ["3 rows fall back to Shepard"]
