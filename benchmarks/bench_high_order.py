@@ -61,8 +61,13 @@ def _field(x):
     return f, grad, -2 * np.pi**2 * s[:, 0] * s[:, 1] + e * x[:, 1]
 
 
-def orders(schemes=((0, 2.2), (1, 1.5), (2, 1.5), (3, 1.5), (3, 1.75), (3, 2.0), (4, 1.5),
-                    (4, 1.75), (4, 2.0))):
+#: The strict degree-3 Laplacian of correction=3 (its default is degree 4).
+STRICT3 = sm.correction.ThirdOrder(laplacian_degree=3)
+
+
+def orders(schemes=((0, 2.2), (1, 1.5), (2, 1.5), (3, 1.5), (3, 1.75), (3, 2.0),
+                    (STRICT3, 1.5), (STRICT3, 1.75), (STRICT3, 2.0), (4, 1.5), (4, 1.75),
+                    (4, 2.0))):
     """Mean errors at h = 1/128 and observed orders between successive h."""
     print("| correction | delta | pairs/row | Laplacian error, h = 1/128 | Laplacian orders | "
           "gradient error, h = 1/128 | gradient orders |")
@@ -78,7 +83,9 @@ def orders(schemes=((0, 2.2), (1, 1.5), (2, 1.5), (3, 1.5), (3, 1.75), (3, 2.0),
             eg.append(np.mean(np.abs(ops.apply("gradient", f) - grad)))
         ol = np.log2(np.array(el[:-1]) / el[1:])
         og = np.log2(np.array(eg[:-1]) / eg[1:])
-        print(f"| {order} | {delta:g} | {ops.pattern.nnz / ops.n_targets:.1f} | {el[-1]:.2e} | "
+        name = order if isinstance(order, int) else \
+            f"{order.order} (laplacian_degree={order.laplacian_degree})"
+        print(f"| {name} | {delta:g} | {ops.pattern.nnz / ops.n_targets:.1f} | {el[-1]:.2e} | "
               f"{', '.join(f'{o:.2f}' for o in ol)} | {eg[-1]:.2e} | "
               f"{', '.join(f'{o:.2f}' for o in og)} |")
 

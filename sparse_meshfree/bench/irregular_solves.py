@@ -181,7 +181,8 @@ def heat(h: float, setup: str, correction: int, delta: float, *, method: str = "
     Returns
     -------
     SolveRow
-        ``iterations``: Krylov iterations of the whole run.
+        ``iterations``: Krylov iterations of the whole run; ``converged`` is True
+        (:func:`~sparse_meshfree.solvers.transient.integrate` raises on a failed step).
     """
     p = cloud(h, setup, fraction=fraction, delta=delta, seed=seed)
     ops, _, t_asm, reduced = _operators(p, correction, delta)
