@@ -219,12 +219,20 @@ class HighOrder(Correction):
 
     Examples
     --------
+    A 30 %-jittered 1D cloud without ghosts: the gradient is exact for cubics in every
+    row; the two end rows cannot carry the degree-4 Laplacian (one-sided supports) and
+    fall back to degree 3 (logged):
+
     >>> import numpy as np
-    >>> from sparse_meshfree import Operators
-    >>> x = np.sort(np.random.default_rng(0).uniform(0, 1, 60))[:, None]
-    >>> ops = Operators(x, 1 / 60, h=1 / 60, delta=2.0, correction=3)
-    >>> bool(np.allclose(ops.gradient() @ x[:, 0] ** 3, 3 * x[:, 0] ** 2))
+    >>> from sparse_meshfree import Operators, jittered_lattice
+    >>> p = jittered_lattice([0.0], [1.0], 1 / 40, 0.3, seed=0)
+    >>> x = p.points[:, 0]
+    >>> ops = Operators(p.points, 1 / 40, h=1 / 40, delta=2.0, correction=3)
+    >>> bool(np.allclose(ops.gradient() @ x ** 3, 3 * x ** 2))
     True
+    >>> degree = ops.diagnostics().degree
+    >>> int(degree["gradient"].min()), np.bincount(degree["laplacian"]).tolist()
+    (3, [0, 0, 0, 2, 38])
     """
 
     order = 2
