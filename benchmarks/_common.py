@@ -6,6 +6,12 @@ import argparse
 import os
 import sys
 
+# One BLAS thread unless the caller says otherwise, set before numpy is first imported: the
+# RBF-FD baseline solves many small dense systems, which a multi-threaded OpenBLAS slows down
+# erratically on a shared machine (sparse_meshfree/bench/rbf_fd.py); nothing timed here
+# relies on BLAS threads (the assembly's threads are numba's).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
