@@ -276,8 +276,13 @@ class DistributedOperators:
         keep = np.zeros(len(cand), dtype=bool)
         if len(cand) and len(tx):
             from scipy.spatial import cKDTree
-            dist, _ = cKDTree(tx).query(cand["x"], k=1, distance_upper_bound=radius)
-            keep = np.isfinite(dist)
+            # only targets within the radius of the candidates' box can keep one: a tree of
+            # those (a slab's cut layer), not of every target of the rank
+            lo, hi = cand["x"].min(axis=0) - radius, cand["x"].max(axis=0) + radius
+            near = tx[((tx >= lo) & (tx <= hi)).all(axis=1)]
+            if len(near):
+                dist, _ = cKDTree(near).query(cand["x"], k=1, distance_upper_bound=radius)
+                keep = np.isfinite(dist)
         # tell the senders which of theirs were kept (the plan of later halo updates)
         flags = np.zeros(len(cand), dtype=[("keep", np.int8)])
         flags["keep"] = keep
