@@ -22,7 +22,7 @@ import warnings
 import numpy as np
 
 import sparse_meshfree as sm
-from sparse_meshfree.bench.irregular_solves import cloud, heat, poisson, render
+from sparse_meshfree.bench.irregular_solves import heat, operator_errors, poisson, render
 from sparse_meshfree.correction import CORRECTIONS
 
 HS = (1 / 16, 1 / 32, 1 / 64, 1 / 128)
@@ -53,14 +53,6 @@ def support():
                       + " | ".join(f"{c:.1e}" for c in worst) + " |")
 
 
-def _field(x):
-    s, c, e = np.sin(np.pi * x), np.cos(np.pi * x), np.exp(x[:, 0])
-    f = s[:, 0] * s[:, 1] + e * x[:, 1]
-    grad = np.stack([np.pi * c[:, 0] * s[:, 1] + e * x[:, 1], np.pi * s[:, 0] * c[:, 1] + e],
-                    axis=1)
-    return f, grad, -2 * np.pi**2 * s[:, 0] * s[:, 1] + e * x[:, 1]
-
-
 #: The strict degree-3 Laplacian of correction=3 (its default is degree 4).
 STRICT3 = sm.correction.ThirdOrder(laplacian_degree=3)
 
@@ -73,19 +65,12 @@ def orders(schemes=((0, 2.2), (1, 1.5), (2, 1.5), (3, 1.5), (3, 1.75), (3, 2.0),
           "gradient error, h = 1/128 | gradient orders |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for order, delta in schemes:
-        el, eg = [], []
-        for h in HS:
-            p = cloud(h, "ghosts", fraction=0.3, delta=delta, seed=3)
-            ops = sm.Operators.from_particles(p, delta=delta, correction=order)
-            f, _, _ = _field(p.points)
-            _, grad, lap = _field(p.points[p.interior])
-            el.append(np.mean(np.abs(ops.laplacian() @ f - lap)))
-            eg.append(np.mean(np.abs(ops.apply("gradient", f) - grad)))
-        ol = np.log2(np.array(el[:-1]) / el[1:])
-        og = np.log2(np.array(eg[:-1]) / eg[1:])
+        e = operator_errors(order, delta, HS)
+        el, eg, ol, og = e["laplacian"], e["gradient"], e["laplacian_orders"], \
+            e["gradient_orders"]
         name = order if isinstance(order, int) else \
             f"{order.order} (laplacian_degree={order.laplacian_degree})"
-        print(f"| {name} | {delta:g} | {ops.pattern.nnz / ops.n_targets:.1f} | {el[-1]:.2e} | "
+        print(f"| {name} | {delta:g} | {e['nnz_per_row']:.1f} | {el[-1]:.2e} | "
               f"{', '.join(f'{o:.2f}' for o in ol)} | {eg[-1]:.2e} | "
               f"{', '.join(f'{o:.2f}' for o in og)} |")
 

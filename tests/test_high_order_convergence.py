@@ -9,32 +9,14 @@ import numpy as np
 import pytest
 
 import sparse_meshfree as sm
-from sparse_meshfree.bench.irregular_solves import cloud, exact, heat, poisson
+from sparse_meshfree.bench.irregular_solves import cloud, exact, heat, operator_errors, poisson
 
 HS = (1 / 16, 1 / 32, 1 / 64, 1 / 128)
 
 
-def _field(x):
-    """The issue's ``f = sin(pi x) sin(pi y) + exp(x) y``, its gradient and its Laplacian."""
-    s, c = np.sin(np.pi * x), np.cos(np.pi * x)
-    e = np.exp(x[:, 0])
-    f = s[:, 0] * s[:, 1] + e * x[:, 1]
-    grad = np.stack([np.pi * c[:, 0] * s[:, 1] + e * x[:, 1], np.pi * s[:, 0] * c[:, 1] + e],
-                    axis=1)
-    return f, grad, -2 * np.pi**2 * s[:, 0] * s[:, 1] + e * x[:, 1]
-
-
 def _errors(order, delta):
-    lap_err, grad_err = [], []
-    for h in HS:
-        p = cloud(h, "ghosts", fraction=0.3, delta=delta, seed=3)
-        ops = sm.Operators.from_particles(p, delta=delta, correction=order)
-        f, _, _ = _field(p.points)
-        _, grad, lap = _field(p.points[p.interior])
-        lap_err.append(np.mean(np.abs(ops.laplacian() @ f - lap)))
-        grad_err.append(np.mean(np.abs(ops.apply("gradient", f) - grad)))
-    return np.log2(np.array(lap_err[:-1]) / lap_err[1:]), \
-        np.log2(np.array(grad_err[:-1]) / grad_err[1:])
+    e = operator_errors(order, delta, HS)
+    return e["laplacian_orders"], e["gradient_orders"]
 
 
 @pytest.mark.parametrize(("order", "laplacian_min"), [(2, 1.0), (3, 1.9), (4, 2.8)])

@@ -19,12 +19,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .corrections import brookshaw_weights, shepard_gradients, shepard_values
-from .laplacians import paper_weights
+from .corrections import shepard_gradients, shepard_values
 from .linalg import solve_symmetric
 from .metric import axis_factor, hoop
 from .pairs import dot, shepard_sums, total
-from .rows import row_pairs, write_row
+from .rows import row_pairs, shepard_laplacian, write_row
 
 __all__ = ["high_order_rows", "polynomial_moments"]
 
@@ -203,11 +202,9 @@ def high_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs
             cl, q = _laplacian(cnt, sp, l_deg, sizes, table, sub, wb, l, l * hoop(k, ri, axis),
                                axis_factor(k, axis), max_cond, exact, rhs, coef, c, wk, lap)
             cond[2, r], ok[2, r], reached[2, r] = cl, q == l_deg, q
-            if q == 0:  # Eq. 8 with the Shepard kernel
-                if inv_s == 0.0:
-                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-                brookshaw_weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
-                paper_weights(cnt, k, d, ri, axis, sep, r2, rj, tmp, lap)
+            if q == 0:
+                inv_s = shepard_laplacian(cnt, d, k, ri, axis, sep, r2, bv, w, f, inv_s, grad_s,
+                                          cut2, rj, tmp, lap)
                 lap[sp] = 0.0
         bad |= write_row(outs, nnz, p0, cnt, sp, d, k, True, ri, axis, rj, vals, grads, lap,
                          tmp)

@@ -42,7 +42,7 @@ from .writers import (
 )
 
 __all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "first_order_rows",
-           "paper_rows", "row_pairs", "write_row"]
+           "paper_rows", "row_pairs", "shepard_laplacian", "write_row"]
 
 #: Order of the float parameters of :func:`assemble_rows`.
 FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
@@ -104,6 +104,19 @@ def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, rj, vals, grad
     if out_l.shape[0] > 0 and not math.isfinite(write_laplacian(out_l, p0, lap, cnt, sp)):
         bad |= 16
     return bad
+
+
+@numba.njit(cache=True, nogil=True)
+def shepard_laplacian(cnt, d, k, ri, axis, sep, r2, bv, w, f, inv_s, grad_s, cut2, rj, tmp,
+                      lap):
+    """Eq. 8 with the Shepard kernel, the fallback of the consistent Laplacians, into ``lap``
+    (0 on the self pair left to the caller); returns ``1 / S_i`` (computed when ``inv_s``
+    is 0, the row's Shepard sums not yet known)."""
+    if inv_s == 0.0:
+        inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
+    brookshaw_weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
+    paper_weights(cnt, k, d, ri, axis, sep, r2, rj, tmp, lap)
+    return inv_s
 
 
 @numba.njit(cache=True, nogil=True)
@@ -221,11 +234,9 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
                     wk, piv, lap)
                 good = good and grad_ok
             cond[2, r], ok[2, r] = cl, good
-            if not good:  # Eq. 8 with the Shepard kernel
-                if inv_s == 0.0:
-                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-                brookshaw_weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, tmp)
-                paper_weights(cnt, k, d, ri, axis, sep, r2, rj, tmp, lap)
+            if not good:
+                inv_s = shepard_laplacian(cnt, d, k, ri, axis, sep, r2, bv, w, f, inv_s, grad_s,
+                                          cut2, rj, tmp, lap)
             lap[sp] = 0.0
         bad |= write_row(outs, nnz, p0, cnt, sp, d, k, True, ri, axis, rj, vals, grads, lap,
                          tmp)

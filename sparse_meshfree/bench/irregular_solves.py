@@ -1,4 +1,4 @@
-"""Poisson and heat solves on jittered clouds with the higher-order corrections (issue 18).
+"""Operator errors and Poisson/heat solves on jittered clouds with the higher orders (issue 18).
 
 ``-Lap u = g`` and ``u_t = Lap u + q`` on the unit square with the manufactured
 solution ``u = sin(pi x) sin(pi y) + exp(x) y`` (times ``exp(-t)`` for the heat
@@ -32,7 +32,8 @@ from ..solvers.coefficients import Coefficient
 from ..solvers.heat import HeatSystem
 from ..solvers.transient import integrate
 
-__all__ = ["SolveRow", "cloud", "exact", "heat", "poisson", "render", "source"]
+__all__ = ["SolveRow", "cloud", "exact", "field", "heat", "operator_errors", "poisson", "render",
+           "source"]
 
 
 def exact(x, t=None):
@@ -46,6 +47,58 @@ def source(x):
     """``g = -Lap u`` of :func:`exact` (at ``t = 0``)."""
     return 2 * np.pi**2 * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) \
         - np.exp(x[:, 0]) * x[:, 1]
+
+
+def field(x):
+    """:func:`exact`, its gradient and its Laplacian at ``x`` ``(P, 2)``.
+
+    Returns
+    -------
+    f : (P,) float array
+    grad : (P, 2) float array
+    lap : (P,) float array
+    """
+    s, c, e = np.sin(np.pi * x), np.cos(np.pi * x), np.exp(x[:, 0])
+    f = s[:, 0] * s[:, 1] + e * x[:, 1]
+    grad = np.stack([np.pi * c[:, 0] * s[:, 1] + e * x[:, 1], np.pi * s[:, 0] * c[:, 1] + e],
+                    axis=1)
+    return f, grad, -2 * np.pi**2 * s[:, 0] * s[:, 1] + e * x[:, 1]
+
+
+def operator_errors(correction, delta: float, hs, *, fraction: float = 0.3,
+                    seed: int = 3) -> dict:
+    """Mean Laplacian and gradient errors of ``correction`` on the ``"ghosts"`` clouds.
+
+    Parameters
+    ----------
+    correction : int or Correction
+    delta : float
+    hs : sequence of float
+        Spacings, coarsest first.
+    fraction, seed : optional
+        The clouds (:func:`cloud`; ghost values exact).
+
+    Returns
+    -------
+    dict
+        ``laplacian``, ``gradient``: ``(len(hs),)`` mean absolute errors over the
+        in-domain targets; ``laplacian_orders``, ``gradient_orders``: the
+        ``log2`` ratios between successive spacings (for halvings of h: the
+        observed orders); ``nnz_per_row`` at the finest spacing.
+    """
+    lap_err, grad_err = [], []
+    ops = None
+    for h in hs:
+        p = cloud(h, "ghosts", fraction=fraction, delta=delta, seed=seed)
+        ops = Operators.from_particles(p, delta=delta, correction=correction)
+        f, _, _ = field(p.points)
+        _, grad, lap = field(p.points[p.interior])
+        lap_err.append(float(np.mean(np.abs(ops.laplacian() @ f - lap))))
+        grad_err.append(float(np.mean(np.abs(ops.apply("gradient", f) - grad))))
+    le, ge = np.array(lap_err), np.array(grad_err)
+    return {"laplacian": le, "gradient": ge, "laplacian_orders": np.log2(le[:-1] / le[1:]),
+            "gradient_orders": np.log2(ge[:-1] / ge[1:]),
+            "nnz_per_row": ops.pattern.nnz / ops.n_targets}
 
 
 def cloud(h: float, setup: str, *, fraction: float = 0.3, delta: float = 2.0,
