@@ -17,7 +17,8 @@ _common = importlib.import_module("_common")
 
 #: (example, finest cells per unit length, levels); the coarsest level has
 #: 32 cells per unit length (16 across the 2D domains' short side).
-RUNS = [("poisson_2d", 128, 3), ("poisson_radial", 128, 3), ("heat_steady", 128, 3)]
+RUNS = [("poisson_2d", 128, 3), ("poisson_radial", 128, 3), ("heat_steady", 128, 3),
+        ("poisson_irregular", 128, 3)]
 
 
 @pytest.fixture(scope="module", params=RUNS, ids=[r[0] for r in RUNS])

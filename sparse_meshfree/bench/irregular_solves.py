@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..clouds import jittered_lattice
 from ..operators import Operators
 from ..particles import Particles
 from ..solvers.base import make_solver
@@ -119,30 +120,14 @@ def cloud(h: float, setup: str, *, fraction: float = 0.3, delta: float = 2.0,
     Returns
     -------
     Particles
-        ``interior`` marks the unknowns; volumes ``h^2`` (boundary particles
-        ``h^2 / 2``, corners ``h^2 / 4``).
+        :func:`~sparse_meshfree.clouds.jittered_lattice` with ghost layers or with
+        boundary particles; ``interior`` marks the unknowns.
     """
     if setup not in ("ghosts", "boundary"):
         raise ValueError(f"setup must be 'ghosts' or 'boundary', got {setup!r}")
-    n = round(1.0 / h)
-    rng = np.random.default_rng(seed)
     layers = int(np.ceil(2 * delta)) + 1 if setup == "ghosts" else 0
-    c = (np.arange(-layers, n + layers) + 0.5) * h
-    gx, gy = np.meshgrid(c, c, indexing="ij")
-    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    pts = pts + rng.uniform(-fraction * h, fraction * h, size=pts.shape)
-    inside = ((pts > 0) & (pts < 1)).all(axis=1) if layers else np.ones(len(pts), bool)
-    vol = np.full(len(pts), h * h)
-    if setup == "boundary":
-        s = (np.arange(n) + 0.5) * h + rng.uniform(-fraction * h, fraction * h, size=(4, n))
-        faces = [np.stack([s[0], np.zeros(n)], 1), np.stack([s[1], np.ones(n)], 1),
-                 np.stack([np.zeros(n), s[2]], 1), np.stack([np.ones(n), s[3]], 1),
-                 np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])]
-        edge = np.concatenate(faces)
-        vol = np.concatenate([vol, np.full(4 * n, h * h / 2), np.full(4, h * h / 4)])
-        pts = np.concatenate([pts, edge])
-        inside = np.concatenate([inside, np.zeros(len(edge), bool)])
-    return Particles(pts, vol, interior=inside, h=h)
+    return jittered_lattice([0.0, 0.0], [1.0, 1.0], h, fraction, seed=seed,
+                            ghost_layers=layers, boundary=setup == "boundary")
 
 
 @dataclass
