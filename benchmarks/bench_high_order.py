@@ -29,11 +29,8 @@ HS = (1 / 16, 1 / 32, 1 / 64, 1 / 128)
 
 
 def _jittered(dim, h, delta, fraction, seed=0):
-    layers = int(np.ceil(2 * delta)) + 1
-    p = sm.lattice([0.0] * dim, [1.0] * dim, h, ghost_layers=layers)
-    pts = p.points + np.random.default_rng(seed).uniform(-fraction * h, fraction * h,
-                                                          p.points.shape)
-    return sm.Particles(pts, p.volumes, interior=p.interior, h=h)
+    return sm.jittered_lattice([0.0] * dim, [1.0] * dim, h, fraction, seed=seed,
+                               ghost_layers=int(np.ceil(2 * delta)) + 1)
 
 
 def support():

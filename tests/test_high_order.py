@@ -27,10 +27,9 @@ def _relative(got, want):
 def _cloud(coords, dim, h, delta, fraction=0.45, seed=0, ghosts=True):
     """A ``fraction``-jittered cell-centred cloud (ghosts jittered too), nominal volumes."""
     layers = int(np.ceil(2 * delta)) + 1 if ghosts else 0
-    p = sm.lattice([0.0] * dim, [1.0] * dim, h, ghost_layers=layers, coords=coords)
-    rng = np.random.default_rng(seed)
-    pts = p.points + rng.uniform(-fraction * h, fraction * h, size=p.points.shape)
-    return pts, ~p.ghost
+    p = sm.jittered_lattice([0.0] * dim, [1.0] * dim, h, fraction, seed=seed, coords=coords,
+                            ghost_layers=layers)
+    return np.asarray(p.points), np.asarray(p.interior)
 
 
 def _ops(coords, dim, h, order, delta=None, **kw):

@@ -42,13 +42,14 @@ import warnings
 import numpy as np
 from scipy import sparse
 
-from .. import Operators, lattice
+from .. import Operators
 from ..clouds import jittered_lattice
 from ..correction import CORRECTIONS
 from ..registry import get_operator
 from . import rbf_fd
 from ._util import markdown_table
 from .accuracy import pareto
+from .irregular_solves import field
 
 __all__ = ["GHOST_LAYERS", "PRESETS", "RBF_FD", "SEED", "cloud", "deltas", "fronts",
            "markdown", "plot", "run"]
@@ -105,23 +106,9 @@ def cloud(h: float, jitter: float, *, seed: int = SEED):
     inside : (N,) bool array
         In-domain particles (the targets).
     """
-    g = GHOST_LAYERS
-    if jitter == 0:
-        p = lattice([0.0, 0.0], [1.0, 1.0], h, ghost_layers=g)
-        return np.asarray(p.points), np.asarray(p.interior)
-    p = jittered_lattice([-g * h] * 2, [1 + g * h] * 2, h, jitter, seed=seed)
-    pts = np.asarray(p.points)
-    return pts, np.all((pts > 0) & (pts < 1), axis=1)
-
-
-def _field(pts):
-    x, y = pts.T
-    s = np.sin(np.pi * x) * np.sin(np.pi * y)
-    f = s + np.exp(x) * y
-    lap = -2 * np.pi**2 * s + np.exp(x) * y
-    grad = np.stack([np.pi * np.cos(np.pi * x) * np.sin(np.pi * y) + np.exp(x) * y,
-                     np.pi * np.sin(np.pi * x) * np.cos(np.pi * y) + np.exp(x)], axis=1)
-    return f, lap, grad
+    p = jittered_lattice([0.0, 0.0], [1.0, 1.0], h, jitter, seed=seed,
+                         ghost_layers=GHOST_LAYERS)
+    return np.asarray(p.points), np.asarray(p.interior)
 
 
 class _Captured(logging.Handler):
@@ -277,7 +264,7 @@ def run(preset: str = "small", *, corrections=None, progress=None) -> list:
         name = _cloud_name(jitter)
         for h in grid["h"]:
             pts, inside = cloud(h, jitter)
-            f, lap, grad = _field(pts)
+            f, grad, lap = field(pts)
             n_cells = round(1 / h) + 2 * GHOST_LAYERS
             base = {"cloud": name, "jitter": jitter, "h": h, "cells": round(1 / h),
                     "N": len(pts), "M": int(inside.sum()), "operator": "laplacian"}

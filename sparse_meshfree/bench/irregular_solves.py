@@ -40,14 +40,13 @@ __all__ = ["SolveRow", "cloud", "exact", "field", "heat", "operator_errors", "po
 def exact(x, t=None):
     """``u = sin(pi x) sin(pi y) + exp(x) y`` (times ``exp(-t)`` when ``t`` is given);
     ``x`` of shape ``(P, 2)``."""
-    u = np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) + np.exp(x[:, 0]) * x[:, 1]
+    u = field(x)[0]
     return u if t is None else u * np.exp(-t)
 
 
 def source(x):
     """``g = -Lap u`` of :func:`exact` (at ``t = 0``)."""
-    return 2 * np.pi**2 * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) \
-        - np.exp(x[:, 0]) * x[:, 1]
+    return -field(x)[2]
 
 
 def field(x):
