@@ -323,7 +323,7 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     common = (read_only(pattern.indptr), read_only(pattern.indices),
               read_only(pattern.self_positions), read_only(pattern.targets), xb, fp, ip,
               tuple(outs), fill)
-    degree = np.zeros((3, rows_m), dtype=np.int8)
+    degree = np.zeros((3, rows_m if high else 0), dtype=np.int8)
     if high:
         qmax = correction.laplacian_degree
         table = basis_table(dim, 2 * qmax)

@@ -142,6 +142,19 @@ def _neighbourhood(points, volumes, i, l, radius, shape, sigma):
     return out
 
 
+def consistent_div_curl(grads, v1, k, axis, ri):
+    """Divergence (the exact metric: ``+ k V_1i / xi_1i``, ``(1 + k) dV_1/dxi_1`` on the
+    axis) and curl from the component gradients ``grads[a][b] = d V_a / d x_b``."""
+    d = len(grads)
+    div = sum(grads[a][a] for a in range(d))
+    if k > 0:
+        div += k * grads[0][0] if axis else k * v1 / ri
+    curl = (np.array([grads[1][0] - grads[0][1]]) if d == 2 else
+            np.array([grads[2][1] - grads[1][2], grads[0][2] - grads[2][0],
+                      grads[1][0] - grads[0][1]]) if d == 3 else None)
+    return div, curl
+
+
 def evaluate_first_order(points, volumes, h, delta, coords, kernel, targets, f, V, lam, phi,
                          max_condition=1e8, laplacian="least_squares"):
     """All six correction=1 estimates at every target, with explicit loops.
@@ -183,12 +196,7 @@ def evaluate_first_order(points, volumes, h, delta, coords, kernel, targets, f, 
         grads = [grad_of(V[:, a]) for a in range(d)]  # grads[a][b] = d V_a / d x_b
         ri = points[i, 0]
         axis = k > 0 and ri <= 1e-6 * l
-        div = sum(grads[a][a] for a in range(d))
-        if k > 0:
-            div += k * grads[0][0] if axis else k * V[i, 0] / ri
-        curl = (np.array([grads[1][0] - grads[0][1]]) if d == 2 else
-                np.array([grads[2][1] - grads[1][2], grads[0][2] - grads[2][0],
-                          grads[1][0] - grads[0][1]]) if d == 3 else None)
+        div, curl = consistent_div_curl(grads, V[i, 0], k, axis, ri)
         m_vec = np.zeros(d)
         if k > 0 and not axis:
             m_vec[0] = k / ri

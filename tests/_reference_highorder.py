@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from _reference import KERNELS, METRIC_EXPONENT, _neighbourhood, evaluate
+from _reference import KERNELS, METRIC_EXPONENT, _neighbourhood, consistent_div_curl, evaluate
 
 
 def _exponents(d, q, lowest):
@@ -119,12 +119,7 @@ def _target(points, volumes, h, delta, coords, kernel, i, f, V, lam, phi, order,
     if qg:
         g = grad_of(f)
         grads = [grad_of(V[:, a]) for a in range(d)]  # grads[a][b] = d V_a / d x_b
-        div = sum(grads[a][a] for a in range(d))
-        if k > 0:
-            div += k * grads[0][0] if axis else k * V[i, 0] / ri
-        curl = (np.array([grads[1][0] - grads[0][1]]) if d == 2 else
-                np.array([grads[2][1] - grads[1][2], grads[0][2] - grads[2][0],
-                          grads[1][0] - grads[0][1]]) if d == 3 else None)
+        div, curl = consistent_div_curl(grads, V[i, 0], k, axis, ri)
     else:
         g, div = shepard["gradient"][0], float(shepard["divergence"][0])
         curl = shepard["curl"][0] if d > 1 else None

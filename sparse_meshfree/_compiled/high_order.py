@@ -23,7 +23,7 @@ from .corrections import shepard_gradients, shepard_values
 from .linalg import solve_symmetric
 from .metric import axis_factor, hoop
 from .pairs import dot, shepard_sums, total
-from .rows import row_pairs, shepard_laplacian, write_row
+from .rows import row_pairs, row_scratch, shepard_laplacian, write_row
 
 __all__ = ["high_order_rows", "polynomial_moments"]
 
@@ -164,25 +164,22 @@ def high_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs
     top = max(p_deg if (values or gradients) else 0, l_deg if laplacian else 0)
     nb = sizes[top]
     ne = sizes[2 * top]
-    sep = np.zeros((3, maxc))
-    r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
-    vals, lap, tmp, rj = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
+    sep, r2, bv, w, f, vals, lap, tmp, rj, grads, grad_s, cols, where = \
+        row_scratch(maxc, d, indices)
     omega = np.empty(maxc)
-    grads = np.empty((d, maxc))
     ext, wb, moments = np.empty((ne, maxc)), np.empty((nb, maxc)), np.empty(ne)
     mom, sub, wk = np.empty((nb, nb)), np.empty((nb, nb)), np.empty((nb, nb))
     c = np.empty((nb + 2, nb))
     rhs, coef = np.zeros((nb, d)), np.zeros((nb, d))
-    grad_s = np.zeros(d)
     bad = 0
-    cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0, cnt, sp, _, ri, axis = row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip,
                                              fill, cols, where, sep, r2, bv, w, f, rj)
         for p in range(cnt):
             omega[p] = bv[p] * w[p]
         polynomial_moments(cnt, nb, ne, sep, l, omega, table, moment_of, ext, wb, moments, mom)
-        _difference_system(nb, mom, sub)
+        if gradients or laplacian:
+            _difference_system(nb, mom, sub)
         inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
         if values:
             cv, q = _values(cnt, p_deg, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals)

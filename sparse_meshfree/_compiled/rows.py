@@ -42,7 +42,7 @@ from .writers import (
 )
 
 __all__ = ["FLOAT_PARAMS", "INT_PARAMS", "OPERATOR_SLOTS", "SCRATCH_ROWS", "first_order_rows",
-           "paper_rows", "row_pairs", "shepard_laplacian", "write_row"]
+           "paper_rows", "row_pairs", "row_scratch", "shepard_laplacian", "write_row"]
 
 #: Order of the float parameters of :func:`assemble_rows`.
 FLOAT_PARAMS = ("smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
@@ -107,6 +107,21 @@ def write_row(outs, nnz, p0, cnt, sp, d, k, consistent, ri, axis, rj, vals, grad
 
 
 @numba.njit(cache=True, nogil=True)
+def row_scratch(maxc, d, indices):
+    """One thread's scratch of a row of at most ``maxc`` pairs, shared by every row pass.
+
+    Returns ``(sep (3, maxc), r2, bv, w, f, vals, lap, tmp, rj (maxc,) each, grads (d, maxc),
+    grad_s (d,), cols, where (maxc + 1,) of indices' dtype)``: the separations, squared
+    distances, volumes, kernel values and factors, the value, Laplacian and scratch rows,
+    the neighbours' radii, the gradient rows, the Shepard gradient and the fill's buffers.
+    """
+    return (np.zeros((3, maxc)), np.empty(maxc), np.empty(maxc), np.empty(maxc),
+            np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc),
+            np.empty((d, maxc)), np.zeros(d), np.empty(maxc + 1, dtype=indices.dtype),
+            np.empty(maxc + 1, dtype=indices.dtype))
+
+
+@numba.njit(cache=True, nogil=True)
 def shepard_laplacian(cnt, d, k, ri, axis, sep, r2, bv, w, f, inv_s, grad_s, cut2, rj, tmp,
                       lap):
     """Eq. 8 with the Shepard kernel, the fallback of the consistent Laplacians, into ``lap``
@@ -137,13 +152,9 @@ def paper_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fil
     d, corr, k, maxc = ip[0], ip[2], ip[3], ip[6]
     want_v, want_l = outs[0].shape[0] > 0, outs[4].shape[0] > 0
     want_g = outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
-    sep = np.zeros((3, maxc))
-    r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
-    vals, lap, tmp, rj = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
-    grads = np.empty((d, maxc))
-    grad_s = np.zeros(d)
+    sep, r2, bv, w, f, vals, lap, tmp, rj, grads, grad_s, cols, where = \
+        row_scratch(maxc, d, indices)
     bad = 0
-    cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0, cnt, sp, _, ri, axis = row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip,
                                              fill, cols, where, sep, r2, bv, w, f, rj)
@@ -185,21 +196,18 @@ def first_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, out
     renorm = scheme == 1 and laplacian
     gradients = (outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
                  or ip[8] != 0 or renorm)
-    sep = np.zeros((3, maxc))
-    r2, bv, w, f = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
-    vals, lap, tmp, kappa = np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc)
-    rj = np.empty(maxc)
-    grads, gt = np.empty((d, maxc)), np.empty((d, maxc))
+    sep, r2, bv, w, f, vals, lap, tmp, rj, grads, grad_s, cols, where = \
+        row_scratch(maxc, d, indices)
+    kappa, gt = np.empty(maxc), np.empty((d, maxc))
     basis, kbasis = np.zeros((_N, maxc)), np.zeros((_N, maxc))
     a, c, wk, lu = np.empty((_N, _N)), np.empty((_N + 2, _N)), np.empty((_N, _N)), \
         np.empty((_N, _N))
     rhs, coef = np.zeros((_N, d)), np.zeros((_N, d))
     moments = np.empty(first.shape[0])
     piv = np.empty(_N, dtype=np.int64)
-    grad_s, eps = np.zeros(d), np.empty(d)
+    eps = np.empty(d)
     eye = np.eye(d)
     bad = 0
-    cols, where = np.empty(maxc + 1, dtype=indices.dtype), np.empty(maxc + 1, dtype=indices.dtype)
     for r in range(r0, r1):
         p0, cnt, sp, _, ri, axis = row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip,
                                              fill, cols, where, sep, r2, bv, w, f, rj)

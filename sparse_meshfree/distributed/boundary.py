@@ -127,5 +127,5 @@ def _check_walls(comm, walls) -> None:
     """
     every = [w for w in comm.allgather(walls) if w is not None]
     for k in range(len(every[0]) if every else 0):
-        if not any(w[k][1] for w in every):
-            raise ValueError(every[0][k][2])
+        if not any(w[k][0] for w in every):
+            raise ValueError(every[0][k][1])

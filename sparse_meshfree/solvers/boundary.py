@@ -278,9 +278,9 @@ class BoundaryConditions:
 
     Attributes
     ----------
-    walls : list of (str, bool, str)
-        For each mirror-type rule: its description, whether ghosts lie beyond its
-        plane, and the message of the error when none do.
+    walls : list of (bool, str or None)
+        For each mirror-type rule: whether ghosts lie beyond its plane, and the
+        error message when none do (None when some do).
 
     Examples
     --------
@@ -300,7 +300,7 @@ class BoundaryConditions:
             raise TypeError(f"particles must be a Particles set, got {type(particles).__name__}")
         self.particles = particles
         self.check_walls = bool(check_walls)
-        self.walls: list[tuple[str, bool, str]] = []
+        self.walls: list[tuple[bool, str | None]] = []
         n = particles.n
         self._claimed = ~particles.ghost  # unknowns are never claimed by a rule
         self._image = np.full(n, -1, dtype=np.int64)
@@ -376,14 +376,16 @@ class BoundaryConditions:
         side = self._domain_side(axis, position)
         beyond = self.unclaimed & ((pts[:, axis] - position) * side < 0.0)
         found = bool((self.particles.ghost & ((pts[:, axis] - position) * side < 0.0)).any())
-        ghosts = pts[self.particles.ghost, axis]
-        span = (f"ghosts span xi_{axis} from {float(ghosts.min())!r} to "
-                f"{float(ghosts.max())!r}" if ghosts.size else "there are no ghosts")
-        message = (f"the wall xi_{axis} = {position!r} has no ghost particle beyond it "
-                   f"({span}): a wall must lie on a face of the domain, where the ghosts "
-                   f"carry its condition")
-        self.walls.append((f"xi_{axis} = {position!r}", found, message))
-        if not found and self.check_walls:
+        message = None
+        if not found:
+            ghosts = pts[self.particles.ghost, axis]
+            span = (f"ghosts span xi_{axis} from {float(ghosts.min())!r} to "
+                    f"{float(ghosts.max())!r}" if ghosts.size else "there are no ghosts")
+            message = (f"the wall xi_{axis} = {position!r} has no ghost particle beyond it "
+                       f"({span}): a wall must lie on a face of the domain, where the ghosts "
+                       f"carry its condition")
+        self.walls.append((found, message))
+        if message is not None and self.check_walls:
             raise ValueError(message)
         images = mirror_images(pts, axis, position, beyond)
         missing = beyond & (images < 0)
