@@ -8,12 +8,13 @@ import pytest
 import sparse_meshfree as sm
 from sparse_meshfree.bench import rbf_fd
 from sparse_meshfree.clouds import jittered_lattice
+from sparse_meshfree.polynomials import monomials
 from sparse_meshfree.registry import get_operator
 
 
 def _polynomial(x, degree, seed=0):
     """A random polynomial of total degree ``degree``, its Laplacian and gradient at ``x``."""
-    exps = rbf_fd.monomial_exponents(x.shape[1], degree)
+    exps = monomials(x.shape[1], degree)
     c = np.random.default_rng(seed).uniform(-1, 1, len(exps))
     f = np.zeros(len(x))
     lap = np.zeros(len(x))

@@ -59,16 +59,16 @@ Examples
 from __future__ import annotations
 
 import numbers
-from itertools import combinations_with_replacement
 
 import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from ..polynomials import basis_size, monomials
 from ..validation import as_float_array, index_array
 
 __all__ = ["DEGREES", "OPERATORS", "RBFFDError", "default_stencil_size", "gradient",
-           "laplacian", "monomial_exponents", "operators", "stencils"]
+           "laplacian", "operators", "stencils"]
 
 #: Polynomial degrees ``m`` supported (the papers' range for r^3 splines).
 DEGREES = (2, 3, 4)
@@ -84,33 +84,6 @@ class RBFFDError(ValueError):
     """A stencil's saddle-point system is singular (e.g. coincident or collinear points)."""
 
 
-def monomial_exponents(dim: int, degree: int) -> np.ndarray:
-    """Exponents of every monomial of total degree ``<= degree`` in ``dim`` variables.
-
-    Parameters
-    ----------
-    dim : int
-        Number of coordinates d (1, 2 or 3).
-    degree : int
-        Largest total degree m.
-
-    Returns
-    -------
-    (P, d) int array
-        ``P = binom(m + d, d)`` rows, by increasing degree; row 0 is the constant.
-
-    Examples
-    --------
-    >>> monomial_exponents(2, 2).tolist()
-    [[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]]
-    """
-    rows = []
-    for total in range(degree + 1):
-        for combo in combinations_with_replacement(range(dim), total):
-            rows.append(np.bincount(np.asarray(combo, dtype=int), minlength=dim))
-    return np.array(rows, dtype=int).reshape(-1, dim)
-
-
 def default_stencil_size(dim: int, degree: int) -> int:
     """``k = 2 P``, twice the number of monomials (Bayona et al. 2017, Sec. 4).
 
@@ -119,7 +92,7 @@ def default_stencil_size(dim: int, degree: int) -> int:
     >>> [default_stencil_size(2, m) for m in DEGREES], default_stencil_size(3, 3)
     ([12, 20, 30], 40)
     """
-    return 2 * len(monomial_exponents(dim, degree))
+    return 2 * basis_size(dim, degree)
 
 
 def _check(points, degree, k, targets, names):
@@ -131,7 +104,7 @@ def _check(points, degree, k, targets, names):
             or int(degree) not in DEGREES:
         raise ValueError(f"degree must be one of {list(DEGREES)}, got {degree!r}")
     degree = int(degree)
-    n_poly = len(monomial_exponents(dim, degree))
+    n_poly = basis_size(dim, degree)
     if k is None:
         k = default_stencil_size(dim, degree)
     if isinstance(k, (bool, np.bool_)) or not isinstance(k, numbers.Integral):
@@ -296,7 +269,7 @@ def operators(points, names=OPERATORS, *, degree: int = 3, k: int | None = None,
     names = (names,) if isinstance(names, str) else tuple(names)
     pts, degree, k, idx = _check(points, degree, k, targets, names)
     n, dim = pts.shape
-    exps = monomial_exponents(dim, degree)
+    exps = monomials(dim, degree)
     _, nb = stencils(pts, k, idx)
     size = k + len(exps)
     chunk = max(1, int(chunk_bytes) // (8 * (size * size + 3 * k * k)))
