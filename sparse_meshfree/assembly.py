@@ -25,22 +25,14 @@ from scipy import sparse
 
 from . import coordinates, pairs
 from ._compiled._threads import run_rows, threads
-from ._compiled.high_order import high_order_rows
-from ._compiled.kernels import kernel_id, kernel_scales
-from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
+from ._compiled.kernels import kernel_scales
 from ._compiled.layout import block_index_arrays, row_chunks
 from ._compiled.pairs import pack
-from ._compiled.rows import (
-    FLOAT_PARAMS,
-    INT_PARAMS,
-    OPERATOR_SLOTS,
-    SCRATCH_ROWS,
-    first_order_rows,
-    paper_rows,
-)
+from ._compiled.rows import SCRATCH_ROWS
 from ._compiled.search import SearchPlan, no_fill, read_only
+from ._compiled.structures import OPERATOR_SLOTS, Outputs, Pass, Pattern
 from .neighbours import index_dtype
-from .polynomials import basis_size, basis_table, moment_index
+from .polynomials import basis_size
 from .registry import OPERATOR_NAMES, OPERATORS
 
 __all__ = ["DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "SLAB_PAIRS", "SYSTEMS", "RowSystems",
@@ -224,6 +216,16 @@ def assemble(pattern, points, volumes, kernel, smoothing_length, correction, coo
                     names, **options)[0]
 
 
+def _wanted_systems(correction, names, systems) -> set:
+    """The row quantities (:data:`SYSTEMS`) the pass computes: those the operators'
+    writers read (:attr:`~sparse_meshfree.registry.OperatorSpec.system`), the correction
+    systems asked for, and what the correction needs for them."""
+    want = {OPERATORS[name].system for name in names}
+    if correction.systems:
+        want |= set(systems)
+    return correction.quantities(want)
+
+
 def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coords, names, *,
              dtype=np.float64, max_block_pairs: int = DEFAULT_BLOCK_PAIRS, progress=None,
              systems=(), exact: bool = False, check: bool = True):
@@ -288,71 +290,47 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     else:
         xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
         fill = no_fill(xb, pattern.indices.dtype)
-    corr_id = correction.compiled_id
-    first_order = corr_id >= 1  # the correction has systems (and their conditions)
-    high = corr_id == 2
+    want = _wanted_systems(correction, names, systems)
     s0, s1 = kernel_scales(kernel, dim, smoothing_length)
     # module constants read at call time (tools/hard_cases_report.py switches the guards off)
     cut = pairs.COINCIDENCE_TOLERANCE * smoothing_length
-    fparams = dict(smoothing_length=smoothing_length, value_scale=s0, gradient_scale=s1,
-                   coincidence_squared=cut * cut,
-                   max_condition=getattr(correction, "max_condition", np.inf),
-                   axis_cut=coordinates.AXIS_TOLERANCE * smoothing_length)
-    counts = pattern.counts
-    want_systems = set(systems) if first_order else set()
-    iparams = dict(dim=dim, kernel=kernel_id(kernel), correction=corr_id,
-                   metric_exponent=coords.metric_exponent,
-                   laplacian_scheme=LAPLACIAN_IDS[getattr(correction, "laplacian",
-                                                          "least_squares")],
-                   exact=int(exact), max_count=int(counts.max(initial=1)),
-                   system_value=int("interpolation" in want_systems),
-                   system_gradient=int("gradient" in want_systems),
-                   system_laplacian=int("laplacian" in want_systems))
-    fp = np.array([fparams[k] for k in FLOAT_PARAMS], dtype=np.float64)
-    ip = np.array([iparams[k] for k in INT_PARAMS], dtype=np.int64)
-    mono, moment_of, first = least_squares_tables(dim)
+    prm = Pass(kernel=kernel.row_function, smoothing_length=float(smoothing_length),
+               value_scale=s0, gradient_scale=s1, coincidence_squared=cut * cut,
+               max_condition=float(getattr(correction, "max_condition", np.inf)),
+               axis_cut=coordinates.AXIS_TOLERANCE * smoothing_length, dim=dim,
+               metric_exponent=coords.metric_exponent, exact=bool(exact),
+               max_count=int(pattern.counts.max(initial=1)),
+               values="interpolation" in want, gradients="gradient" in want,
+               laplacian="laplacian" in want, consistent=correction.scheme == "consistent",
+               laplacian_scheme=correction.laplacian_scheme_id)
     blocks = {name: OPERATORS[name].present(dim) for name in names}
-    outs = [np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
-            for s in OPERATOR_SLOTS]
-    rows_m = m if first_order else 0
-    cond = np.full((3, rows_m), np.nan)
-    ok = np.ones((3, rows_m), dtype=np.bool_)
+    outs = Outputs(*[np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
+                     for s in OPERATOR_SLOTS])
+    tables = correction.row_tables(dim, m if correction.systems else 0)
+    rows = correction.row_pass()
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
     per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
-    common = (read_only(pattern.indptr), read_only(pattern.indices),
-              read_only(pattern.self_positions), read_only(pattern.targets), xb, fp, ip,
-              tuple(outs), fill)
-    degree = np.zeros((3, rows_m if high else 0), dtype=np.int8)
-    if high:
-        qmax = correction.laplacian_degree
-        table = basis_table(dim, 2 * qmax)
-        sizes = np.searchsorted(table[:, 4], np.arange(2 * qmax + 1), side="right")
-        degrees = np.array([correction.order, correction.laplacian_degree], dtype=np.int64)
-        rows, extra = high_order_rows, (table, moment_index(dim, qmax), sizes, degrees, cond,
-                                        ok, degree)
-    elif first_order:
-        rows, extra = first_order_rows, (mono, moment_of, first, cond, ok)
-    else:
-        rows, extra = paper_rows, ()
+    pat = Pattern(read_only(pattern.indptr), read_only(pattern.indices),
+                  read_only(pattern.self_positions), read_only(pattern.targets))
     for c0 in range(0, len(bounds) - 1, per_slab):
         c1 = min(c0 + per_slab, len(bounds) - 1)
-        for flags in run_rows(rows, bounds[c0:c1 + 1], *common, *extra):
+        for flags in run_rows(rows, bounds[c0:c1 + 1], pat, xb, prm, outs, fill, tables):
             bad |= flags
         if progress is not None:
             progress(int(bounds[c1]), m)
     if fused:
         pattern.filled = True
     row_systems = None
-    if first_order:
-        row_systems = RowSystems({s: cond[i] for i, s in enumerate(SYSTEMS)},
-                                 {s: ok[i] for i, s in enumerate(SYSTEMS)},
-                                 {s: degree[i] for i, s in enumerate(SYSTEMS)} if high else None)
+    if correction.systems:
+        high = hasattr(tables, "reached")
+        row_systems = RowSystems({s: tables.cond[i] for i, s in enumerate(SYSTEMS)},
+                                 {s: tables.ok[i] for i, s in enumerate(SYSTEMS)},
+                                 {s: tables.reached[i] for i, s in enumerate(SYSTEMS)}
+                                 if high else None)
+        direct = {OPERATORS[name].system for name in names}
         computed = [s for s in SYSTEMS
-                    if s in want_systems or (s in names) or
-                    (s == "gradient" and ({"curl", "divergence"} & set(names) or (
-                        "laplacian" in names and not high
-                        and correction.laplacian == "renormalised")))]
+                    if s in direct or s in systems or s in correction.quantities(direct)]
         _messages(correction, pattern, row_systems, computed, check)
     out = {}
     for name in names:
@@ -362,10 +340,10 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
         if present.size == 1:
             indices, indptr = pattern.indices, pattern.indptr
         else:
-            itype = index_dtype(len(outs[slot]), shape[1])
+            itype = index_dtype(len(getattr(outs, name)), shape[1])
             indices, indptr = block_index_arrays(pattern.indptr, pattern.indices, n, present,
                                                  itype, max_block_pairs)
-        mat = sparse.csr_array((outs[slot], indices, indptr), shape=shape, copy=False)
+        mat = sparse.csr_array((getattr(outs, name), indices, indptr), shape=shape, copy=False)
         mat.has_canonical_format = True
         out[name] = mat
         if bad & (1 << slot):

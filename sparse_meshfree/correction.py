@@ -7,18 +7,24 @@ A correction turns ``W_ij`` and ``grad_i W_ij`` into ``W^R_ij`` and
 ``1`` :class:`FirstOrder` (linear RKPM values and the Bonet-Lok kernel-gradient
 correction; see ``docs/corrections.md``), ``2, 3, 4`` :class:`HighOrder`
 (polynomial reproduction of degree ``p``: RKPM values, GMLS derivatives; see
-``docs/higher-order.md``). A class declares the formulas and
-the parameters; the compiled row pass evaluates them
-(:mod:`sparse_meshfree._compiled.corrections`, by :attr:`Correction.compiled_id`).
+``docs/higher-order.md``). A class declares the formulas, the parameters,
+and the compiled row step that evaluates them in the one row-pass skeleton
+(:meth:`Correction.row_pass`, :meth:`Correction.row_tables`; the steps are in
+:mod:`sparse_meshfree._compiled.steps` and :mod:`sparse_meshfree._compiled.high_order`).
 """
 
 from __future__ import annotations
 
 import numbers
+from functools import cache
 from typing import ClassVar
 
 import numpy as np
 
+from ._compiled import high_order, steps
+from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
+from ._compiled.rows import row_pass
+from .polynomials import basis_table, moment_index
 from .second_derivatives import LAPLACIAN_SCHEMES
 
 __all__ = ["CORRECTIONS", "Correction", "FirstOrder", "FourthOrder", "HighOrder", "NoCorrection",
@@ -37,9 +43,10 @@ class Correction:
         The writers it needs (:mod:`~sparse_meshfree.registry`): ``"paper"``
         (Eqs. 4-9 with the metric factors of Eq. 11) or ``"consistent"`` (the
         exact metric and a Laplacian exact for quadratics).
-    compiled_id : int
-        Its id in the compiled row pass (``-1`` raw, ``0`` Shepard, ``1`` first order,
-        ``2`` the higher orders).
+    step : str
+        Its row step in the compiled row pass: ``"paper"``
+        (:func:`~sparse_meshfree._compiled.steps.paper_step`), ``"first_order"`` or
+        ``"high_order"``.
 
     Notes
     -----
@@ -51,10 +58,68 @@ class Correction:
 
     order: int | None = None
     scheme: str = "paper"
-    compiled_id: int = -1
+    step: str = "paper"
+    #: The systems of the correction (conditions and usable rows per row), if any.
+    systems: tuple[str, ...] = ()
+
+    def row_pass(self):
+        """The compiled row pass of this correction's :attr:`step` (compiled once).
+
+        Returns
+        -------
+        compiled function
+            See :func:`~sparse_meshfree._compiled.rows.row_pass`.
+        """
+        return _row_pass(self.step)
+
+    def quantities(self, wanted: set) -> set:
+        """The row quantities (``"interpolation"``, ``"gradient"``, ``"laplacian"``) the row
+        step computes to give ``wanted``.
+
+        Parameters
+        ----------
+        wanted : set of str
+
+        Returns
+        -------
+        set of str
+        """
+        return set(wanted)
+
+    @property
+    def laplacian_scheme_id(self) -> int:
+        """The consistent Laplacian's id in the row pass (0 where there is none)."""
+        return LAPLACIAN_IDS[getattr(self, "laplacian", "least_squares")]
+
+    def row_tables(self, dim: int, n_rows: int):
+        """What the row step reads and records per row.
+
+        Parameters
+        ----------
+        dim : int
+        n_rows : int
+            ``M``, the pass's target rows.
+
+        Returns
+        -------
+        named tuple
+            :data:`~sparse_meshfree._compiled.steps.PaperTables` here.
+        """
+        return steps.PaperTables(self.order == 0)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+@cache
+def _row_pass(step: str):
+    module = high_order if step == "high_order" else steps
+    return row_pass(getattr(module, f"{step}_step"), getattr(module, f"{step}_work"), step)
+
+
+def _records(n_rows: int):
+    """``cond`` ``(3, M)`` (NaN) and ``ok`` ``(3, M)`` (True): a correction's per-row records."""
+    return np.full((3, n_rows), np.nan), np.ones((3, n_rows), dtype=np.bool_)
 
 
 class NoCorrection(Correction):
@@ -65,7 +130,6 @@ class NoCorrection(Correction):
     """
 
     order = None
-    compiled_id = -1
 
 
 class Shepard(Correction):
@@ -84,7 +148,6 @@ class Shepard(Correction):
     """
 
     order = 0
-    compiled_id = 0
 
 
 class FirstOrder(Correction):
@@ -140,7 +203,8 @@ class FirstOrder(Correction):
 
     order = 1
     scheme = "consistent"
-    compiled_id = 1
+    step = "first_order"
+    systems = ("interpolation", "gradient", "laplacian")
 
     def __init__(self, *, laplacian: str = "least_squares", max_condition: float = 1e8,
                  on_singular: str = "fallback"):
@@ -149,6 +213,18 @@ class FirstOrder(Correction):
                              f"got {laplacian!r}")
         self.laplacian = laplacian
         self.max_condition, self.on_singular = _check_policy(max_condition, on_singular)
+
+    def quantities(self, wanted: set) -> set:
+        """As :meth:`Correction.quantities`; the renormalised Laplacian needs the corrected
+        gradients."""
+        if self.laplacian == "renormalised" and "laplacian" in wanted:
+            return set(wanted) | {"gradient"}
+        return set(wanted)
+
+    def row_tables(self, dim: int, n_rows: int):
+        """:data:`~sparse_meshfree._compiled.steps.FirstOrderTables`: the least-squares
+        tables and fresh per-row records (see :meth:`Correction.row_tables`)."""
+        return steps.FirstOrderTables(*least_squares_tables(dim), *_records(n_rows))
 
     def __repr__(self) -> str:
         return (f"FirstOrder(laplacian={self.laplacian!r}, max_condition={self.max_condition:g}, "
@@ -237,7 +313,8 @@ class HighOrder(Correction):
 
     order = 2
     scheme = "consistent"
-    compiled_id = 2
+    step = "high_order"
+    systems = ("interpolation", "gradient", "laplacian")
 
     #: Per order and dim: ``delta`` (support ``2 delta h``) for clouds with and without
     #: ghosts. With full supports every row of a 45 %-jittered cloud has condition numbers
@@ -276,6 +353,17 @@ class HighOrder(Correction):
         if dim not in (1, 2, 3):
             raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
         return cls.RECOMMENDED_DELTA[cls.order][dim]
+
+    def row_tables(self, dim: int, n_rows: int):
+        """:data:`~sparse_meshfree._compiled.high_order.HighOrderTables`: the monomials up to
+        twice the Laplacian's degree and fresh per-row records (with the degree reached)."""
+        qmax = self.laplacian_degree
+        table = basis_table(dim, 2 * qmax)
+        sizes = np.searchsorted(table[:, 4], np.arange(2 * qmax + 1), side="right")
+        degrees = np.array([self.order, qmax], dtype=np.int64)
+        return high_order.HighOrderTables(table, moment_index(dim, qmax), sizes, degrees,
+                                          *_records(n_rows),
+                                          np.zeros((3, n_rows), dtype=np.int8))
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(laplacian_degree={self.laplacian_degree}, "

@@ -1,19 +1,25 @@
 """Smoothing kernels ``W(r, l) = sigma_d / l^d * w(r / l)``.
 
 Every kernel declares, once, its support radius (in units of the smoothing
-length ``l = delta * h``), its normalisation ``sigma_d`` per dimension, its
-shape function ``w(q)`` and ``w'(q) / q``. The last is what the gradient needs,
-``grad_i W_ij = sigma_d / l^(d+2) * (w'(q) / q) * r_ij``; it is finite at
-``q = 0`` for every smooth even kernel, so coincident particles need no special
-case. A new kernel is one new class registered in :data:`KERNELS`.
+length ``l = delta * h``), its normalisation ``sigma_d`` per dimension, and its
+shape as one scalar function ``pair(q) -> (w(q), w'(q) / q)``. The second value
+is what the gradient needs, ``grad_i W_ij = sigma_d / l^(d+2) * (w'(q) / q) * r_ij``;
+it is finite at ``q = 0`` for every smooth even kernel, so coincident particles
+need no special case. ``pair`` is compiled for the assembly passes
+(:func:`~sparse_meshfree._compiled.kernels.row_callback`) and serves the numpy
+methods :meth:`Kernel.shape` and :meth:`Kernel.shape_derivative_over_q` too, so
+the formula exists once. A new kernel is one new class registered in :data:`KERNELS`.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import ClassVar
 
 import numpy as np
+
+from ._compiled.kernels import row_callback
 
 __all__ = ["KERNELS", "CubicSpline", "Kernel", "QuinticSpline", "WendlandC2", "get_kernel"]
 
@@ -21,8 +27,9 @@ __all__ = ["KERNELS", "CubicSpline", "Kernel", "QuinticSpline", "WendlandC2", "g
 class Kernel:
     """Interface of a radial smoothing kernel.
 
-    Subclasses set ``name``, ``radius`` and ``_sigma`` and implement
-    :meth:`shape` and :meth:`shape_derivative_over_q`.
+    Subclasses set ``name``, ``radius`` and ``_sigma`` and write :meth:`pair` (scalar
+    Python that numba compiles: ``math`` functions, ``max``/``min``, conditional
+    expressions).
 
     Attributes
     ----------
@@ -43,8 +50,42 @@ class Kernel:
         except KeyError:
             raise ValueError(f"kernel {self.name!r} has no normalisation for dim={dim}") from None
 
+    @staticmethod
+    def pair(q: float) -> tuple[float, float]:
+        """``(w(q), w'(q) / q)`` at one ``q = r / l >= 0``: the kernel's one formula.
+
+        Parameters
+        ----------
+        q : float
+
+        Returns
+        -------
+        (float, float)
+        """
+        raise NotImplementedError
+
+    @property
+    def row_function(self):
+        """The compiled row callback of this kernel's :meth:`pair` (compiled once per class
+        and process, cached on disk)."""
+        cls = type(self)
+        fn = cls.__dict__.get("_row_function")
+        if fn is None:
+            fn = row_callback(cls)
+            cls._row_function = fn
+        return fn
+
+    def _evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(q, dtype=np.float64)
+        r2 = np.ascontiguousarray(q * q).ravel()
+        w, f = np.empty_like(r2), np.empty_like(r2)
+        ptr = ctypes.POINTER(ctypes.c_double)
+        self.row_function.ctypes(r2.ctypes.data_as(ptr), len(r2), 1.0, 1.0, 1.0,
+                                 w.ctypes.data_as(ptr), f.ctypes.data_as(ptr))
+        return w.reshape(q.shape), f.reshape(q.shape)
+
     def shape(self, q: np.ndarray) -> np.ndarray:
-        """Dimensionless shape ``w(q)``.
+        """Dimensionless shape ``w(q)`` (from :meth:`pair`).
 
         Parameters
         ----------
@@ -55,10 +96,10 @@ class Kernel:
         -------
         (P,) float array
         """
-        raise NotImplementedError
+        return self._evaluate(q)[0]
 
     def shape_derivative_over_q(self, q: np.ndarray) -> np.ndarray:
-        """``w'(q) / q``, finite at ``q = 0``.
+        """``w'(q) / q``, finite at ``q = 0`` (from :meth:`pair`).
 
         Parameters
         ----------
@@ -69,7 +110,7 @@ class Kernel:
         -------
         (P,) float array
         """
-        raise NotImplementedError
+        return self._evaluate(q)[1]
 
     def __call__(self, r: np.ndarray, l: float, dim: int) -> np.ndarray:
         """Kernel value ``W(r, l)``.
@@ -111,14 +152,13 @@ class CubicSpline(Kernel):
     _sigma: ClassVar[dict[int, float]] = {
         1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}
 
-    def shape(self, q):
-        t = np.maximum(2.0 - q, 0.0)
-        s = np.maximum(1.0 - q, 0.0)
-        return 0.25 * (t * t * t) - (s * s * s)
-
-    def shape_derivative_over_q(self, q):
-        t = np.maximum(2.0 - q, 0.0)
-        return np.where(q < 1.0, 2.25 * q - 3.0, -0.75 * t * t / np.maximum(q, 1.0))
+    @staticmethod
+    def pair(q):
+        t = max(2.0 - q, 0.0)
+        s = max(1.0 - q, 0.0)
+        inner = 2.25 * q - 3.0
+        outer = -0.75 * t * t / max(q, 1.0)
+        return 0.25 * (t * t * t) - (s * s * s), inner if q < 1.0 else outer
 
 
 class QuinticSpline(Kernel):
@@ -132,19 +172,17 @@ class QuinticSpline(Kernel):
     _sigma: ClassVar[dict[int, float]] = {
         1: 1.0 / 120.0, 2: 7.0 / (478.0 * math.pi), 3: 1.0 / (120.0 * math.pi)}
 
-    def shape(self, q):
-        a = np.maximum(3.0 - q, 0.0)
-        b = np.maximum(2.0 - q, 0.0)
-        c = np.maximum(1.0 - q, 0.0)
-        return a**5 - 6.0 * b**5 + 15.0 * c**5
-
-    def shape_derivative_over_q(self, q):
-        a = np.maximum(3.0 - q, 0.0)
-        b = np.maximum(2.0 - q, 0.0)
+    @staticmethod
+    def pair(q):
+        a = max(3.0 - q, 0.0)
+        b = max(2.0 - q, 0.0)
+        c = max(1.0 - q, 0.0)
+        a2, b2, c2 = a * a, b * b, c * c
         q2 = q * q
         inner = -5.0 * (24.0 - 24.0 * q2 + 10.0 * q2 * q)  # w'/q for q < 1, expanded
-        outer = -5.0 * (a**4 - 6.0 * b**4) / np.maximum(q, 1.0)
-        return np.where(q < 1.0, inner, outer)
+        outer = -5.0 * (a2 * a2 - 6.0 * (b2 * b2)) / max(q, 1.0)
+        w = a2 * a2 * a - 6.0 * (b2 * b2 * b) + 15.0 * (c2 * c2 * c)
+        return w, inner if q < 1.0 else outer
 
 
 class WendlandC2(Kernel):
@@ -158,14 +196,11 @@ class WendlandC2(Kernel):
     _sigma: ClassVar[dict[int, float]] = {
         1: 3.0 / 4.0, 2: 7.0 / (4.0 * math.pi), 3: 21.0 / (16.0 * math.pi)}
 
-    def shape(self, q):
-        t = np.maximum(1.0 - 0.5 * q, 0.0)
+    @staticmethod
+    def pair(q):
+        t = max(1.0 - 0.5 * q, 0.0)
         t2 = t * t
-        return t2 * t2 * (2.0 * q + 1.0)
-
-    def shape_derivative_over_q(self, q):
-        t = np.maximum(1.0 - 0.5 * q, 0.0)
-        return -5.0 * t * t * t
+        return t2 * t2 * (2.0 * q + 1.0), -5.0 * t * t2
 
 
 KERNELS: dict[str, type[Kernel]] = {k.name: k for k in (CubicSpline, QuinticSpline, WendlandC2)}

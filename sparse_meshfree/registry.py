@@ -33,7 +33,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._compiled import writers
-from ._compiled.rows import OPERATOR_SLOTS
 from .fields import split_components, stack_components
 
 __all__ = ["OPERATORS", "OPERATOR_NAMES", "SCHEMES", "OperatorSpec", "curl_components",
@@ -108,8 +107,12 @@ class OperatorSpec:
         ``present(d)``: the ``(R, C)`` bool mask of its nonzero blocks in ``d``
         dimensions, each block an ``(M, N)`` matrix on the neighbour pattern.
     writer : callable or None
-        Its compiled row writer (``None`` for an operator assembled as another's
-        matrix, see ``piece``).
+        Its compiled row writer, ``writer(out, nnz, row, prm)`` (``None`` for an
+        operator assembled as another's matrix, see ``piece``).
+    system : str or None
+        The corrected quantity of a row its writer reads: ``"interpolation"``
+        (``b_j W^R_ij``), ``"gradient"`` (``b_j grad_i W^R_ij``) or ``"laplacian"``
+        (the Laplacian's pair weights), the correction system that gives it.
     dims : tuple of int
         Dimensions in which it exists.
     parameter : str or None
@@ -127,6 +130,7 @@ class OperatorSpec:
     output_rank: int
     present: Callable[[int], np.ndarray] = field(repr=False)
     writer: Callable | None = field(default=None, repr=False)
+    system: str | None = None
     dims: tuple = (1, 2, 3)
     parameter: str | None = None
     piece: str | None = None
@@ -186,28 +190,24 @@ class OperatorSpec:
 #: Every operator, in the paper's order.
 OPERATORS: dict[str, OperatorSpec] = {spec.name: spec for spec in (
     OperatorSpec("interpolation", "Eq. 4", "<f>_i = sum_j b_j f_j W^R_ij", 0, 0, _scalar,
-                 writers.write_interpolation),
+                 writers.write_interpolation, "interpolation"),
     OperatorSpec("gradient", "Eq. 5", "<grad f>_i = sum_j b_j f_j grad_i W^R_ij", 0, 1,
-                 _gradient, writers.write_gradient),
+                 _gradient, writers.write_gradient, "gradient"),
     OperatorSpec("curl", "Eq. 6", "<curl V>_i = sum_j b_j (V_i - V_j) x grad_i W^R_ij", 1, 1,
-                 _curl, writers.write_curl, dims=(2, 3)),
+                 _curl, writers.write_curl, "gradient", dims=(2, 3)),
     OperatorSpec("divergence", "Eq. 7",
                  "<div V>_i = sum_j b_j [2Omega_ij : V_j - V_i] . grad_i W^R_ij", 1, 0,
-                 _divergence, writers.write_divergence),
+                 _divergence, writers.write_divergence, "gradient"),
     OperatorSpec("laplacian", "Eq. 8",
                  "<Lap f>_i = sum_j 2 b_j (f_i - f_j) 1Omega_ij (r_ij . grad_i W^R_ij) / r_ij^2",
-                 0, 0, _scalar, writers.write_laplacian),
+                 0, 0, _scalar, writers.write_laplacian, "laplacian"),
     OperatorSpec("dissipation", "Eq. 9",
                  "<div(lam grad phi)>_i = sum_j b_j (lam_i + lam_j)(phi_i - phi_j) K'_ij", 0, 0,
-                 _scalar, parameter="lam", piece="laplacian"),
+                 _scalar, system="laplacian", parameter="lam", piece="laplacian"),
 )}
 
 #: Operator names, in the paper's order.
 OPERATOR_NAMES = tuple(OPERATORS)
-
-if tuple(n for n, s in OPERATORS.items() if s.writer is not None) != OPERATOR_SLOTS:
-    raise RuntimeError("the row pass (_compiled.rows.OPERATOR_SLOTS) must write the "
-                       "operators with a writer, in the registry's order")
 
 
 def get_operator(name) -> OperatorSpec:

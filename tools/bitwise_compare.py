@@ -3,7 +3,7 @@
 Builds one set of inputs here (random clouds with random volumes, ghosted and jittered
 lattices, in every coordinate system and dimension, and the paper's 2D lattices), then
 assembles every operator from them with both source trees, each in its own interpreter,
-for the corrections 0, None and 1 (both consistent Laplacians) and the three kernels, and
+for the corrections 0, None, 1 (both consistent Laplacians), 2, 3 and 4 and the three kernels, and
 compares the CSR arrays byte for byte. Only the public API of 0.1.0 is used, so any
 checkout since then can be the reference.
 
@@ -29,7 +29,7 @@ import sparse_meshfree as sm
 from sparse_meshfree.correction import FirstOrder
 inputs = np.load(sys.argv[2])
 names = ["interpolation", "gradient", "curl", "divergence", "laplacian"]
-corrections = {"0": 0, "None": None, "1ls": FirstOrder(laplacian="least_squares"),
+corrections = {"0": 0, "None": None, "1ls": FirstOrder(laplacian="least_squares"), "2": 2, "3": 3, "4": 4,
                "1ren": FirstOrder(laplacian="renormalised")}
 out = {}
 for case in sorted({k.split("/")[0] for k in inputs.files}):

@@ -11,22 +11,21 @@ number of coordinates; ``sep`` holds ``r_ij = x_i - x_j`` (``d_ij = -r_ij``).
 
 from __future__ import annotations
 
-import numba
-
+from .cache import compiled
 from .linalg import solve_symmetric
 from .pairs import dot, total
 
 __all__ = ["brookshaw_weights", "first_order_gradients", "first_order_values",
            "raw_gradients", "raw_values", "shepard_gradients", "shepard_values"]
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def raw_values(cnt, bv, w, vals):
     """``b_j W_ij``."""
     for p in range(cnt):
         vals[p] = bv[p] * w[p]
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def raw_gradients(cnt, d, sep, bv, f, grads):
     """``b_j grad_i W_ij = b_j F_ij r_ij``."""
     for a in range(d):
@@ -34,14 +33,14 @@ def raw_gradients(cnt, d, sep, bv, f, grads):
             grads[a, p] = bv[p] * (f[p] * sep[a, p])
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def shepard_values(cnt, bv, w, inv_s, vals):
     """``b_j W_ij / S_i``."""
     for p in range(cnt):
         vals[p] = bv[p] * (w[p] * inv_s)
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, weighted, grads):
     """``b_j (grad_i W_ij - (W_ij / S_i) grad_i S_i) / S_i``, the exact Shepard gradient
     (without the factor ``b_j`` unless ``weighted``)."""
@@ -52,7 +51,7 @@ def shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, weighted, grads):
             grads[a, p] = bv[p] * g if weighted else g
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
     """``b_j (r_ij . grad_i W^R_ij) / max(r_ij^2, cut^2)`` for the raw kernel or Shepard's.
 
@@ -82,16 +81,16 @@ def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
         out[p] = ((fp - rdot) * inv_s) * bv[p]
 
 
-@numba.njit(cache=True, nogil=True)
-def first_order_values(cnt, d, sep, bv, w, l, max_condition, exact, basis, tmp, m, rhs, coef,
-                       c, wk, vals):
-    """Linear RKPM ``b_j W_ij p(d_ij) . M_i^-1 e_0`` (``p(d) = [1, d / l]``).
+@compiled
+def first_order_values(row, prm, work):
+    """Linear RKPM ``b_j W_ij p(d_ij) . M_i^-1 e_0`` (``p(d) = [1, d / l]``) into ``row.vals``.
 
-    ``basis`` is ``(>= d, >= cnt)`` and ``tmp`` ``(>= cnt,)`` scratch; ``m``, ``c``,
-    ``wk`` are ``(>= d+1, >= d+1)`` and ``rhs``, ``coef`` ``(>= d+1, >= 1)`` scratch.
-    Returns ``(condition, ok)`` of the moment matrix ``M_i = sum_j b_j W_ij p p^T``;
-    ``vals`` is written only where ok.
+    ``work`` is the :data:`FirstOrderWork` scratch. Returns ``(condition, ok)`` of the
+    moment matrix ``M_i = sum_j b_j W_ij p p^T``; ``vals`` is written only where ok.
     """
+    cnt, d, sep, bv, w, tmp, vals = row.cnt, prm.dim, row.sep, row.bv, row.w, row.tmp, row.vals
+    l, basis, m, rhs, coef, c, wk = (prm.smoothing_length, work.basis, work.a, work.rhs,
+                                     work.coef, work.c, work.wk)
     n = d + 1
     inv_l = 1.0 / l
     for u in range(d):
@@ -110,7 +109,7 @@ def first_order_values(cnt, d, sep, bv, w, l, max_condition, exact, basis, tmp, 
     for u in range(n):
         rhs[u, 0] = 0.0
     rhs[0, 0] = 1.0
-    cond, ok = solve_symmetric(m, n, rhs, coef, 1, max_condition, exact, c, wk)
+    cond, ok = solve_symmetric(m, n, rhs, coef, 1, prm.max_condition, prm.exact, c, wk)
     if ok:
         for p in range(cnt):
             tmp[p] = coef[0, 0]
@@ -123,23 +122,24 @@ def first_order_values(cnt, d, sep, bv, w, l, max_condition, exact, basis, tmp, 
     return cond, ok
 
 
-@numba.njit(cache=True, nogil=True)
-def first_order_gradients(cnt, d, sp, sep, bv, f, max_condition, exact, tmp, b, eye, inv, c,
-                          wk, gt, grads):
+@compiled
+def first_order_gradients(row, prm, work):
     """Bonet-Lok ``grad_i W^R_ij = B_i^-1 grad_i W_ij`` in difference form, times ``b_j``.
 
     ``B_i = sum_j b_j grad_i W_ij (x_j - x_i)^T``; the self pair (local index
-    ``sp``) gets ``-sum_{k != i} b_k B_i^-1 grad_i W_ik / b_i``. ``gt`` receives
-    ``grad_i W^R_ij`` and ``grads`` ``b_j`` times it, only where the row is ok.
-    ``tmp`` is ``(>= cnt,)`` and ``b``, ``inv``, ``c``, ``wk`` ``(>= d, >= d)``
-    scratch, ``eye`` the ``(d, d)`` identity. Returns ``(condition, ok)`` of ``B_i``.
+    ``sp``) gets ``-sum_{k != i} b_k B_i^-1 grad_i W_ik / b_i``. ``work.gt`` receives
+    ``grad_i W^R_ij`` and ``row.grads`` ``b_j`` times it, only where the row is ok.
+    Returns ``(condition, ok)`` of ``B_i``.
     """
+    cnt, d, sp, sep, bv, f, tmp, grads = (row.cnt, prm.dim, row.sp, row.sep, row.bv, row.f,
+                                          row.tmp, row.grads)
+    b, eye, inv, c, wk, gt = work.a, work.eye, work.coef, work.c, work.wk, work.gt
     for u in range(d):
         for p in range(cnt):
             tmp[p] = -(bv[p] * (f[p] * sep[u, p]))
         for v in range(u, d):
             b[u, v] = b[v, u] = dot(tmp, sep[v], cnt)
-    cond, ok = solve_symmetric(b, d, eye, inv, d, max_condition, exact, c, wk)
+    cond, ok = solve_symmetric(b, d, eye, inv, d, prm.max_condition, prm.exact, c, wk)
     if not ok:
         return cond, ok
     for u in range(d):

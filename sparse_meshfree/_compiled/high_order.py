@@ -16,19 +16,36 @@ Outputs follow :mod:`sparse_meshfree._compiled.corrections` (``vals = b_j W^R_ij
 
 from __future__ import annotations
 
-import numba
+from collections import namedtuple
+
 import numpy as np
 
+from .cache import compiled
 from .corrections import shepard_gradients, shepard_values
+from .laplacians import shepard_laplacian
 from .linalg import solve_symmetric
 from .metric import axis_factor, hoop
 from .pairs import dot, shepard_sums, total
-from .rows import row_pairs, row_scratch, shepard_laplacian, write_row
 
-__all__ = ["high_order_rows", "polynomial_moments"]
+__all__ = ["HighOrderTables", "HighOrderWork", "high_order_step", "high_order_work",
+           "polynomial_moments"]
+
+#: ``correction=p >= 2``: the basis ``table`` (up to twice the largest degree),
+#: ``moment_of`` (:func:`~sparse_meshfree.polynomials.moment_index`), ``sizes``
+#: (``sizes[q]``: monomials of degree ``<= q``), ``degrees = (p, Laplacian degree)``, and
+#: per row and system (interpolation, gradient, Laplacian) ``cond``, ``ok`` and
+#: ``reached``, ``(3, M)``.
+HighOrderTables = namedtuple("HighOrderTables", ["table", "moment_of", "sizes", "degrees",
+                                                 "cond", "ok", "reached"])
+
+#: One thread's scratch: ``omega``, the monomials ``ext`` and weighted basis ``wb``, the
+#: distinct ``moments``, the moment matrix ``mom`` and its difference block ``sub``, the
+#: solves' scratch, and the basis sizes ``nb`` and ``ne`` (degrees ``top`` and ``2 top``).
+HighOrderWork = namedtuple("HighOrderWork", ["omega", "ext", "wb", "moments", "mom", "sub",
+                                             "wk", "c", "rhs", "coef", "nb", "ne"])
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def polynomial_moments(cnt, n, ne, sep, l, omega, table, moment_of, ext, wb, moments, mom):
     """The monomials of degree ``<= 2 q`` per pair (``ext``, ``(>= ne, >= cnt)``; its first
     ``n`` rows are the basis ``P(d_ij)``), ``omega_j P`` (``wb``), their ``ne`` distinct
@@ -51,7 +68,7 @@ def polynomial_moments(cnt, n, ne, sep, l, omega, table, moment_of, ext, wb, mom
             mom[u, v] = moments[moment_of[u, v]]
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _combine(cnt, lo, n, wb, coef, col, scale, out):
     """``out_p = scale sum_{u = lo}^{n - 1} wb[u, p] coef[u - lo, col]``."""
     for p in range(cnt):
@@ -62,7 +79,7 @@ def _combine(cnt, lo, n, wb, coef, col, scale, out):
             out[p] += cu * wb[u, p]
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _values(cnt, degree, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals):
     """RKPM values of the highest usable degree ``<= degree``;
     ``(condition at degree, reached)``."""
@@ -81,7 +98,7 @@ def _values(cnt, degree, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals
     return first, 0
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _difference_system(n, mom, sub):
     """``sub = mom[1:n, 1:n]``: the moments without the constant (difference form)."""
     for u in range(1, n):
@@ -89,18 +106,20 @@ def _difference_system(n, mom, sub):
             sub[u - 1, v - 1] = mom[u, v]
 
 
-@numba.njit(cache=True, nogil=True)
-def _gradients(cnt, d, sp, degree, sizes, sub, wb, l, max_cond, exact, rhs, coef, c, wk,
-               grads):
+@compiled
+def _gradients(row, prm, tables, work, degree):
     """GMLS gradient weights ``b_j grad_i W^R_ij`` of the highest usable degree ``<= degree``
-    (the self pair ``-sum_{j != i}``); ``(condition at degree, reached)``."""
+    (the self pair ``-sum_{j != i}``) into ``row.grads``; ``(condition at degree, reached)``."""
+    cnt, d, sp, grads, l = row.cnt, prm.dim, row.sp, row.grads, prm.smoothing_length
+    sizes, sub, wb, rhs, coef = tables.sizes, work.sub, work.wb, work.rhs, work.coef
     first = np.nan
     for q in range(degree, 0, -1):
         n = sizes[q]
         for u in range(n - 1):
             for a in range(d):
                 rhs[u, a] = 1.0 if u == a else 0.0  # monomials 1..d are d_a / l
-        cond, good = solve_symmetric(sub, n - 1, rhs, coef, d, max_cond, exact, c, wk)
+        cond, good = solve_symmetric(sub, n - 1, rhs, coef, d, prm.max_condition, prm.exact,
+                                     work.c, work.wk)
         if q == degree:
             first = cond
         if good:
@@ -112,12 +131,14 @@ def _gradients(cnt, d, sp, degree, sizes, sub, wb, l, max_cond, exact, rhs, coef
     return first, 0
 
 
-@numba.njit(cache=True, nogil=True)
-def _laplacian(cnt, sp, degree, sizes, table, sub, wb, l, hoop_l, axis_f, max_cond, exact,
-               rhs, coef, c, wk, lap):
-    """GMLS Laplacian pair weights of the highest usable degree ``<= degree`` (``>= 2``),
-    targets ``t = [l m_i, 2 (I_k)]`` as the least-squares Laplacian of ``correction=1``;
-    ``(condition at degree, reached)``."""
+@compiled
+def _laplacian(row, prm, tables, work, degree, hoop_l, axis_f):
+    """GMLS Laplacian pair weights of the highest usable degree ``<= degree`` (``>= 2``)
+    into ``row.lap``, targets ``t = [l m_i, 2 (I_k)]`` as the least-squares Laplacian of
+    ``correction=1``; ``(condition at degree, reached)``."""
+    cnt, sp, lap, l = row.cnt, row.sp, row.lap, prm.smoothing_length
+    sizes, table, sub, wb, rhs, coef = (tables.sizes, tables.table, work.sub, work.wb,
+                                        work.rhs, work.coef)
     first = np.nan
     for q in range(degree, 1, -1):
         n = sizes[q]
@@ -129,7 +150,8 @@ def _laplacian(cnt, sp, degree, sizes, table, sub, wb, l, hoop_l, axis_f, max_co
             if sq >= 0:
                 t = 2.0 * axis_f if sq == 0 else 2.0
             rhs[u - 1, 0] = t
-        cond, good = solve_symmetric(sub, n - 1, rhs, coef, 1, max_cond, exact, c, wk)
+        cond, good = solve_symmetric(sub, n - 1, rhs, coef, 1, prm.max_condition, prm.exact,
+                                     work.c, work.wk)
         if q == degree:
             first = cond
         if good:
@@ -139,70 +161,58 @@ def _laplacian(cnt, sp, degree, sizes, table, sub, wb, l, hoop_l, axis_f, max_co
     return first, 0
 
 
-@numba.njit(cache=True, nogil=True)
-def high_order_rows(r0, r1, indptr, indices, self_pos, targets, xb, fp, ip, outs, fill, table,
-                    moment_of, sizes, degrees, cond, ok, reached):
-    """Rows ``[r0, r1)`` of the requested operators for ``correction=p >= 2``.
+@compiled
+def high_order_work(prm, tables):
+    """The :data:`HighOrderWork` of rows of at most ``prm.max_count`` pairs: the monomials
+    up to twice the largest degree the pass needs."""
+    maxc, d = prm.max_count, prm.dim
+    p_deg, l_deg = tables.degrees[0], tables.degrees[1]
+    top = max(p_deg if (prm.values or prm.gradients) else 0, l_deg if prm.laplacian else 0)
+    nb = tables.sizes[top]
+    ne = tables.sizes[2 * top]
+    return HighOrderWork(np.empty(maxc), np.empty((ne, maxc)), np.empty((nb, maxc)),
+                         np.empty(ne), np.empty((nb, nb)), np.empty((nb, nb)),
+                         np.empty((nb, nb)), np.empty((nb + 2, nb)), np.zeros((nb, d)),
+                         np.zeros((nb, d)), nb, ne)
 
-    As :func:`~sparse_meshfree._compiled.rows.first_order_rows`, with the basis
-    ``table`` (up to twice the largest degree), ``moment_of``
-    (:func:`~sparse_meshfree.polynomials.moment_index`) and ``sizes`` (``sizes[q]``:
-    monomials of degree ``<= q``),
-    ``degrees = (p, Laplacian degree)``, and per row and system (interpolation,
-    gradient, Laplacian) ``cond`` (of the requested degree's system), ``ok``
-    (the requested degree was reached) and ``reached`` (the degree used;
-    0: the paper's Shepard scheme).
-    """
-    nnz = indices.shape[0]
-    l, cut2, max_cond = fp[0], fp[3], fp[4]
-    d, k, exact, maxc = ip[0], ip[3], ip[5] != 0, ip[6]
-    values = outs[0].shape[0] > 0 or ip[7] != 0
-    laplacian = outs[4].shape[0] > 0 or ip[9] != 0
-    gradients = (outs[1].shape[0] > 0 or outs[2].shape[0] > 0 or outs[3].shape[0] > 0
-                 or ip[8] != 0)
-    p_deg, l_deg = degrees[0], degrees[1]
-    top = max(p_deg if (values or gradients) else 0, l_deg if laplacian else 0)
-    nb = sizes[top]
-    ne = sizes[2 * top]
-    sep, r2, bv, w, f, vals, lap, tmp, rj, grads, grad_s, cols, where = \
-        row_scratch(maxc, d, indices)
-    omega = np.empty(maxc)
-    ext, wb, moments = np.empty((ne, maxc)), np.empty((nb, maxc)), np.empty(ne)
-    mom, sub, wk = np.empty((nb, nb)), np.empty((nb, nb)), np.empty((nb, nb))
-    c = np.empty((nb + 2, nb))
-    rhs, coef = np.zeros((nb, d)), np.zeros((nb, d))
-    bad = 0
-    for r in range(r0, r1):
-        p0, cnt, sp, _, ri, axis = row_pairs(r, indptr, indices, self_pos, targets, xb, fp, ip,
-                                             fill, cols, where, sep, r2, bv, w, f, rj)
-        for p in range(cnt):
-            omega[p] = bv[p] * w[p]
-        polynomial_moments(cnt, nb, ne, sep, l, omega, table, moment_of, ext, wb, moments, mom)
-        if gradients or laplacian:
-            _difference_system(nb, mom, sub)
-        inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
-        if values:
-            cv, q = _values(cnt, p_deg, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals)
-            cond[0, r], ok[0, r], reached[0, r] = cv, q == p_deg, q
-            if q == 0:
-                inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-                shepard_values(cnt, bv, w, inv_s, vals)
-        if gradients:
-            cg, q = _gradients(cnt, d, sp, p_deg, sizes, sub, wb, l, max_cond, exact, rhs, coef,
-                               c, wk, grads)
-            cond[1, r], ok[1, r], reached[1, r] = cg, q == p_deg, q
-            if q == 0:
-                if inv_s == 0.0:
-                    inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp)
-                shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, grads)
-        if laplacian:
-            cl, q = _laplacian(cnt, sp, l_deg, sizes, table, sub, wb, l, l * hoop(k, ri, axis),
-                               axis_factor(k, axis), max_cond, exact, rhs, coef, c, wk, lap)
-            cond[2, r], ok[2, r], reached[2, r] = cl, q == l_deg, q
-            if q == 0:
-                inv_s = shepard_laplacian(cnt, d, k, ri, axis, sep, r2, bv, w, f, inv_s, grad_s,
-                                          cut2, rj, tmp, lap)
-                lap[sp] = 0.0
-        bad |= write_row(outs, nnz, p0, cnt, sp, d, k, True, ri, axis, rj, vals, grads, lap,
-                         tmp)
-    return bad
+
+@compiled
+def high_order_step(r, row, prm, tables, work):
+    """``correction=p >= 2``: RKPM values, GMLS gradients and Laplacian of the highest
+    usable degree, per row and system recording ``tables.cond`` (of the requested degree's
+    system), ``tables.ok`` (the requested degree was reached) and ``tables.reached`` (the
+    degree used; 0: the paper's Shepard scheme)."""
+    cnt, d, k, sep, bv, w, f = (row.cnt, prm.dim, prm.metric_exponent, row.sep, row.bv,
+                                row.w, row.f)
+    cond, ok, reached = tables.cond, tables.ok, tables.reached
+    p_deg, l_deg = tables.degrees[0], tables.degrees[1]
+    omega = work.omega
+    for p in range(cnt):
+        omega[p] = bv[p] * w[p]
+    polynomial_moments(cnt, work.nb, work.ne, sep, prm.smoothing_length, omega, tables.table,
+                       tables.moment_of, work.ext, work.wb, work.moments, work.mom)
+    if prm.gradients or prm.laplacian:
+        _difference_system(work.nb, work.mom, work.sub)
+    inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
+    if prm.values:
+        cv, q = _values(cnt, p_deg, tables.sizes, work.mom, work.wb, prm.max_condition,
+                        prm.exact, work.rhs, work.coef, work.c, work.wk, row.vals)
+        cond[0, r], ok[0, r], reached[0, r] = cv, q == p_deg, q
+        if q == 0:
+            inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
+            shepard_values(cnt, bv, w, inv_s, row.vals)
+    if prm.gradients:
+        cg, q = _gradients(row, prm, tables, work, p_deg)
+        cond[1, r], ok[1, r], reached[1, r] = cg, q == p_deg, q
+        if q == 0:
+            if inv_s == 0.0:
+                inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
+            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
+    if prm.laplacian:
+        cl, q = _laplacian(row, prm, tables, work, l_deg,
+                           prm.smoothing_length * hoop(k, row.ri, row.axis),
+                           axis_factor(k, row.axis))
+        cond[2, r], ok[2, r], reached[2, r] = cl, q == l_deg, q
+        if q == 0:
+            inv_s = shepard_laplacian(row, prm, inv_s)
+            row.lap[row.sp] = 0.0

@@ -1,32 +1,33 @@
-"""Compiled kernel shapes: ``w(q)`` and ``w'(q) / q`` of every kernel, by integer id.
+"""Compiled kernel values of one row, from a kernel's own shape function.
 
-The formulas are those of :mod:`sparse_meshfree.kernels` (one class per
-kernel there), written without branches so that a row's values vectorise; the
-compiled loops take a kernel as its id (:data:`KERNEL_IDS`) and the two scale
-factors ``sigma_d / l^d`` and ``sigma_d / l^(d+2)`` (:func:`kernel_scales`),
-because numba cannot cache a function that takes another compiled function as
-an argument.
+A kernel is one class of :mod:`sparse_meshfree.kernels` that writes its shape
+once, as a scalar function ``pair(q) -> (w(q), w'(q) / q)``. :func:`row_callback`
+compiles it into a C callback of one row (:data:`ROW_SIGNATURE`), which the row
+passes take as a first-class function argument: one compiled pass serves every
+kernel (the callback's type is the same for all), and a kernel defined anywhere,
+registered in ``KERNELS``, needs nothing here. A row costs one indirect call.
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
+import types
 
 import numba
+from numba import types as nbtypes
 
-__all__ = ["KERNEL_IDS", "kernel_id", "kernel_scales", "kernel_values", "shape"]
+from .cache import compiled, compiled_callback
 
-#: Id of each kernel in the compiled loops (the names of ``sparse_meshfree.kernels.KERNELS``).
-KERNEL_IDS = {"cubic_spline": 0, "quintic_spline": 1, "wendland_c2": 2}
+__all__ = ["ROW_SIGNATURE", "kernel_scales", "kernel_values", "row_callback"]
 
+_P = nbtypes.CPointer(nbtypes.float64)
 
-def kernel_id(kernel) -> int:
-    """The compiled id of a :class:`~sparse_meshfree.kernels.Kernel` instance."""
-    try:
-        return KERNEL_IDS[kernel.name]
-    except KeyError:
-        raise ValueError(f"kernel {kernel.name!r} has no compiled shape function; add it "
-                         f"to sparse_meshfree._compiled.kernels") from None
+#: ``row(r2, cnt, inv_l, s0, s1, w, f)``: ``w[p] = s0 w(q_p)``, ``f[p] = s1 w'(q_p) / q_p``
+#: at ``q_p = sqrt(r2[p]) inv_l`` for ``p < cnt`` (pointers to float64 arrays).
+ROW_SIGNATURE = nbtypes.void(_P, nbtypes.intp, nbtypes.float64, nbtypes.float64,
+                             nbtypes.float64, _P, _P)
 
 
 def kernel_scales(kernel, dim: int, smoothing_length: float) -> tuple[float, float]:
@@ -36,36 +37,47 @@ def kernel_scales(kernel, dim: int, smoothing_length: float) -> tuple[float, flo
     return sigma / l**dim, sigma / l ** (dim + 2)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def shape(kid, q):
-    """``(w(q), w'(q) / q)`` of kernel ``kid`` at ``q = r / l >= 0``."""
-    if kid == 0:  # cubic spline M4
-        t = max(2.0 - q, 0.0)
-        s = max(1.0 - q, 0.0)
-        inner = 2.25 * q - 3.0
-        outer = -0.75 * t * t / max(q, 1.0)
-        return 0.25 * (t * t * t) - (s * s * s), inner if q < 1.0 else outer
-    if kid == 1:  # quintic spline M6
-        a = max(3.0 - q, 0.0)
-        b = max(2.0 - q, 0.0)
-        c = max(1.0 - q, 0.0)
-        a2, b2, c2 = a * a, b * b, c * c
-        q2 = q * q
-        inner = -5.0 * (24.0 - 24.0 * q2 + 10.0 * q2 * q)
-        outer = -5.0 * (a2 * a2 - 6.0 * (b2 * b2)) / max(q, 1.0)
-        w = a2 * a2 * a - 6.0 * (b2 * b2 * b) + 15.0 * (c2 * c2 * c)
-        return w, inner if q < 1.0 else outer
-    # Wendland C2
-    t = max(1.0 - 0.5 * q, 0.0)
-    t2 = t * t
-    return t2 * t2 * (2.0 * q + 1.0), -5.0 * t * t2
-
-
-@numba.njit(cache=True, nogil=True)
-def kernel_values(kid, cnt, r2, l, s0, s1, w, f):
-    """``W_ij = s0 w(q)`` and ``F_ij = s1 w'(q) / q`` at ``q = |r_ij| / l`` for ``p < cnt``."""
-    inv_l = 1.0 / l
+def _row(r2p, cnt, inv_l, s0, s1, wp, fp):
+    r2 = numba.carray(r2p, (cnt,))
+    w = numba.carray(wp, (cnt,))
+    f = numba.carray(fp, (cnt,))
     for p in range(cnt):
-        wq, fq = shape(kid, math.sqrt(r2[p]) * inv_l)
+        wq, fq = pair(math.sqrt(r2[p]) * inv_l)  # noqa: F821 - bound per kernel
         w[p] = s0 * wq
         f[p] = s1 * fq
+
+
+def row_callback(cls):
+    """The compiled row callback (:data:`ROW_SIGNATURE`) of kernel class ``cls``.
+
+    ``cls.pair`` is compiled (inlined into the row loop); the callback is cached
+    under a name that carries a hash of ``pair``'s source, so an edited kernel never
+    loads stale code.
+
+    Parameters
+    ----------
+    cls : type
+        A :class:`~sparse_meshfree.kernels.Kernel` subclass.
+
+    Returns
+    -------
+    numba CFunc
+    """
+    fn = cls.pair
+    try:
+        source = inspect.getsource(fn)
+    except (OSError, TypeError):  # defined interactively: the bytecode keys the cache
+        source = repr(fn.__code__.co_code) + repr(fn.__code__.co_consts)
+    tag = hashlib.sha256(source.encode()).hexdigest()[:12]
+    row = types.FunctionType(_row.__code__, {**_row.__globals__,
+                                             "pair": compiled(inline="always")(fn)},
+                             f"row_{cls.__name__}_{tag}")
+    row.__qualname__ = f"{cls.__qualname__}.row_{tag}"
+    return compiled_callback(row, ROW_SIGNATURE)
+
+
+@compiled
+def kernel_values(kern, cnt, r2, l, s0, s1, w, f):
+    """``W_ij = s0 w(q)`` and ``F_ij = s1 w'(q) / q`` at ``q = |r_ij| / l`` for ``p < cnt``
+    (``kern``: the kernel's :func:`row_callback`)."""
+    kern(r2.ctypes, cnt, 1.0 / l, s0, s1, w.ctypes, f.ctypes)

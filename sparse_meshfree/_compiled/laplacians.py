@@ -10,16 +10,17 @@ from __future__ import annotations
 
 from functools import cache
 
-import numba
 import numpy as np
 
 from ..second_derivatives import LAPLACIAN_SCHEMES, quadratic_monomials
+from .cache import compiled
+from .corrections import brookshaw_weights
 from .linalg import solve_general, solve_symmetric
 from .metric import brookshaw_factor, ratio
-from .pairs import dot
+from .pairs import dot, shepard_sums
 
 __all__ = ["LAPLACIAN_IDS", "least_squares", "least_squares_tables", "paper_weights",
-           "renormalised"]
+           "renormalised", "shepard_laplacian"]
 
 #: Id of each consistent Laplacian (``FirstOrder(laplacian=...)``) in the compiled loops.
 LAPLACIAN_IDS = {name: i for i, name in enumerate(LAPLACIAN_SCHEMES)}
@@ -56,7 +57,7 @@ def least_squares_tables(dim: int) -> tuple[np.ndarray, ...]:
             np.array(first, dtype=np.int64).reshape(-1, 2))
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def paper_weights(cnt, k, d, ri, axis, sep, r2, rj, brook, out):
     """Eq. 8 off-diagonal entries ``-2 1Omega_ij K_ij`` from the Brookshaw weights ``brook``
     (``rj``: the neighbours' radii, radial systems)."""
@@ -70,7 +71,7 @@ def paper_weights(cnt, k, d, ri, axis, sep, r2, rj, brook, out):
         out[p] = -2.0 * (brook[p] * brookshaw_factor(k, rho, e1, d, axis))
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _second_targets(mono, axis_f, out, col):
     """``2 (I_k)_ce`` of each quadratic monomial (``2 (1 + k)`` radially on the axis)."""
     for u in range(mono.shape[0]):
@@ -78,19 +79,24 @@ def _second_targets(mono, axis_f, out, col):
         out[u, col] = 0.0 if c != e else (2.0 * axis_f if c == 0 else 2.0)
 
 
-@numba.njit(cache=True, nogil=True)
-def least_squares(cnt, d, l, hoop_l, axis_f, radial, sep, r2, bv, f, cut2, mono, moment_of,
-                  first, max_condition, exact, basis, kbasis, kappa, moments, a, rhs, coef, c,
-                  wk, out):
-    """Weighted least-squares (GFD) Laplacian weights ``kappa p . A^-1 t / l^2``.
+@compiled
+def least_squares(row, prm, tables, work, hoop_l, axis_f):
+    """Weighted least-squares (GFD) Laplacian weights ``kappa p . A^-1 t / l^2`` into
+    ``row.lap``.
 
     ``kappa_ij = 2 l^2 b_j (d_ij . grad_i W_ij) / max(|d_ij|^2, cut^2)``, ``p(d) =
     [d / l, d_c d_e / l^2]``, ``A_i = sum_j kappa p p^T``, ``t_i = [l m_i, 2 (I_k)]``
-    (``hoop_l = l k / xi_1i``, ``axis_f`` the axis factor). ``basis`` and
-    ``kbasis`` are ``(9, >= cnt)`` scratch whose rows beyond ``n`` stay zero,
-    ``coef`` ``(9, >= 1)`` likewise, ``moments`` ``(>= K,)``. Returns
-    ``(condition, ok)``; ``out`` holds the weights only where ok.
+    (``hoop_l = l k / xi_1i``, ``axis_f`` the axis factor); ``tables`` holds the
+    monomials (:func:`least_squares_tables`), ``work`` the scratch (``basis`` and
+    ``kbasis`` ``(9, >= cnt)`` whose rows beyond ``n`` stay zero, ``coef`` likewise).
+    Returns ``(condition, ok)``; ``row.lap`` holds the weights only where ok.
     """
+    cnt, d, sep, r2, bv, f, out = row.cnt, prm.dim, row.sep, row.r2, row.bv, row.f, row.lap
+    l, cut2, radial = prm.smoothing_length, prm.coincidence_squared, prm.metric_exponent > 0
+    mono, moment_of, first = tables.mono, tables.moment_of, tables.first
+    basis, kbasis, kappa, moments, a, rhs, coef, c, wk = (
+        work.basis, work.kbasis, work.kappa, work.moments, work.a, work.rhs, work.coef,
+        work.c, work.wk)
     q = mono.shape[0]
     n = d + q
     ll2 = 2.0 * l * l
@@ -116,7 +122,7 @@ def least_squares(cnt, d, l, hoop_l, axis_f, radial, sep, r2, bv, f, cut2, mono,
     if radial:
         rhs[0, 0] = hoop_l
     _second_targets(mono, axis_f, rhs[d:], 0)
-    cond, ok = solve_symmetric(a, n, rhs, coef, 1, max_condition, exact, c, wk)
+    cond, ok = solve_symmetric(a, n, rhs, coef, 1, prm.max_condition, prm.exact, c, wk)
     if ok:
         # kappa_ij (p_ij . coef) / l^2 = kbasis_ij . coef / l^2, the nine terms in one pass
         # (rows of kbasis and entries of coef beyond n are zero)
@@ -130,17 +136,22 @@ def least_squares(cnt, d, l, hoop_l, axis_f, radial, sep, r2, bv, f, cut2, mono,
     return cond, ok
 
 
-@numba.njit(cache=True, nogil=True)
-def renormalised(cnt, d, hoop_i, axis_f, radial, sep, r2, bv, gt, grads, cut2, mono,
-                 max_condition, exact, basis, t, tmp, a, rhs, coef, eps, lu, wk, piv, out):
-    """Fatehi-Manzari renormalised Laplacian weights (see ``second_derivatives``).
+@compiled
+def renormalised(row, prm, tables, work, hoop_i, axis_f):
+    """Fatehi-Manzari renormalised Laplacian weights (see ``second_derivatives``) into
+    ``row.lap``.
 
-    ``gt`` is the row's corrected kernel gradient, ``grads = b_j gt``;
+    ``work.gt`` is the row's corrected kernel gradient, ``row.grads = b_j gt``;
     ``hoop_i = k / xi_1i`` (0 on the axis), ``axis_f`` the axis factor.
-    ``basis`` holds the coefficients ``F_u`` of ``B^`` per pair, ``t``, ``tmp``
-    and ``eps`` are scratch. Returns ``(condition, ok)`` of the system for
-    ``B^``; ``out`` is written only where ok.
+    ``work.basis`` receives the coefficients ``F_u`` of ``B^`` per pair. Returns
+    ``(condition, ok)`` of the system for ``B^``; ``row.lap`` is written only where ok.
     """
+    cnt, d, sep, r2, bv, grads, tmp, out = (row.cnt, prm.dim, row.sep, row.r2, row.bv,
+                                            row.grads, row.tmp, row.lap)
+    cut2, radial, mono = prm.coincidence_squared, prm.metric_exponent > 0, tables.mono
+    gt, basis, t, a, rhs, coef, eps, lu, wk, piv = (
+        work.gt, work.basis, work.kappa, work.a, work.rhs, work.coef, work.eps, work.lu,
+        work.wk, work.piv)
     q = mono.shape[0]
     for p in range(cnt):
         tmp[p] = 2.0 * bv[p] / max(r2[p], cut2)
@@ -165,7 +176,8 @@ def renormalised(cnt, d, hoop_i, axis_f, radial, sep, r2, bv, gt, grads, cut2, m
             a[v, u] = dot(basis[u], t, cnt)
         if radial:
             rhs[v, 0] -= hoop_i * eps[0]
-    cond, ok = solve_general(a, q, rhs[:, 0], coef[:, 0], max_condition, exact, lu, wk, piv)
+    cond, ok = solve_general(a, q, rhs[:, 0], coef[:, 0], prm.max_condition, prm.exact, lu, wk,
+                             piv)
     if not ok:
         return cond, ok
     for p in range(cnt):
@@ -184,3 +196,17 @@ def renormalised(cnt, d, hoop_i, axis_f, radial, sep, r2, bv, gt, grads, cut2, m
         for p in range(cnt):
             out[p] -= eps[e] * grads[e, p]
     return cond, ok
+
+
+@compiled
+def shepard_laplacian(row, prm, inv_s):
+    """Eq. 8 with the Shepard kernel, the fallback of the consistent Laplacians, into
+    ``row.lap`` (0 on the self pair left to the caller); returns ``1 / S_i`` (computed
+    when ``inv_s`` is 0, the row's Shepard sums not yet known)."""
+    cnt, d, k = row.cnt, prm.dim, prm.metric_exponent
+    if inv_s == 0.0:
+        inv_s = 1.0 / shepard_sums(cnt, d, row.sep, row.bv, row.w, row.f, row.grad_s, row.tmp)
+    brookshaw_weights(0, cnt, d, row.sep, row.r2, row.bv, row.w, row.f, inv_s, row.grad_s,
+                      prm.coincidence_squared, row.tmp)
+    paper_weights(cnt, k, d, row.ri, row.axis, row.sep, row.r2, row.rj, row.tmp, row.lap)
+    return inv_s

@@ -8,10 +8,10 @@ index arrays are written chunk by chunk of rows on every thread.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from ._threads import run_rows
+from .cache import compiled
 
 __all__ = ["allocate_pattern", "block_index_arrays", "index_dtype", "row_chunks"]
 
@@ -66,7 +66,7 @@ def row_chunks(indptr: np.ndarray, pairs: int) -> np.ndarray:
     return np.unique(np.concatenate([[0], cuts, [m]]).astype(np.int64))
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _fill(r0, r1, indptr, indices, n, present, base, out):
     nnz = indices.shape[0]
     for i in range(r0, r1):

@@ -10,24 +10,24 @@ from __future__ import annotations
 
 import math
 
-import numba
+from .cache import compiled
 
 __all__ = ["axis_factor", "brookshaw_factor", "divergence_factor", "hoop", "on_axis", "ratio"]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def on_axis(k, ri, axis_cut):
     """True for a radial system's target at ``xi_1i <= axis_cut`` (``AXIS_TOLERANCE * l``)."""
     return k > 0 and ri <= axis_cut
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def ratio(ri, rj, axis):
     """``rho_ij = |xi_1j| / xi_1i`` (``|xi_1j|`` on the axis, where it is not used)."""
     return abs(rj) / (1.0 if axis else ri)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def divergence_factor(k, rho, axis):
     """Weight of the radial component of ``V_j`` in Eq. 7: ``rho^k``, ``1 + k`` on the axis."""
     if axis:
@@ -39,7 +39,7 @@ def divergence_factor(k, rho, axis):
     return 1.0
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def brookshaw_factor(k, rho, e1_squared, dim, axis):
     """Weight of ``r_ij . grad W`` in Eqs. 8-9: ``rho^(k/2)``; on the axis
     ``1 + k ((d + 2) e_1^2 - 1) / 2``."""
@@ -52,7 +52,7 @@ def brookshaw_factor(k, rho, e1_squared, dim, axis):
     return 1.0
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def hoop(k, ri, axis):
     """``k / xi_1i`` of the exact metric (0 on the axis and in Cartesian coordinates)."""
     if k == 0 or axis:
@@ -60,7 +60,7 @@ def hoop(k, ri, axis):
     return k / ri
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def axis_factor(k, axis):
     """``1 + k`` on the axis, 1 elsewhere (the radial derivative terms' limit factor)."""
     return 1.0 + k if axis else 1.0

@@ -14,8 +14,9 @@ length, never by the thread.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from .cache import compiled
 
 __all__ = ["dot", "gather", "pack", "shepard_sums", "total"]
 
@@ -39,7 +40,7 @@ def pack(points: np.ndarray, volumes: np.ndarray) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
+@compiled(fastmath={"reassoc"})
 def dot(a, b, cnt):
     """``sum_p a[p] b[p]`` over ``p < cnt``, the summation reassociated into vector lanes.
 
@@ -52,7 +53,7 @@ def dot(a, b, cnt):
     return s
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
+@compiled(fastmath={"reassoc"})
 def total(a, cnt):
     """``sum_p a[p]`` over ``p < cnt`` (reassociated as :func:`dot`)."""
     s = 0.0
@@ -61,7 +62,7 @@ def total(a, cnt):
     return s
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def gather(off, cnt, idx, t, xb, xs, k, sep, r2, bv, rj):
     """Pairs of the row of target ``t`` with neighbours ``idx[off:off + cnt]``.
 
@@ -102,7 +103,7 @@ def gather(off, cnt, idx, t, xb, xs, k, sep, r2, bv, rj):
             rj[p] = xb[idx[off + p], 0]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def _pair(p, v0, v1, v2, b, sep, r2, bv):
     sep[0, p] = v0
     sep[1, p] = v1
@@ -111,7 +112,7 @@ def _pair(p, v0, v1, v2, b, sep, r2, bv):
     bv[p] = b
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp):
     """``S_i = sum_j b_j W_ij`` (returned) and ``grad_i S_i = sum_j b_j F_ij r_ij``.
 

@@ -8,12 +8,12 @@ on the number of threads.
 
 from __future__ import annotations
 
-import numba
+from .cache import compiled
 
 __all__ = ["csr_matvec", "dissipation_rows", "jacobian_rows", "segment_rows", "triad"]
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def dissipation_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam, out):
     """Rows ``[r0, r1)`` of ``D(lam).data`` from the Laplacian's entries ``lap``.
 
@@ -31,7 +31,7 @@ def dissipation_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam,
         out[d] = -s
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def jacobian_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam_prime, u, out):
     """Rows ``[r0, r1)`` of ``J = d(D(lam) u)/d lam diag(lam')`` on the Laplacian's pattern.
 
@@ -48,7 +48,7 @@ def jacobian_rows(r0, r1, indptr, indices, self_positions, targets, lap, lam_pri
         out[self_positions[i]] = lam_prime[own] * row_sum
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def segment_rows(a0, a1, data, plus, source, weight, starts, out):
     """Segments ``[a0, a1)`` of ``out[a] = sum_k weight[k] (data + plus)[source[k]]``
     (``plus`` empty: ``data`` alone); segment ``a`` is ``[starts[a], starts[a + 1])``, the
@@ -65,7 +65,7 @@ def segment_rows(a0, a1, data, plus, source, weight, starts, out):
         out[a] = acc
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def csr_matvec(r0, r1, indptr, indices, data, x, y):
     """Rows ``[r0, r1)`` of ``y = A x`` for the CSR arrays of ``A`` (sums in row order)."""
     for i in range(r0, r1):
@@ -75,7 +75,7 @@ def csr_matvec(r0, r1, indptr, indices, data, x, y):
         y[i] = s
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def triad(i0, i1, a, b, c, s):
     """STREAM triad ``a = b + s c`` on the elements ``[i0, i1)`` (the bandwidth reference)."""
     for i in range(i0, i1):

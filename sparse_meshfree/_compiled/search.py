@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from ._threads import run_rows
+from .cache import compiled
 from .layout import allocate_pattern, row_chunks
 
 __all__ = ["CellList", "SearchPlan", "fill_row", "lattice_counts", "no_fill", "plan_search",
@@ -49,7 +49,7 @@ STORED, CELLS, LATTICE = 0, 1, 2
 MAX_CELLS_PER_POINT = 8.0
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def sort_pairs(keys, vals, n):
     """Sort ``keys[:n]`` in place, permuting ``vals[:n]`` alike.
 
@@ -75,7 +75,7 @@ def sort_pairs(keys, vals, n):
             return
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def _keep(t0, t1, t2, y, q, cut2):
     """``|x_t - y_q|^2 < cut2`` for 3-padded coordinates, ``y`` by columns (``(>= 3, N)``:
     the candidate loops over a range of ``q`` vectorise)."""
@@ -85,7 +85,7 @@ def _keep(t0, t1, t2, y, q, cut2):
     return v0 * v0 + v1 * v1 + v2 * v2 < cut2
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def _keep_row(t0, t1, t2, y, q, cut2):
     """:func:`_keep` for ``y`` by rows (``(N, >= 3)``, the packed particles)."""
     v0 = t0 - y[q, 0]
@@ -95,7 +95,7 @@ def _keep_row(t0, t1, t2, y, q, cut2):
 
 
 # -- lattice --------------------------------------------------------------------
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, out):
     """Neighbours of particle ``t`` on the lattice, in stencil order, into ``out``
     (size 0: count only). Returns the count."""
@@ -116,7 +116,7 @@ def _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, out):
 
 
 # -- cells --------------------------------------------------------------------------
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _counting_sort(keys, n_cells, order, start):
     """Stable sort of ``keys`` (in ``[0, n_cells)``): ``order`` and the cell starts."""
     start[:] = 0
@@ -131,7 +131,7 @@ def _counting_sort(keys, n_cells, order, start):
         fill[k] += 1
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@compiled(inline="always")
 def _span(dense, start, cell_keys, klo, khi):
     """Sorted positions of the particles of the cells with keys ``klo .. khi``."""
     if dense:
@@ -140,7 +140,7 @@ def _span(dense, start, cell_keys, klo, khi):
             start[np.searchsorted(cell_keys, khi + 1)])
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2):
     """Neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
     columns in cell order, ``(4, N)``)."""
@@ -155,7 +155,7 @@ def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut
     return n
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
     """:func:`_cell_count`, the neighbours' positions in cell order stored in ``out``.
 
@@ -175,7 +175,7 @@ def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2
 
 
 # -- both -----------------------------------------------------------------------------
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
     """Neighbours of the rows ``[r0, r1)`` (self included)."""
     order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
@@ -190,7 +190,7 @@ def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
             counts[r] = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, empty)
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where):
     """Row ``r`` of the pattern: its sorted columns (``indices``, and ``cols``) and self position.
 
@@ -222,7 +222,7 @@ def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, co
     return n
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _fill_rows(r0, r1, source, targets, xb, arrays, cut2, indptr, indices, self_pos):
     width = 1
     for r in range(r0, r1):

@@ -1,0 +1,289 @@
+"""How every compiled function of the package is compiled and cached: :func:`compiled`.
+
+Numba keys its on-disk cache on each function's own source file, so a change
+in a helper module would leave the compiled callers stale (a silent wrong
+answer after an upgrade or an edit). Every compiled function of the package is
+therefore made by :func:`compiled` (or :func:`compiled_callback`), which caches
+it in one directory named after a hash of *all* the package's sources
+(:func:`cache_directory`): any change of them compiles afresh, and nothing is
+ever written inside the installed package.
+
+The cache is trusted no further than it deserves:
+
+* an unwritable cache directory falls back to a directory under the system's
+  temporary directory, with one :class:`CacheWarning`;
+* a corrupted cache file (random bytes, empty, truncated) is removed and its
+  function compiled again, with one :class:`CacheWarning` naming the directory.
+
+While a function of the package compiles (a cache miss), one line goes to
+stderr, once per process (:data:`ANNOUNCEMENT`), and the seconds spent are
+counted (:func:`compile_seconds`), so that callers can keep them out of the
+timings of the work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import pathlib
+import sys
+import tempfile
+import threading
+import time
+import warnings
+
+import numba
+from numba.core import event
+from numba.core.caching import FunctionCache, _CacheLocator
+
+__all__ = ["ANNOUNCEMENT", "CacheWarning", "cache_directory", "compile_seconds", "compiled",
+           "compiled_callback"]
+
+#: The package's root folder (every ``.py`` below it enters the cache hash).
+PACKAGE = pathlib.Path(__file__).resolve().parent.parent
+
+#: The line written to stderr when the package's compiled code is first compiled in a
+#: process (``{directory}``: the cache directory).
+ANNOUNCEMENT = ("sparse_meshfree: compiling the assembly once for this installation "
+                "(cached in {directory}) ...")
+
+
+class CacheWarning(UserWarning):
+    """The compile cache could not be used as it is (unwritable, or a corrupted file)."""
+
+
+_lock = threading.RLock()
+_state = {"hash": None, "directory": None, "announced": False, "seconds": 0.0,
+          "warned": set()}
+
+
+def _source_hash() -> str:
+    if _state["hash"] is None:
+        h = hashlib.sha256(numba.__version__.encode())
+        for path in sorted(PACKAGE.rglob("*.py")):
+            h.update(str(path.relative_to(PACKAGE)).encode())
+            h.update(path.read_bytes())
+        _state["hash"] = h.hexdigest()[:16]
+    return _state["hash"]
+
+
+def cache_directory() -> str:
+    """Where the compiled code of this version of the sources is cached.
+
+    ``$NUMBA_CACHE_DIR`` if set, else the user's cache directory
+    (``$XDG_CACHE_HOME`` or ``~/.cache``) then ``sparse_meshfree``, then
+    ``sparse_meshfree-<hash of the package's sources and numba's version>``.
+
+    Returns
+    -------
+    str
+    """
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "sparse_meshfree")
+    return os.path.join(base, f"sparse_meshfree-{_source_hash()}")
+
+
+def _warn_once(key: str, message: str) -> None:
+    with _lock:
+        if key in _state["warned"]:
+            return
+        _state["warned"].add(key)
+    warnings.warn(message, CacheWarning, stacklevel=3)
+
+
+def _writable(path: str) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+def _directory() -> str:
+    """The cache directory in use: :func:`cache_directory`, or the fallback (decided once)."""
+    with _lock:
+        if _state["directory"] is None:
+            path = cache_directory()
+            if not _writable(path):
+                fallback = os.path.join(tempfile.gettempdir(),
+                                        f"sparse_meshfree-{os.getuid()}-{_source_hash()}")
+                _warn_once("unwritable", f"the compile cache directory {path} is not "
+                           f"writable; caching in {fallback} instead (set NUMBA_CACHE_DIR "
+                           f"or XDG_CACHE_HOME to a writable directory)")
+                path = fallback if _writable(fallback) else ""
+            _state["directory"] = path
+        return _state["directory"]
+
+
+class _Locator(_CacheLocator):
+    """Every function in :func:`_directory`, its freshness the hash of the package."""
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+
+    def get_cache_path(self):
+        return _directory()
+
+    def get_source_stamp(self):
+        return _source_hash()
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        return cls(py_func, py_file)
+
+
+class _Cache(FunctionCache):
+    """numba's function cache in :func:`_directory`; a corrupted file is removed and the
+    function compiled again, with one warning."""
+
+    #: The last load found nothing (the function is being compiled).
+    missed = False
+
+    def _corrupted(self, exc: BaseException) -> None:
+        _warn_once("corrupted", f"a corrupted file in the compile cache {self._cache_path} "
+                   f"({type(exc).__name__}: {exc}) was removed and the code compiled again")
+        index = self._cache_file._index_path
+        with contextlib.suppress(OSError):
+            os.remove(index)
+
+    def load_overload(self, sig, target_context):
+        try:
+            data = super().load_overload(sig, target_context)
+        except Exception as exc:
+            self._corrupted(exc)
+            data = None
+        self.missed = data is None
+        if self.missed:
+            announce()
+        return data
+
+    def save_overload(self, sig, data):
+        try:
+            super().save_overload(sig, data)
+        except Exception as exc:
+            self._corrupted(exc)
+            with contextlib.suppress(Exception):
+                super().save_overload(sig, data)
+
+
+# numba's implementation keeps its locator list on the class: ours alone.
+class _Impl(FunctionCache._impl_class):
+    _locator_classes = (_Locator,)
+
+
+_Cache._impl_class = _Impl
+
+
+def _attach(dispatcher, py_func):
+    if _directory():
+        dispatcher._cache = _Cache(py_func)
+
+
+def compiled(fn=None, **options):
+    """``numba.njit(nogil=True, **options)``, cached in :func:`cache_directory`.
+
+    Parameters
+    ----------
+    fn : callable, optional
+        The function (``@compiled`` or ``@compiled(inline="always")``).
+    **options
+        More options of ``numba.njit`` (``inline``, ``fastmath``).
+
+    Returns
+    -------
+    numba dispatcher, or a decorator
+    """
+    if fn is None:
+        return lambda f: compiled(f, **options)
+    dispatcher = numba.njit(nogil=True, **options)(fn)
+    _attach(dispatcher, dispatcher.py_func)
+    return dispatcher
+
+
+def compiled_callback(fn, signature):
+    """A C callback (``numba.cfunc``) of ``fn`` with ``signature``, compiled now and cached
+    in :func:`cache_directory`.
+
+    Parameters
+    ----------
+    fn : callable
+    signature : numba signature
+
+    Returns
+    -------
+    numba CFunc
+        Passed to compiled functions as a first-class function of that signature.
+    """
+    from numba.core import sigutils
+    from numba.core.ccallback import CFunc
+
+    res = CFunc(fn, sigutils.normalize_signature(signature), locals={},
+                options={"nogil": True})
+    _attach(res, fn)
+    t0 = time.perf_counter()
+    res.compile()
+    if getattr(res._cache, "missed", True):
+        with _lock:
+            _state["seconds"] += time.perf_counter() - t0
+    return res
+
+
+def compile_seconds() -> float:
+    """Seconds this process has spent compiling the package's code (cache misses).
+
+    Returns
+    -------
+    float
+    """
+    return _state["seconds"]
+
+
+def _ours(data) -> bool:
+    disp = data.get("dispatcher") if data else None
+    mod = getattr(getattr(disp, "py_func", None), "__module__", "") or ""
+    return mod.startswith("sparse_meshfree") or isinstance(getattr(disp, "_cache", None), _Cache)
+
+
+class _Announcer(event.Listener):
+    """Writes :data:`ANNOUNCEMENT` at the first compile of the package's code and counts
+    the seconds of the outermost compiles."""
+
+    def __init__(self):
+        self._starts = threading.local()
+
+    def on_start(self, ev):
+        if not _ours(ev.data):
+            return
+        stack = getattr(self._starts, "stack", None)
+        if stack is None:
+            stack = self._starts.stack = []
+        stack.append(time.perf_counter())
+
+    def on_end(self, ev):
+        stack = getattr(self._starts, "stack", None)
+        if not stack or not _ours(ev.data):
+            return
+        t0 = stack.pop()
+        if not stack:
+            with _lock:
+                _state["seconds"] += time.perf_counter() - t0
+
+
+def announce() -> None:
+    """Write :data:`ANNOUNCEMENT` to stderr, once per process."""
+    with _lock:
+        if _state["announced"]:
+            return
+        _state["announced"] = True
+    print(ANNOUNCEMENT.format(directory=_directory() or "no cache"), file=sys.stderr,
+          flush=True)
+
+
+event.register("numba:compile", _Announcer())
