@@ -161,7 +161,7 @@ def _laplacian(row, prm, tables, work, degree, hoop_l, axis_f):
     return first, 0
 
 
-@compiled
+@compiled(inline="always")
 def high_order_work(prm, tables):
     """The :data:`HighOrderWork` of rows of at most ``prm.max_count`` pairs: the monomials
     up to twice the largest degree the pass needs."""
@@ -176,7 +176,7 @@ def high_order_work(prm, tables):
                          np.zeros((nb, d)), nb, ne)
 
 
-@compiled
+@compiled(inline="always")
 def high_order_step(r, row, prm, tables, work):
     """``correction=p >= 2``: RKPM values, GMLS gradients and Laplacian of the highest
     usable degree, per row and system recording ``tables.cond`` (of the requested degree's

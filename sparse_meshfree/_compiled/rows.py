@@ -39,7 +39,7 @@ __all__ = ["SCRATCH_ROWS", "row_pairs", "row_pass", "row_scratch", "write_row"]
 SCRATCH_ROWS = 3 + 4 + 4 + 1 + 2 + 2 * 9
 
 
-@compiled
+@compiled(inline="always")
 def row_scratch(maxc, d, indices):
     """One thread's :data:`~sparse_meshfree._compiled.structures.Scratch` of a row of at
     most ``maxc`` pairs: ``sep`` ``(3, maxc)``, ``r2, bv, w, f, vals, lap, tmp, rj``
@@ -52,7 +52,7 @@ def row_scratch(maxc, d, indices):
                    np.empty(maxc + 1, dtype=indices.dtype))
 
 
-@compiled
+@compiled(inline="always")
 def row_pairs(r, pattern, xb, prm, fill, sc):
     """Row ``r``'s pairs and raw kernel values (filling the pattern's row first, when the
     pass fills it): the :data:`~sparse_meshfree._compiled.structures.Row` over the
@@ -97,12 +97,12 @@ def _write_row_source() -> str:
 
 
 def _generated_write_row():
-    namespace = {"math": math, **{f"write_{name}": OPERATORS[name].writer
+    namespace = {"__name__": __name__, "math": math, **{f"write_{name}": OPERATORS[name].writer
                                   for name in OPERATOR_SLOTS}}
     exec(compile(_write_row_source(), "<sparse_meshfree_write_row>", "exec"), namespace)
     fn = namespace["write_row"]
     fn.__doc__ = _write_row_source.__doc__
-    return compiled(fn)
+    return compiled(fn, inline="always")
 
 
 #: Every requested operator's entries of one row (generated from the registry).

@@ -23,7 +23,7 @@ Rows come out sorted without sorting when the particle numbering follows the
 cells' order (lattices, jittered lattices in C or Fortran order: the cell
 axes are ordered like the numbering, and cells are one spacing wide when the
 spacing is known); otherwise each row is sorted (insertion sort while it is
-nearly sorted, else a quicksort).
+nearly sorted, else a Shell sort).
 """
 
 from __future__ import annotations
@@ -50,12 +50,31 @@ MAX_CELLS_PER_POINT = 8.0
 
 
 @compiled
+def _shell_sort(keys, vals, n):
+    """Shell sort of ``keys[:n]`` (gaps ``(3^k - 1) / 2``), permuting ``vals[:n]`` alike."""
+    gap = 1
+    while gap < n // 3:
+        gap = 3 * gap + 1
+    while gap > 0:
+        for i in range(gap, n):
+            k, v = keys[i], vals[i]
+            j = i
+            while j >= gap and keys[j - gap] > k:
+                keys[j] = keys[j - gap]
+                vals[j] = vals[j - gap]
+                j -= gap
+            keys[j] = k
+            vals[j] = v
+        gap //= 3
+
+
+@compiled
 def sort_pairs(keys, vals, n):
     """Sort ``keys[:n]`` in place, permuting ``vals[:n]`` alike.
 
-    Insertion sort while the row is nearly sorted (the usual case), a quicksort
-    of the keys once it has moved more than ``8 n`` entries. Keys are distinct,
-    so the result does not depend on the method.
+    Insertion sort while the row is nearly sorted (the usual case), a Shell sort
+    once it has moved more than ``8 n`` entries. Keys are distinct, so the result
+    does not depend on the method.
     """
     moves = 0
     for i in range(1, n):
@@ -69,9 +88,7 @@ def sort_pairs(keys, vals, n):
         keys[j + 1] = k
         vals[j + 1] = v
         if moves > 8 * n:
-            perm = np.argsort(keys[:n], kind="quicksort")
-            keys[:n] = keys[:n][perm]
-            vals[:n] = vals[:n][perm]
+            _shell_sort(keys, vals, n)
             return
 
 

@@ -58,13 +58,13 @@ FirstOrderWork = namedtuple("FirstOrderWork", ["kappa", "gt", "basis", "kbasis",
 _N = 9
 
 
-@compiled
+@compiled(inline="always")
 def paper_work(prm, tables):
     """The paper's kernels need no scratch beyond the row's."""
     return 0
 
 
-@compiled
+@compiled(inline="always")
 def paper_step(r, row, prm, tables, work):
     """Raw kernel or Shepard (Eqs. 4-9): values, gradients and the Eq. 8 weights."""
     cnt, d, sep, bv, w, f, grad_s, tmp = (row.cnt, prm.dim, row.sep, row.bv, row.w, row.f,
@@ -89,7 +89,7 @@ def paper_step(r, row, prm, tables, work):
         row.lap[row.sp] = 0.0
 
 
-@compiled
+@compiled(inline="always")
 def first_order_work(prm, tables):
     """``correction=1``'s :data:`FirstOrderWork` for rows of at most ``prm.max_count`` pairs."""
     maxc, d = prm.max_count, prm.dim
@@ -100,7 +100,7 @@ def first_order_work(prm, tables):
                           np.empty(_N, dtype=np.int64), np.empty(d), np.eye(d))
 
 
-@compiled
+@compiled(inline="always")
 def first_order_step(r, row, prm, tables, work):
     """``correction=1``: linear RKPM values, Bonet-Lok gradients, the consistent Laplacian;
     each system's condition and usability recorded in ``tables.cond[:, r]``, ``tables.ok``."""

@@ -31,20 +31,20 @@ def put(out, start, values, cnt, sp, self_add, scale):
     return total(out[start:start + cnt], cnt)
 
 
-@compiled
+@compiled(inline="always")
 def write_interpolation(out, nnz, row, prm):
     """Eq. 4: the entries ``b_j W^R_ij`` of the single block."""
     return put(out, row.p0, row.vals, row.cnt, row.sp, 0.0, 1.0)
 
 
-@compiled
+@compiled(inline="always")
 def write_laplacian(out, nnz, row, prm):
     """Eq. 8 or a consistent Laplacian: off-diagonal ``L_ij`` (0 at the self pair), and
     ``-sum_j L_ij`` on the diagonal."""
     return put(out, row.p0, row.lap, row.cnt, row.sp, -total(row.lap, row.cnt), 1.0)
 
 
-@compiled
+@compiled(inline="always")
 def write_gradient(out, nnz, row, prm):
     """Eq. 5: block row ``a`` holds ``G_a,ij = b_j d_a W^R_ij``."""
     s = 0.0
@@ -53,7 +53,7 @@ def write_gradient(out, nnz, row, prm):
     return s
 
 
-@compiled
+@compiled(inline="always")
 def write_divergence(out, nnz, row, prm):
     """Eq. 7 (``prm.consistent`` false) or the exact metric of ``correction >= 1``.
 
@@ -83,7 +83,7 @@ def write_divergence(out, nnz, row, prm):
     return s
 
 
-@compiled
+@compiled(inline="always")
 def write_curl(out, nnz, row, prm):
     """Eq. 6: ``sum_j b_j (V_i - V_j) x grad_i W^R_ij``, the formal cross product.
 
