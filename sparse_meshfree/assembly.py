@@ -216,6 +216,20 @@ def assemble(pattern, points, volumes, kernel, smoothing_length, correction, coo
                     names, **options)[0]
 
 
+def _kernel_lengths(kernel, dim: int, smoothing_length, n: int):
+    """``(lengths, sigma_d / l^d, sigma_d / l^(d+2))``, each ``(1,)`` for one smoothing
+    length or ``(N,)`` per particle (:data:`~sparse_meshfree._compiled.structures.Pass`)."""
+    if np.ndim(smoothing_length) == 0:
+        s0, s1 = kernel_scales(kernel, dim, float(smoothing_length))
+        return (np.array([float(smoothing_length)]), np.array([s0]), np.array([s1]))
+    lengths = np.ascontiguousarray(smoothing_length, dtype=np.float64)
+    if lengths.shape != (n,):
+        raise ValueError(f"smoothing_length must be a number or one per particle, shape "
+                         f"({n},); got shape {lengths.shape}")
+    sigma = kernel.sigma(dim)
+    return lengths, sigma / lengths**dim, sigma / lengths ** (dim + 2)
+
+
 def _wanted_systems(correction, names, systems) -> set:
     """The row quantities (:data:`SYSTEMS`) the pass computes: those the operators'
     writers read (:attr:`~sparse_meshfree.registry.OperatorSpec.system`), the correction
@@ -243,7 +257,8 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     volumes : (N,) float array
         Particle volumes.
     kernel : Kernel
-    smoothing_length : float
+    smoothing_length : float or (N,) float array
+        One smoothing length, or each particle's (row ``i`` takes its target's).
     correction : Correction
     coords : CoordinateSystem
     names : iterable of str
@@ -291,13 +306,13 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
         xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
         fill = no_fill(xb, pattern.indices.dtype)
     want = _wanted_systems(correction, names, systems)
-    s0, s1 = kernel_scales(kernel, dim, smoothing_length)
+    lengths, value_scales, gradient_scales = _kernel_lengths(kernel, dim, smoothing_length, n)
     # module constants read at call time (tools/hard_cases_report.py switches the guards off)
-    cut = pairs.COINCIDENCE_TOLERANCE * smoothing_length
-    prm = Pass(kernel=kernel.row_function, smoothing_length=float(smoothing_length),
-               value_scale=s0, gradient_scale=s1, coincidence_squared=cut * cut,
-               max_condition=float(getattr(correction, "max_condition", np.inf)),
-               axis_cut=coordinates.AXIS_TOLERANCE * smoothing_length, dim=dim,
+    prm = Pass(kernel=kernel.row_function, lengths=lengths, value_scales=value_scales,
+               gradient_scales=gradient_scales,
+               coincidence_tolerance=float(pairs.COINCIDENCE_TOLERANCE),
+               axis_tolerance=float(coordinates.AXIS_TOLERANCE),
+               max_condition=float(getattr(correction, "max_condition", np.inf)), dim=dim,
                metric_exponent=coords.metric_exponent, exact=bool(exact),
                max_count=int(pattern.counts.max(initial=1)),
                values="interpolation" in want, gradients="gradient" in want,

@@ -115,7 +115,7 @@ def _residual(matrix, ops, d, conditions):
 
 def _metric(ops):
     """``l m_i`` (first-moment target) and the axis factor of the radial second moment."""
-    cs, l = ops.coords, ops.smoothing_length
+    cs, l = ops.coords, ops.row_smoothing_length
     ri = ops.particles.points[ops.targets, 0]
     hoop = cs.hoop_coefficient(ri, l)
     axis = cs.axis_factor(ri, l)
@@ -136,14 +136,17 @@ def diagnose(ops) -> Diagnostics:
     Diagnostics
     """
     mats = ops.assemble(*DIAGNOSED_OPERATORS)
-    dim, l = ops.dim, ops.smoothing_length
+    dim, l = ops.dim, ops.row_smoothing_length
     m = ops.n_targets
     hoop_l, axis = _metric(ops)
 
-    # (x_j - x_i) / l per pattern pair, shared by every matrix (all are pattern-shaped)
+    # (x_j - x_i) / l_i per pattern pair, shared by every matrix (all are pattern-shaped)
     pat = ops.pattern
     rows = np.repeat(ops.targets, pat.counts)
-    d = (ops.particles.points[pat.indices] - ops.particles.points[rows]) / l
+    if np.ndim(l) > 0:  # a per-particle h: each pair scaled by its row's l_i
+        l = np.repeat(l, pat.counts)
+    d = (ops.particles.points[pat.indices] - ops.particles.points[rows]) / (
+        l if np.ndim(l) == 0 else l[:, None])
     del rows
 
     def interp(d, br):
@@ -177,7 +180,8 @@ def diagnose(ops) -> Diagnostics:
     degree = {name: np.full(m, base, dtype=np.int64) for name in DIAGNOSED_OPERATORS}
     if isinstance(corr, (FirstOrder, HighOrder)):  # one pass solving every system
         _, systems = run_pass(ops.pattern, ops.particles.points, ops.particles.volumes,
-                              ops.kernel, l, corr, ops.coords, (), systems=SYSTEMS,
+                              ops.kernel, ops.smoothing_length, corr, ops.coords, (),
+                              systems=SYSTEMS,
                               exact=True, check=False, max_block_pairs=ops.max_block_pairs)
         for name in DIAGNOSED_OPERATORS:
             condition[name] = systems.condition[name]

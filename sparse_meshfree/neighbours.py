@@ -68,8 +68,9 @@ class NeighbourPattern:
         Position in ``indices`` of each row's self pair ``(i, targets[i])``.
     n_columns : int
         Number of particles N.
-    radius : float
-        Search radius used.
+    radius : float or (M,) float array
+        Search radius used: one for every row, or each row's (a per-particle
+        smoothing length: the support of row ``i`` is its target's, *gather*).
     method : str
         Search that found it (``"lattice"``, ``"cells"`` or ``"kdtree"``).
     """
@@ -79,7 +80,7 @@ class NeighbourPattern:
     targets: np.ndarray
     self_positions: np.ndarray
     n_columns: int
-    radius: float
+    radius: float | np.ndarray
     method: str = "kdtree"
 
     @property
@@ -138,12 +139,28 @@ class NeighbourPattern:
         return NeighbourPattern(self.indptr[start:stop + 1] - self.indptr.dtype.type(p0),
                                 self.indices[p0:p1], self.targets[start:stop],
                                 self.self_positions[start:stop] - self.indptr.dtype.type(p0),
-                                self.n_columns, self.radius, self.method)
+                                self.n_columns, self.radius if np.ndim(self.radius) == 0
+                                else self.radius[start:stop], self.method)
 
 
-def _cut_squared(radius: float) -> float:
+def _cut_squared(radius):
     r = radius * (1.0 - EDGE_TOLERANCE)
     return r * r
+
+
+def _radius(radius, m: int):
+    """``radius`` as a float, or as a read-only ``(M,)`` float64 array of per-row radii."""
+    if np.ndim(radius) == 0:
+        return float(radius)
+    r = np.array(radius, dtype=np.float64)
+    if r.shape != (m,):
+        raise ValueError(f"radius must be a number or one per target, shape ({m},); got "
+                         f"shape {r.shape}")
+    if not (np.isfinite(r).all() and (r > 0).all()):
+        k = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
+        raise ValueError(f"radius must be positive and finite, got radius[{k}] = {r[k]!r}")
+    r.flags.writeable = False
+    return r
 
 
 def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
@@ -157,10 +174,12 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
         All particles.
     targets : (M,) int array
         Particle index of each row.
-    radius : float
-        Support radius ``R``; pairs with ``|r_ij| < R (1 - 1e-12)`` are kept.
+    radius : float or (M,) float array
+        Support radius ``R`` (one, or each row's); pairs with ``|r_ij| < R (1 - 1e-12)``
+        are kept.
     method : {"auto", "lattice", "cells", "kdtree"}, optional
-        Search algorithm (see the module docstring); every one gives the same pattern.
+        Search algorithm (see the module docstring); every one gives the same pattern
+        (per-row radii: ``"cells"`` or ``"kdtree"``).
     spacing : float or (d,) float array, optional
         Lattice spacing ``h``: lets ``"auto"`` use the lattice search when the
         points lie on that grid (required by ``"lattice"``).
@@ -186,6 +205,7 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
         warnings.warn("find_neighbours(max_candidates=) is ignored since 0.2 (the compiled "
                       "searches need no candidate blocks)", DeprecationWarning, stacklevel=2)
     t0 = time.perf_counter()
+    radius = _radius(radius, len(targets))
     plan = plan_neighbours(points, targets, radius, method=method, spacing=spacing)
     if plan is None:
         pattern = _kdtree_search(np.asarray(points, dtype=np.float64), np.asarray(targets),
@@ -206,7 +226,7 @@ def plan_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     ----------
     points : (N, d) float array
     targets : (M,) int array
-    radius : float
+    radius : float or (M,) float array
     method : {"auto", "lattice", "cells", "kdtree"}, optional
         As :func:`find_neighbours`.
     spacing : float or (d,) float array, optional
@@ -226,9 +246,14 @@ def plan_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
         return None
     points = np.asarray(points, dtype=np.float64)
     targets = np.asarray(targets)
+    radius = _radius(radius, len(targets))
+    per_row = np.ndim(radius) > 0
+    if per_row and method == "lattice":
+        raise ValueError("method='lattice' needs one radius for every row; per-row radii "
+                         "take method='cells' (or 'auto')")
     cut2 = _cut_squared(radius)
     grid = None
-    if method in ("auto", "lattice") and spacing is not None:
+    if method in ("auto", "lattice") and spacing is not None and not per_row:
         grid = detect_lattice(points, spacing, cut2)
     if method == "lattice" and grid is None:
         raise ValueError(f"method='lattice' needs points on a regular grid of spacing "
@@ -254,7 +279,8 @@ def _finish(indptr, indices, self_positions, targets, n, radius, method) -> Neig
     self_positions = self_positions.astype(indptr.dtype, copy=False)
     for a in (indptr, indices, self_positions, tg):
         a.flags.writeable = False
-    return NeighbourPattern(indptr, indices, tg, self_positions, n, float(radius), method)
+    return NeighbourPattern(indptr, indices, tg, self_positions, n, _radius(radius, len(tg)),
+                            method)
 
 
 def _self_positions(indptr, indices, targets, block_rows: int = 1 << 15) -> np.ndarray:
@@ -278,11 +304,12 @@ def _kdtree_search(points, targets, radius, block_rows) -> NeighbourPattern:
     n = points.shape[0]
     m = len(targets)
     tree = cKDTree(points)
-    r = radius * (1.0 - EDGE_TOLERANCE)
+    r = np.asarray(radius) * (1.0 - EDGE_TOLERANCE)
     counts = np.empty(m, dtype=np.int64)
     chunks = []
     for start in range(0, m, block_rows):
-        rows = tree.query_ball_point(points[targets[start:start + block_rows]], r,
+        rows = tree.query_ball_point(points[targets[start:start + block_rows]],
+                                     r if r.ndim == 0 else r[start:start + block_rows],
                                      return_sorted=True)
         c = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
         counts[start:start + len(rows)] = c
@@ -306,7 +333,7 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
     ----------
     points : (N, d) float array
     targets : (M,) int array
-    radius : float
+    radius : float or (M,) float array
     spacing : float, optional
         Lattice spacing (enables the exact lattice count).
     sample : int, optional
@@ -330,18 +357,21 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
     """
     points = np.asarray(points, dtype=np.float64)
     targets = np.asarray(targets)
+    radius = _radius(radius, len(targets))
     cut2 = _cut_squared(radius)
-    grid = detect_lattice(points, spacing, cut2) if spacing is not None else None
+    grid = detect_lattice(points, spacing, cut2) if spacing is not None and np.ndim(
+        radius) == 0 else None
     if grid is not None:
         xb = pack(points, np.zeros(len(points)))
         return int(lattice_counts(grid, xb, targets, cut2).sum()), True
     m = len(targets)
     tree = cKDTree(points)
-    r = radius * (1.0 - EDGE_TOLERANCE)
+    r = np.asarray(radius) * (1.0 - EDGE_TOLERANCE)
     if m <= sample:
         return int(tree.query_ball_point(points[targets], r, return_length=True).sum()), True
     pick = np.random.default_rng(seed).choice(m, size=sample, replace=False)
-    c = tree.query_ball_point(points[targets[pick]], r, return_length=True)
+    c = tree.query_ball_point(points[targets[pick]], r if r.ndim == 0 else r[pick],
+                              return_length=True)
     return int(np.ceil(c.mean() * m)), False
 
 

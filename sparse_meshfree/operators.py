@@ -59,6 +59,30 @@ def _same_buffer(a: np.ndarray, b: np.ndarray) -> bool:
         a.__array_interface__["data"][0] == b.__array_interface__["data"][0]
 
 
+def _spacing(h, n: int):
+    """``h`` as a float, or as a read-only ``(N,)`` array of per-particle spacings (a
+    constant array becomes its float)."""
+    if np.ndim(h) == 0:
+        return positive_scalar("h", h)
+    arr = as_float_array("h", h, ndim=1, shape=(n,))
+    bad = ~(arr > 0)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"h must be positive, got h[{k}] = {float(arr[k])!r}")
+    if (arr == arr[0]).all():
+        return float(arr[0])
+    arr = arr.copy()
+    arr.flags.writeable = False
+    return arr
+
+
+def _h_text(h) -> str:
+    """``h`` for a message: the number, or the range of a per-particle array."""
+    if np.ndim(h) == 0:
+        return repr(float(h))
+    return f"<{np.size(h)} values from {float(np.min(h)):.4g} to {float(np.max(h)):.4g}>"
+
+
 class Operators:
     """Meshfree operators of one particle set, assembled once into ``scipy.sparse`` CSR.
 
@@ -79,8 +103,13 @@ class Operators:
         with clipped Voronoi cells (the box of the points padded by ``h / 2``);
         ``"voronoi"`` or ``"number_density"`` chooses the estimator (see
         :func:`~sparse_meshfree.volumes.estimate_volumes`).
-    h : float
-        Particle spacing.
+    h : float or (N,) float array
+        Particle spacing: one, or each particle's (a graded cloud, e.g.
+        :func:`~sparse_meshfree.fill`'s ``Particles.h``). Row ``i`` then uses its
+        target's smoothing length ``l_i = delta h_i`` for its support and kernel (the
+        *gather* support: every correction, operator and the dissipation's refills
+        stay row-wise exact; see ``docs/graded.md``). A constant array gives the
+        matrices of its scalar bit for bit.
     delta : float
         Support scale factor: smoothing length ``l = delta * h``.
     coords : str, optional
@@ -143,10 +172,10 @@ class Operators:
                              f"number, None or one of {list(VOLUME_METHODS)}")
         if volumes is None or isinstance(volumes, str):
             volumes = estimate_volumes(points, method="voronoi" if volumes is None else volumes,
-                                       h=positive_scalar("h", h), kernel=kernel,
-                                       delta=positive_scalar("delta", delta))
+                                       h=float(np.max(_spacing(h, len(np.asarray(points))))),
+                                       kernel=kernel, delta=positive_scalar("delta", delta))
         self.particles = Particles(points, volumes, coords=coords)
-        self.h = positive_scalar("h", h)
+        self.h = _spacing(h, self.particles.n)
         self.delta = positive_scalar("delta", delta)
         self._check_scale()
         self.kernel = get_kernel(kernel)
@@ -195,29 +224,32 @@ class Operators:
         be representable. Every scale in ``[1e-30, 1e30]`` is, and the relative errors
         do not depend on it (``docs/hard-cases.md``).
         """
-        l, d = self.smoothing_length, self.dim
-        exponent = (d + 2) * math.log10(l)
-        if not -_MAX_EXPONENT < exponent < _MAX_EXPONENT:
-            raise ValueError(
-                f"h={self.h!r} with delta={self.delta!r}: the smoothing length l = {l:.3g} is "
-                f"outside the range float64 can assemble in {d}D (kernel gradients scale like "
-                f"l^-{d + 2} = 1e{-exponent:+.0f}); rescale the coordinates (and the operators "
-                f"by l^-order afterwards)")
+        d = self.dim
+        h_lo = float(np.min(self.h))
+        for l in (float(np.min(self.smoothing_length)), float(np.max(self.smoothing_length))):
+            exponent = (d + 2) * math.log10(l)
+            if not -_MAX_EXPONENT < exponent < _MAX_EXPONENT:
+                raise ValueError(
+                    f"h={_h_text(self.h)} with delta={self.delta!r}: the smoothing length "
+                    f"l = {l:.3g} is outside the range float64 can assemble in {d}D (kernel "
+                    f"gradients scale like l^-{d + 2} = 1e{-exponent:+.0f}); rescale the "
+                    f"coordinates (and the operators by l^-order afterwards)")
         extent = float(np.abs(self.particles.points).max())
         if extent > _MAX_COORDINATE:
             raise ValueError(f"points: coordinates up to {extent:.3g} overflow the squared "
                              f"distances (at most {_MAX_COORDINATE:.0e}); rescale them")
-        if extent * np.finfo(float).eps > 1e-6 * self.h:
+        if extent * np.finfo(float).eps > 1e-6 * h_lo:
             log.warning("points: coordinates up to %.3g are %.3g times h=%g, so their "
                         "separations carry relative rounding errors of %.1e; translate the "
-                        "points towards the origin", extent, extent / self.h, self.h,
-                        extent * np.finfo(float).eps / self.h)
-        ratio = np.log10(self.particles.volumes) - d * math.log10(self.h)
+                        "points towards the origin", extent, extent / h_lo, h_lo,
+                        extent * np.finfo(float).eps / h_lo)
+        ratio = np.log10(self.particles.volumes) - d * np.log10(self.h)
         worst = int(np.argmax(np.abs(ratio)))
         if abs(ratio[worst]) > _MAX_VOLUME_RATIO:
+            h_w = float(self.h if np.ndim(self.h) == 0 else self.h[worst])
             raise ValueError(
                 f"volumes[{worst}] = {float(self.particles.volumes[worst]):.3g} is "
-                f"1e{ratio[worst]:+.0f} times h^d = {self.h ** d:.3g}: particle volumes are "
+                f"1e{ratio[worst]:+.0f} times h^d = {h_w ** d:.3g}: particle volumes are "
                 f"b_j ~ h^d (at most 1e{_MAX_VOLUME_RATIO} away); check the units of "
                 f"volumes and h")
 
@@ -225,7 +257,7 @@ class Operators:
         """Log a warning for Eq. 11 targets next to (not on) the axis, see ``NEAR_AXIS``."""
         if self.correction.order not in (None, 0):
             return
-        near = self.coords.next_to_axis(r, self.smoothing_length)
+        near = self.coords.next_to_axis(r, self.row_smoothing_length)
         if near.any():
             k = int(np.flatnonzero(near)[np.argmin(r[near])])
             log.warning(
@@ -233,7 +265,8 @@ class Operators:
                 "%.3g h): Eq. 11's ratio (r_j / r_i)^k amplifies the errors of correction=%s "
                 "there like (l / r)^k. Put them on the axis (r = 0 gets the limit form), or "
                 "use correction=1 (exact metric)", int(near.sum()), NEAR_AXIS, k, float(r[k]),
-                float(r[k]) / self.h, self.correction.order)
+                float(r[k]) / float(np.take(self.h, self.targets[k]) if np.ndim(self.h) else
+                                    self.h), self.correction.order)
 
     @classmethod
     def from_particles(cls, particles: Particles, *, delta, h=None, targets="interior",
@@ -296,14 +329,30 @@ class Operators:
         return len(self.targets)
 
     @property
-    def smoothing_length(self) -> float:
-        """``l = delta * h``."""
+    def smoothing_length(self) -> float | np.ndarray:
+        """``l = delta * h``: a float, or ``(N,)`` per particle."""
         return self.delta * self.h
 
     @property
-    def support_radius(self) -> float:
-        """``kernel.radius * l`` (``2 l`` for the cubic spline)."""
+    def row_smoothing_length(self) -> float | np.ndarray:
+        """Each row's smoothing length (its target's): a float, or ``(M,)``."""
+        l = self.smoothing_length
+        return l if np.ndim(l) == 0 else l[self.targets]
+
+    @property
+    def support_radius(self) -> float | np.ndarray:
+        """``kernel.radius * l`` (``2 l`` for the cubic spline): a float, or ``(N,)``."""
         return self.kernel.radius * self.smoothing_length
+
+    @property
+    def _row_radius(self) -> float | np.ndarray:
+        """The search radius of each row (its target's support), or of all."""
+        return self.kernel.radius * self.row_smoothing_length
+
+    @property
+    def _lattice_spacing(self):
+        """The spacing that lets the search use a lattice (none for a per-particle ``h``)."""
+        return self.h if np.ndim(self.h) == 0 else None
 
     @property
     def pattern(self) -> NeighbourPattern:
@@ -312,16 +361,16 @@ class Operators:
             if not self._fits_anyway(()):
                 self._check_budget(self.estimate_memory(), "the neighbour search")
             self._pattern = find_neighbours(self.particles.points, self.targets,
-                                            self.support_radius, method=self.search,
-                                            spacing=self.h)
+                                            self._row_radius, method=self.search,
+                                            spacing=self._lattice_spacing)
             self._log_pattern()
         return self._pattern
 
     def _plan_search(self):
         """The count pass of the search, for an assembly that fills the pattern (or the
         pattern itself for the k-d tree search)."""
-        plan = plan_neighbours(self.particles.points, self.targets, self.support_radius,
-                               method=self.search, spacing=self.h,
+        plan = plan_neighbours(self.particles.points, self.targets, self._row_radius,
+                               method=self.search, spacing=self._lattice_spacing,
                                volumes=self.particles.volumes)
         return self.pattern if plan is None else plan
 
@@ -333,12 +382,14 @@ class Operators:
         if not isinstance(pattern, NeighbourPattern):
             raise TypeError(f"pattern must be a NeighbourPattern, got {type(pattern).__name__}")
         want = (self.n_targets, self.n_particles)
+        radius = self._row_radius
         if pattern.shape != want or not np.array_equal(pattern.targets, self.targets) or \
-                not np.isclose(pattern.radius, self.support_radius, rtol=1e-14, atol=0.0):
+                np.shape(pattern.radius) != np.shape(radius) or \
+                not np.allclose(pattern.radius, radius, rtol=1e-14, atol=0.0):
             raise ValueError(
-                f"pattern was found for shape {pattern.shape} and radius {pattern.radius!r}; "
-                f"these operators need shape {want}, the same targets and radius "
-                f"{self.support_radius!r}")
+                f"pattern was found for shape {pattern.shape} and radius "
+                f"{_h_text(pattern.radius)}; these operators need shape {want}, the same "
+                f"targets and radius {_h_text(radius)}")
         return pattern
 
     # -- memory -------------------------------------------------------------
@@ -377,7 +428,8 @@ class Operators:
         else:
             if self._pair_estimate is None:  # counted once, before the search
                 self._pair_estimate = estimate_pair_count(
-                    self.particles.points, self.targets, self.support_radius, spacing=self.h)
+                    self.particles.points, self.targets, self._row_radius,
+                    spacing=self._lattice_spacing)
             n_pairs, exact = self._pair_estimate
             method = "lattice" if exact and self.search in ("auto", "lattice") else self.search
             search_bytes = search_workspace_bytes(method, n, m, n_pairs)
@@ -484,7 +536,7 @@ class Operators:
                                       self.coords, wanted, dtype=self.dtype,
                                       max_block_pairs=self.max_block_pairs, progress=progress)
             if self._pattern is None:
-                self._pattern = pattern_of_plan(source, self.support_radius)
+                self._pattern = pattern_of_plan(source, self._row_radius)
                 self._log_pattern()
             self._cache.update(built)
         self._served.update(names)
@@ -787,7 +839,7 @@ class Operators:
             for a in (selfp, tg):
                 a.flags.writeable = False
             self._adopted_pattern = NeighbourPattern(mat.indptr, mat.indices, tg, selfp,
-                                                     self.n_particles, self.support_radius)
+                                                     self.n_particles, self._row_radius)
         return self._adopted_pattern
 
     def diagnostics(self) -> Diagnostics:
@@ -816,4 +868,4 @@ class Operators:
     def __repr__(self) -> str:
         return (f"Operators(N={self.n_particles}, M={self.n_targets}, d={self.dim}, "
                 f"coords={self.coords.name!r}, kernel={self.kernel.name!r}, "
-                f"correction={self.correction.order!r}, h={self.h!r}, delta={self.delta!r})")
+                f"correction={self.correction.order!r}, h={_h_text(self.h)}, delta={self.delta!r})")

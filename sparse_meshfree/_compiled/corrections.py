@@ -89,7 +89,7 @@ def first_order_values(row, prm, work):
     moment matrix ``M_i = sum_j b_j W_ij p p^T``; ``vals`` is written only where ok.
     """
     cnt, d, sep, bv, w, tmp, vals = row.cnt, prm.dim, row.sep, row.bv, row.w, row.tmp, row.vals
-    l, basis, m, rhs, coef, c, wk = (prm.smoothing_length, work.basis, work.a, work.rhs,
+    l, basis, m, rhs, coef, c, wk = (row.l, work.basis, work.a, work.rhs,
                                      work.coef, work.c, work.wk)
     n = d + 1
     inv_l = 1.0 / l

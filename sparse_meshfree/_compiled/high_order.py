@@ -110,7 +110,7 @@ def _difference_system(n, mom, sub):
 def _gradients(row, prm, tables, work, degree):
     """GMLS gradient weights ``b_j grad_i W^R_ij`` of the highest usable degree ``<= degree``
     (the self pair ``-sum_{j != i}``) into ``row.grads``; ``(condition at degree, reached)``."""
-    cnt, d, sp, grads, l = row.cnt, prm.dim, row.sp, row.grads, prm.smoothing_length
+    cnt, d, sp, grads, l = row.cnt, prm.dim, row.sp, row.grads, row.l
     sizes, sub, wb, rhs, coef = tables.sizes, work.sub, work.wb, work.rhs, work.coef
     first = np.nan
     for q in range(degree, 0, -1):
@@ -136,7 +136,7 @@ def _laplacian(row, prm, tables, work, degree, hoop_l, axis_f):
     """GMLS Laplacian pair weights of the highest usable degree ``<= degree`` (``>= 2``)
     into ``row.lap``, targets ``t = [l m_i, 2 (I_k)]`` as the least-squares Laplacian of
     ``correction=1``; ``(condition at degree, reached)``."""
-    cnt, sp, lap, l = row.cnt, row.sp, row.lap, prm.smoothing_length
+    cnt, sp, lap, l = row.cnt, row.sp, row.lap, row.l
     sizes, table, sub, wb, rhs, coef = (tables.sizes, tables.table, work.sub, work.wb,
                                         work.rhs, work.coef)
     first = np.nan
@@ -189,7 +189,7 @@ def high_order_step(r, row, prm, tables, work):
     omega = work.omega
     for p in range(cnt):
         omega[p] = bv[p] * w[p]
-    polynomial_moments(cnt, work.nb, work.ne, sep, prm.smoothing_length, omega, tables.table,
+    polynomial_moments(cnt, work.nb, work.ne, sep, row.l, omega, tables.table,
                        tables.moment_of, work.ext, work.wb, work.moments, work.mom)
     if prm.gradients or prm.laplacian:
         _difference_system(work.nb, work.mom, work.sub)
@@ -210,7 +210,7 @@ def high_order_step(r, row, prm, tables, work):
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
     if prm.laplacian:
         cl, q = _laplacian(row, prm, tables, work, l_deg,
-                           prm.smoothing_length * hoop(k, row.ri, row.axis),
+                           row.l * hoop(k, row.ri, row.axis),
                            axis_factor(k, row.axis))
         cond[2, r], ok[2, r], reached[2, r] = cl, q == l_deg, q
         if q == 0:

@@ -92,7 +92,7 @@ def least_squares(row, prm, tables, work, hoop_l, axis_f):
     Returns ``(condition, ok)``; ``row.lap`` holds the weights only where ok.
     """
     cnt, d, sep, r2, bv, f, out = row.cnt, prm.dim, row.sep, row.r2, row.bv, row.f, row.lap
-    l, cut2, radial = prm.smoothing_length, prm.coincidence_squared, prm.metric_exponent > 0
+    l, cut2, radial = row.l, row.cut2, prm.metric_exponent > 0
     mono, moment_of, first = tables.mono, tables.moment_of, tables.first
     basis, kbasis, kappa, moments, a, rhs, coef, c, wk = (
         work.basis, work.kbasis, work.kappa, work.moments, work.a, work.rhs, work.coef,
@@ -148,7 +148,7 @@ def renormalised(row, prm, tables, work, hoop_i, axis_f):
     """
     cnt, d, sep, r2, bv, grads, tmp, out = (row.cnt, prm.dim, row.sep, row.r2, row.bv,
                                             row.grads, row.tmp, row.lap)
-    cut2, radial, mono = prm.coincidence_squared, prm.metric_exponent > 0, tables.mono
+    cut2, radial, mono = row.cut2, prm.metric_exponent > 0, tables.mono
     gt, basis, t, a, rhs, coef, eps, lu, wk, piv = (
         work.gt, work.basis, work.kappa, work.a, work.rhs, work.coef, work.eps, work.lu,
         work.wk, work.piv)
@@ -207,6 +207,6 @@ def shepard_laplacian(row, prm, inv_s):
     if inv_s == 0.0:
         inv_s = 1.0 / shepard_sums(cnt, d, row.sep, row.bv, row.w, row.f, row.grad_s, row.tmp)
     brookshaw_weights(0, cnt, d, row.sep, row.r2, row.bv, row.w, row.f, inv_s, row.grad_s,
-                      prm.coincidence_squared, row.tmp)
+                      row.cut2, row.tmp)
     paper_weights(cnt, k, d, row.ri, row.axis, row.sep, row.r2, row.rj, row.tmp, row.lap)
     return inv_s

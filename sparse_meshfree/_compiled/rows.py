@@ -76,11 +76,14 @@ def row_pairs(r, pattern, xb, prm, fill, sc):
                        fill_indices, fill_self, sc.cols, sc.where)
         gather(0, cnt, sc.where, t, xb, xs, k, sc.sep, sc.r2, sc.bv, sc.rj)
     ri = xb[t, 0]
-    kernel_values(prm.kernel, cnt, sc.r2, prm.smoothing_length, prm.value_scale,
-                  prm.gradient_scale, sc.w, sc.f)
-    return Row(p0, cnt, pattern.self_positions[r] - p0, t, ri, on_axis(k, ri, prm.axis_cut),
-               sc.sep, sc.r2, sc.bv, sc.w, sc.f, sc.rj, sc.vals, sc.grads, sc.lap, sc.tmp,
-               sc.grad_s)
+    u = t if prm.lengths.shape[0] > 1 else 0
+    l = prm.lengths[u]
+    kernel_values(prm.kernel, cnt, sc.r2, l, prm.value_scales[u], prm.gradient_scales[u], sc.w,
+                  sc.f)
+    cut = prm.coincidence_tolerance * l
+    return Row(p0, cnt, pattern.self_positions[r] - p0, t, ri,
+               on_axis(k, ri, prm.axis_tolerance * l), l, cut * cut, sc.sep, sc.r2, sc.bv, sc.w,
+               sc.f, sc.rj, sc.vals, sc.grads, sc.lap, sc.tmp, sc.grad_s)
 
 
 def _write_row_source() -> str:

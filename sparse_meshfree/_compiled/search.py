@@ -193,13 +193,15 @@ def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2
 
 # -- both -----------------------------------------------------------------------------
 @compiled
-def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
-    """Neighbours of the rows ``[r0, r1)`` (self included)."""
+def _count_rows(r0, r1, source, targets, xb, arrays, cut2s, counts):
+    """Neighbours of the rows ``[r0, r1)`` (self included); ``cut2s``: the squared cut of
+    each row (``(M,)``), or of all (``(1,)``)."""
     order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
         ambiguous, _ = arrays
     empty = np.empty(0, dtype=order.dtype)
     for r in range(r0, r1):
         t = targets[r]
+        cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
         if source == CELLS:
             counts[r] = _cell_count(t, xb, xs, key, dense[0], start, cell_keys, col_off,
                                     col_reach, cut2)
@@ -208,8 +210,10 @@ def _count_rows(r0, r1, source, targets, xb, arrays, cut2, counts):
 
 
 @compiled
-def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where):
+def fill_row(r, source, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols, where):
     """Row ``r`` of the pattern: its sorted columns (``indices``, and ``cols``) and self position.
+
+    ``cut2s`` is the squared cut of each row (``(M,)``), or of all (``(1,)``).
 
     ``where`` receives, for each neighbour in column order, its position in the
     array the search read it from (the columns of the packed particles in cell
@@ -219,6 +223,7 @@ def fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, co
     order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
         ambiguous, monotone = arrays
     t = targets[r]
+    cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
     if source == CELLS:
         n = _cell_fill(t, xb, xs, key, dense[0], start, cell_keys, col_off, col_reach, cut2,
                        where)
@@ -387,7 +392,7 @@ class SearchPlan:
     def __init__(self, method, source, targets, xb, arrays, cut_squared, counts):
         self.method, self.source = method, source
         self.xb, self.arrays = xb, arrays
-        self.cut_squared = float(cut_squared)
+        self.cut_squared = _cuts(cut_squared)
         self.indptr, self.indices, self.self_positions = allocate_pattern(counts, len(xb))
         self.targets = np.asarray(targets, dtype=self.indices.dtype)
         self.filled = False
@@ -441,7 +446,12 @@ def _arrays(xb, cells=None, grid=None):
 def no_fill(xb: np.ndarray, itype) -> tuple:
     """The ``fill`` argument of the row passes when the pattern is given (no search)."""
     none = np.zeros(1, dtype=itype)
-    return (STORED, _arrays(xb), 0.0, none, none)
+    return (STORED, _arrays(xb), np.zeros(1), none, none)
+
+
+def _cuts(cut_squared) -> np.ndarray:
+    """The squared cuts as the compiled passes take them: ``(1,)`` or ``(M,)`` float64."""
+    return np.ascontiguousarray(np.atleast_1d(np.asarray(cut_squared, dtype=np.float64)))
 
 
 def read_only(a: np.ndarray) -> np.ndarray:
@@ -462,8 +472,8 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
     dim : int
         Number of coordinates d.
     targets : (M,) int array
-    cut_squared : float
-        Pairs with ``|r_ij|^2 < cut_squared`` are neighbours.
+    cut_squared : float or (M,) float array
+        Pairs with ``|r_ij|^2 < cut_squared`` (of the row's target) are neighbours.
     grid : LatticeGrid, optional
         The particles' lattice: the stencil search (else the cell list).
     spacing : float, optional
@@ -474,14 +484,16 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
     SearchPlan
     """
     targets = np.asarray(targets, dtype=np.int64)
+    cuts = _cuts(cut_squared)
     if grid is not None:
+        if len(cuts) > 1:
+            raise ValueError("the lattice search needs one cut for every row")
         method, source, arrays = "lattice", LATTICE, _arrays(xb, grid=grid)
     else:
-        cells = CellList(xb, dim, math.sqrt(cut_squared), spacing)
+        cells = CellList(xb, dim, math.sqrt(float(cuts.max())), spacing)
         method, source, arrays = "cells", CELLS, _arrays(xb, cells=cells)
     counts = np.empty(len(targets), dtype=np.int64)
-    run_rows(_count_rows, _row_bounds(len(targets)), source, targets, xb, arrays, cut_squared,
-             counts)
+    run_rows(_count_rows, _row_bounds(len(targets)), source, targets, xb, arrays, cuts, counts)
     return SearchPlan(method, source, targets, xb, arrays, cut_squared, counts)
 
 
@@ -499,5 +511,5 @@ def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float
     targets = np.asarray(targets, dtype=np.int64)
     counts = np.empty(len(targets), dtype=np.int64)
     run_rows(_count_rows, _row_bounds(len(targets)), LATTICE, targets, xb,
-             _arrays(xb, grid=grid), cut_squared, counts)
+             _arrays(xb, grid=grid), _cuts(cut_squared), counts)
     return counts

@@ -83,7 +83,7 @@ def paper_step(r, row, prm, tables, work):
             raw_gradients(cnt, d, sep, bv, f, row.grads)
     if prm.laplacian:
         brookshaw_weights(0 if shepard else -1, cnt, d, sep, row.r2, bv, w, f, inv_s, grad_s,
-                          prm.coincidence_squared, tmp)
+                          row.cut2, tmp)
         paper_weights(cnt, prm.metric_exponent, d, row.ri, row.axis, sep, row.r2, row.rj, tmp,
                       row.lap)
         row.lap[row.sp] = 0.0
@@ -126,7 +126,7 @@ def first_order_step(r, row, prm, tables, work):
     if prm.laplacian:
         if prm.laplacian_scheme == 0:
             cl, good = least_squares(row, prm, tables, work,
-                                     prm.smoothing_length * hoop(k, row.ri, row.axis),
+                                     row.l * hoop(k, row.ri, row.axis),
                                      axis_factor(k, row.axis))
         else:
             cl, good = renormalised(row, prm, tables, work, hoop(k, row.ri, row.axis),

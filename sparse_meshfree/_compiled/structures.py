@@ -1,7 +1,7 @@
 """The named structures the row passes read: parameters, pattern, one row, outputs.
 
 Compiled functions take these named tuples instead of packed parameter
-arrays (``prm.smoothing_length``, not ``fp[0]``); numba passes them by value
+arrays (``prm.max_condition``, not ``fp[4]``); numba passes them by value
 and caches the functions that take them like any other argument type.
 """
 
@@ -13,19 +13,21 @@ from ..registry import OPERATORS
 
 __all__ = ["OPERATOR_SLOTS", "Outputs", "Pass", "Pattern", "Row", "Scratch"]
 
-#: The parameters of one assembly pass, the same for every row.
+#: The parameters of one assembly pass.
 #:
-#: ``kernel`` (the kernel's compiled row callback), ``smoothing_length`` ``l``,
-#: ``value_scale`` / ``gradient_scale`` (``sigma_d / l^d``, ``sigma_d / l^(d+2)``),
-#: ``coincidence_squared`` (``(COINCIDENCE_TOLERANCE l)^2``), ``max_condition``,
-#: ``axis_cut`` (``AXIS_TOLERANCE l``), ``dim`` ``d``, ``metric_exponent`` ``k``,
+#: ``kernel`` (the kernel's compiled row callback); per particle (``(N,)``, or ``(1,)``
+#: for one smoothing length everywhere) ``lengths`` ``l_i`` and the kernel's
+#: ``value_scales`` / ``gradient_scales`` (``sigma_d / l_i^d``, ``sigma_d / l_i^(d+2)``):
+#: row ``i`` takes its target's (the *gather* support, see ``docs/graded.md``);
+#: ``coincidence_tolerance`` and ``axis_tolerance`` (in units of ``l_i``),
+#: ``max_condition``, ``dim`` ``d``, ``metric_exponent`` ``k``,
 #: ``exact`` (exact condition numbers), ``max_count`` (longest row), ``values``,
 #: ``gradients``, ``laplacian`` (which of the row's corrected quantities to compute),
 #: ``consistent`` (the writers' exact-metric scheme), ``laplacian_scheme`` (the
 #: consistent Laplacian of ``correction=1``: 0 least squares, 1 renormalised).
 Pass = namedtuple("Pass", [
-    "kernel", "smoothing_length", "value_scale", "gradient_scale", "coincidence_squared",
-    "max_condition", "axis_cut", "dim", "metric_exponent", "exact", "max_count", "values",
+    "kernel", "lengths", "value_scales", "gradient_scales", "coincidence_tolerance",
+    "axis_tolerance", "max_condition", "dim", "metric_exponent", "exact", "max_count", "values",
     "gradients", "laplacian", "consistent", "laplacian_scheme"])
 
 #: The neighbour pattern (read-only CSR arrays): ``indptr``, ``indices``,
@@ -39,13 +41,14 @@ Scratch = namedtuple("Scratch", ["sep", "r2", "bv", "w", "f", "vals", "lap", "tm
 
 #: One target row: ``p0`` (its first entry), ``cnt`` (pairs), ``sp`` (the self pair's
 #: local index), ``t`` (the target particle), ``ri`` (its ``xi_1``), ``axis`` (on the
-#: axis), and the scratch arrays holding its pairs: ``sep`` (``(3, P)``: ``r_ij``),
+#: axis), ``l`` (its smoothing length), ``cut2`` (``(COINCIDENCE_TOLERANCE l)^2``),
+#: and the scratch arrays holding its pairs: ``sep`` (``(3, P)``: ``r_ij``),
 #: ``r2``, ``bv`` (``b_j``), ``w``, ``f`` (kernel values and ``w'/q`` factors), ``rj``
 #: (the neighbours' ``xi_1``), and the corrected outputs ``vals`` (``b_j W^R_ij``),
 #: ``grads`` (``(d, P)``: ``b_j grad_i W^R_ij``), ``lap`` (Laplacian pair weights),
 #: with ``tmp`` and ``grad_s`` scratch.
-Row = namedtuple("Row", ["p0", "cnt", "sp", "t", "ri", "axis", "sep", "r2", "bv", "w", "f",
-                         "rj", "vals", "grads", "lap", "tmp", "grad_s"])
+Row = namedtuple("Row", ["p0", "cnt", "sp", "t", "ri", "axis", "l", "cut2", "sep", "r2", "bv",
+                         "w", "f", "rj", "vals", "grads", "lap", "tmp", "grad_s"])
 
 #: The operators with a row writer, in the registry's order: the fields of :data:`Outputs`.
 OPERATOR_SLOTS = tuple(name for name, spec in OPERATORS.items() if spec.writer is not None)

@@ -3,7 +3,8 @@
 Each writer, ``write_<operator>(out, nnz, row, prm)`` (the CSR data array, the
 pattern's pairs, the :data:`~sparse_meshfree._compiled.structures.Row` and the
 :data:`~sparse_meshfree._compiled.structures.Pass`), puts the entries of one target
-row of its operator straight into the final CSR data array, at the positions of :class:`~sparse_meshfree.blocks.BlockLayout`:
+row of its operator straight into the final CSR data array, at the positions of
+:class:`~sparse_meshfree.blocks.BlockLayout`:
 block ``(br, bc)`` of a block row with ``nb`` blocks holds row ``i``'s pairs at
 ``base_br + nb * indptr[i] + rank(bc) * count_i + (0 .. count_i - 1)``
 (component-major block rows, blocks in column order). Entries are computed in
