@@ -29,8 +29,8 @@ import sparse_meshfree as sm
 from sparse_meshfree.correction import FirstOrder
 inputs = np.load(sys.argv[2])
 names = ["interpolation", "gradient", "curl", "divergence", "laplacian"]
-corrections = {"0": 0, "None": None, "1ls": FirstOrder(laplacian="least_squares"), "2": 2, "3": 3, "4": 4,
-               "1ren": FirstOrder(laplacian="renormalised")}
+corrections = {"0": 0, "None": None, "1ls": FirstOrder(laplacian="least_squares"),
+               "1ren": FirstOrder(laplacian="renormalised"), "2": 2, "3": 3, "4": 4}
 out = {}
 for case in sorted({k.split("/")[0] for k in inputs.files}):
     g = {k.split("/")[1]: inputs[k] for k in inputs.files if k.split("/")[0] == case}
