@@ -50,6 +50,9 @@ SLAB_PAIRS = 1 << 22
 #: The correction matrices of ``correction >= 1``, in the rows of ``RowSystems.condition``.
 SYSTEMS = ("interpolation", "gradient", "laplacian")
 
+#: How a system's rows are named in the fallback messages ("12 of 400 Laplacian rows").
+ROW_WORD = {"laplacian": "Laplacian "}
+
 
 @dataclass(frozen=True)
 class RowSystems:
@@ -80,23 +83,9 @@ def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None
     if not check:
         return
     high = systems.degree is not None
-    if high:
-        what = {name: (f"degree-{_wanted(corr, name)} {kind}", "lower degrees")
-                for name, kind in (("interpolation", "RKPM moment matrix"),
-                                   ("gradient", "GMLS gradient system"),
-                                   ("laplacian", "GMLS Laplacian system"))}
-    else:
-        what = {"interpolation": ("linear RKPM moment matrix",
-                                  "the Shepard (correction=0) kernel"),
-                "gradient": ("kernel-gradient matrix",
-                             "the Shepard (correction=0) kernel gradient"),
-                "laplacian": (f"{corr.laplacian} Laplacian system", "Eq. 8 (Shepard kernel)")}
     bad = {}
     for name in computed:
-        rows = ~systems.ok[name]
-        if not high and name == "laplacian" and corr.laplacian == "renormalised" \
-                and "gradient" in computed:
-            rows &= systems.ok["gradient"]  # rows with a bad gradient matrix: reported there
+        rows = corr.reported(name, ~systems.ok[name], systems.ok, computed)
         if rows.any():
             bad[name] = rows
     if not bad:
@@ -107,7 +96,7 @@ def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None
     def detail(name, r):
         cond = systems.condition[name][r]
         reached = (f"; it reached degree {int(systems.degree[name][r])}" if high else "")
-        return (f"the {what[name][0]} of target {r} (particle {int(pattern.targets[r])}, "
+        return (f"the {corr.describe(name)[0]} of target {r} (particle {int(pattern.targets[r])}, "
                 f"{int(counts[r])} neighbours incl. itself) has condition number {cond:.3g} > "
                 f"max_condition={corr.max_condition:g}{reached}")
 
@@ -119,18 +108,13 @@ def _messages(corr, pattern, systems: RowSystems, computed, check: bool) -> None
                          f"neighbours; increase delta, or use {type(corr).__name__}("
                          f"on_singular='fallback'))")
     for name, rows in bad.items():
-        target = what[name][1]
+        target = corr.describe(name)[1]
         if high:
             target += f" (lowest {int(systems.degree[name][rows].min())}; 0: Shepard)"
         log.warning("%s: %d of %d %srows fall back to %s; first: %s. See "
                     "Operators.diagnostics()", label, int(rows.sum()), m,
-                    "Laplacian " if name == "laplacian" else "", target,
+                    ROW_WORD.get(name, ""), target,
                     detail(name, firsts[name]))
-
-
-def _wanted(corr, name) -> int:
-    """The degree ``corr`` (a higher order) requests of system ``name``."""
-    return corr.laplacian_degree if name == "laplacian" else corr.order
 
 
 def check_finite(name: str, matrix: sparse.csr_array, pattern) -> None:
@@ -315,8 +299,9 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
                max_condition=float(getattr(correction, "max_condition", np.inf)), dim=dim,
                metric_exponent=coords.metric_exponent, exact=bool(exact),
                max_count=int(pattern.counts.max(initial=1)),
-               values="interpolation" in want, gradients="gradient" in want,
-               laplacian="laplacian" in want, consistent=correction.scheme == "consistent",
+               **{flag: system in want for flag, system in zip(
+                   ("values", "gradients", "laplacian"), SYSTEMS, strict=True)},
+               consistent=correction.scheme == "consistent",
                laplacian_scheme=correction.laplacian_scheme_id)
     blocks = {name: OPERATORS[name].present(dim) for name in names}
     outs = Outputs(*[np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)

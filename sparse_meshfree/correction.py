@@ -86,6 +86,26 @@ class Correction:
         """
         return set(wanted)
 
+    def reported(self, system: str, bad: np.ndarray, ok: dict, computed) -> np.ndarray:
+        """The rows of ``bad`` (ill-conditioned in ``system``) that its message reports:
+        rows where a system it needs (:meth:`quantities`) and that was computed is bad
+        too are reported there.
+
+        Parameters
+        ----------
+        system : str
+        bad : (M,) bool array
+        ok : dict of str to (M,) bool array
+        computed : iterable of str
+
+        Returns
+        -------
+        (M,) bool array
+        """
+        for other in (self.quantities({system}) - {system}) & set(computed):
+            bad = bad & ok[other]
+        return bad
+
     @property
     def laplacian_scheme_id(self) -> int:
         """The consistent Laplacian's id in the row pass (0 where there is none)."""
@@ -205,6 +225,8 @@ class FirstOrder(Correction):
     scheme = "consistent"
     step = "first_order"
     systems = ("interpolation", "gradient", "laplacian")
+    #: Degree each system reproduces where usable.
+    DEGREES: ClassVar[dict] = {"interpolation": 1, "gradient": 1, "laplacian": 2}
 
     def __init__(self, *, laplacian: str = "least_squares", max_condition: float = 1e8,
                  on_singular: str = "fallback"):
@@ -217,9 +239,22 @@ class FirstOrder(Correction):
     def quantities(self, wanted: set) -> set:
         """As :meth:`Correction.quantities`; the renormalised Laplacian needs the corrected
         gradients."""
-        if self.laplacian == "renormalised" and "laplacian" in wanted:
-            return set(wanted) | {"gradient"}
-        return set(wanted)
+        needs = {"laplacian": {"gradient"}} if self.laplacian == "renormalised" else {}
+        return set(wanted).union(*(needs.get(s, ()) for s in wanted))
+
+    def degree_of(self, system: str) -> int:
+        """The polynomial degree ``system`` reproduces in a usable row."""
+        return self.DEGREES[system]
+
+    def describe(self, system: str) -> tuple[str, str]:
+        """``(the system, what its ill-conditioned rows fall back to)``, for messages."""
+        return {"interpolation": ("linear RKPM moment matrix",
+                                  "the Shepard (correction=0) kernel"),
+                "gradient": ("kernel-gradient matrix",
+                             "the Shepard (correction=0) kernel gradient"),
+                "laplacian": (f"{self.laplacian} Laplacian system",
+                              "Eq. 8 (Shepard kernel)")}[system]
+
 
     def row_tables(self, dim: int, n_rows: int):
         """:data:`~sparse_meshfree._compiled.steps.FirstOrderTables`: the least-squares
@@ -353,6 +388,16 @@ class HighOrder(Correction):
         if dim not in (1, 2, 3):
             raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
         return cls.RECOMMENDED_DELTA[cls.order][dim]
+
+    def degree_of(self, system: str) -> int:
+        """The polynomial degree ``system`` reproduces in a row that reached it."""
+        return {"laplacian": self.laplacian_degree}.get(system, self.order)
+
+    def describe(self, system: str) -> tuple[str, str]:
+        """``(the system, what its rows below the degree fall back to)``, for messages."""
+        kind = {"interpolation": "RKPM moment matrix", "gradient": "GMLS gradient system",
+                "laplacian": "GMLS Laplacian system"}[system]
+        return f"degree-{self.degree_of(system)} {kind}", "lower degrees"
 
     def row_tables(self, dim: int, n_rows: int):
         """:data:`~sparse_meshfree._compiled.high_order.HighOrderTables`: the monomials up to

@@ -189,6 +189,6 @@ def diagnose(ops) -> Diagnostics:
             if systems.degree is not None:
                 degree[name] = systems.degree[name].astype(np.int64)
             else:
-                degree[name] = np.where(systems.ok[name], 2 if name == "laplacian" else 1, 0)
+                degree[name] = np.where(systems.ok[name], corr.degree_of(name), 0)
     return Diagnostics(ops.correction.order, np.asarray(ops.targets), ops.pattern.counts.copy(),
                        condition, fallback, residual, degree)
