@@ -268,3 +268,86 @@ def test_every_public_name_of_0_1_0_is_still_there():
                  "relative_error", "split_components", "stack_components"]
     assert not [n for n in names_010 if not hasattr(sm, n)]
     assert sorted(sm.__all__) == sorted(set(sm.__all__))
+
+
+# -- the compiled layer: one description per concept --------------------------------------
+def _compiled_functions(tree: ast.AST):
+    """Functions decorated with ``compiled`` (or numba's decorators) in a module's AST."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef):
+            for dec in node.decorator_list:
+                name = ast.unparse(dec.func if isinstance(dec, ast.Call) else dec)
+                if name in ("compiled", "numba.njit", "numba.jit", "njit", "jit"):
+                    yield node
+                    break
+
+
+COMPILED = [(path, fn) for path in sorted(PACKAGE.rglob("*.py"))
+            for fn in _compiled_functions(ast.parse(path.read_text()))]
+
+
+def test_compiled_functions_take_at_most_12_parameters():
+    assert len(COMPILED) > 50
+    wide = [f"{p.relative_to(ROOT)}:{fn.lineno} {fn.name} ({len(fn.args.args)})"
+            for p, fn in COMPILED if len(fn.args.args) > 12]
+    assert not wide, "a function of more than 12 parameters is a missing structure: " + \
+        ", ".join(wide)
+
+
+def _constant_indices(fn: ast.FunctionDef, name: str) -> set[str]:
+    out = set()
+    for node in ast.walk(fn):
+        if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) and \
+                node.value.id == name:
+            sl = node.slice
+            if isinstance(sl, ast.Constant) or (isinstance(sl, ast.Tuple) and all(
+                    isinstance(e, ast.Constant) for e in sl.elts)):
+                out.add(ast.unparse(sl))
+    return out
+
+
+def test_no_parameter_array_read_by_magic_index():
+    """A parameter read at 4 or more constant indices is a packed array: use a named tuple."""
+    magic = [f"{p.relative_to(ROOT)}:{fn.lineno} {fn.name}({a.arg}[{', '.join(sorted(idx))}])"
+             for p, fn in COMPILED for a in fn.args.args
+             if len(idx := _constant_indices(fn, a.arg)) >= 4]
+    assert not magic, ", ".join(magic)
+
+
+def _operator_name_comparisons(path: pathlib.Path):
+    names = set(sm.OPERATOR_NAMES)
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        for part in (node.left, *node.comparators):
+            values = []
+            if isinstance(part, ast.Constant):
+                values = [part.value]
+            elif isinstance(part, (ast.Set, ast.List, ast.Tuple)):
+                values = [e.value for e in part.elts if isinstance(e, ast.Constant)]
+            if names & {v for v in values if isinstance(v, str)}:
+                yield f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}"
+                break
+
+
+def test_no_operator_name_is_compared_outside_the_registry():
+    """Code asks the operator's spec (``parameter``, ``piece``, ``system``, ``dims``), never
+    its name."""
+    found = [hit for path in sorted(PACKAGE.rglob("*.py")) if path.name != "registry.py"
+             for hit in _operator_name_comparisons(path)]
+    assert not found, "\n".join(found)
+
+
+def test_the_pass_dispatches_from_the_registry():
+    """The row pass's writer dispatch is generated from the registry: one call per operator
+    with a writer, in the registry's order."""
+    from sparse_meshfree._compiled import rows, structures
+    from sparse_meshfree.registry import OPERATORS
+
+    with_writer = [n for n, spec in OPERATORS.items() if spec.writer is not None]
+    assert list(structures.OPERATOR_SLOTS) == with_writer
+    source = rows._write_row_source()
+    for slot, name in enumerate(with_writer):
+        assert f"write_{name}(outs.{name}, nnz, row, prm)" in source
+        assert f"bad |= {1 << slot}" in source
+    assert list(structures.Outputs._fields) == with_writer

@@ -1,0 +1,124 @@
+"""First-call compile time of each correction on an empty cache, beside a fixed Python loop.
+
+Each measurement is its own fresh process: the loop ``for i in range(30_000_000): s += i``
+(the machine's speed, the reference of the target: compile <= 5x the loop), then for each
+correction a process with an empty ``NUMBA_CACHE_DIR`` that imports the package and
+assembles its first Laplacian on a small 2D cloud (compiling everything that call needs),
+then the same with the filled cache (loading). Loop and compiles alternate, so both see
+the same load; the table gives medians over ``--repeat`` rounds and the ratio, and the
+functions whose compile dominates (exclusive seconds, from numba's compile events).
+
+Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--json out]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+LOOP = "import time\nt = time.perf_counter()\ns = 0\nfor i in range(30_000_000):\n    s += i\n" \
+       "print(time.perf_counter() - t)"
+
+WORKER = r'''
+import json, sys, time
+from numba.core import event
+
+class Exclusive(event.Listener):
+    def __init__(self):
+        self.stack, self.seconds = [], {}
+    def on_start(self, ev):
+        self.stack.append([ev.data["dispatcher"].py_func.__qualname__, time.perf_counter(), 0.0])
+    def on_end(self, ev):
+        name, t0, child = self.stack.pop()
+        d = time.perf_counter() - t0
+        self.seconds[name] = self.seconds.get(name, 0.0) + d - child
+        if self.stack:
+            self.stack[-1][2] += d
+
+rec = Exclusive()
+event.register("numba:compile", rec)
+corr = int(sys.argv[1])
+t0 = time.perf_counter()
+import numpy as np
+import sparse_meshfree as sm
+t1 = time.perf_counter()
+rng = np.random.default_rng(0)
+x = rng.uniform(0.0, 1.0, (400, 2))
+delta = sm.correction.get_correction(corr).recommended_delta(2) if corr >= 2 else 1.5
+ops = sm.Operators(x, 1 / 400, h=0.05, delta=delta, correction=corr)
+ops.laplacian()
+t2 = time.perf_counter()
+top = sorted(rec.seconds.items(), key=lambda kv: -kv[1])[:8]
+print(json.dumps({"import": t1 - t0, "first laplacian": t2 - t1, "total": t2 - t0,
+                  "compile seconds": sm.jit.compile_seconds(), "top": top}))
+'''
+
+
+def _run(code: str, *args: str, env: dict | None = None) -> str:
+    out = subprocess.run([sys.executable, "-c", code, *args], cwd=ROOT, env=env,
+                         capture_output=True, text=True, check=True)
+    return out.stdout.strip().splitlines()[-1]
+
+
+def measure(corrections, repeat: int) -> dict:
+    """``{correction: {"loop": [...], "first": [...], "cached": [...], "top": [...]}}``."""
+    results = {c: {"loop": [], "first": [], "cached": [], "top": None} for c in corrections}
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+    for k in range(repeat):
+        for c in corrections:
+            with tempfile.TemporaryDirectory(prefix="sm-compile-") as cache:
+                run_env = dict(env, NUMBA_CACHE_DIR=cache)
+                loop = float(_run(LOOP))
+                first = json.loads(_run(WORKER, str(c), env=run_env))
+                cached = json.loads(_run(WORKER, str(c), env=run_env))
+            results[c]["loop"].append(loop)
+            results[c]["first"].append(first["total"])
+            results[c]["cached"].append(cached["total"])
+            results[c]["top"] = first["top"]
+            print(f"round {k + 1}/{repeat} correction={c}: loop {loop:.2f} s, first call "
+                  f"{first['total']:.1f} s ({first['total'] / loop:.1f}x), cached "
+                  f"{cached['total']:.2f} s", file=sys.stderr, flush=True)
+    return results
+
+
+def table(results: dict) -> str:
+    """Markdown: medians, ratio to the loop, the target, and what dominates."""
+    lines = ["| correction | loop 3e7 additions [s] | first call, empty cache [s] | ratio "
+             "(target <= 5) | later runs (cache) [s] |", "|---|---|---|---|---|"]
+    for c, r in results.items():
+        loop, first = statistics.median(r["loop"]), statistics.median(r["first"])
+        lines.append(f"| {c} | {loop:.2f} | {first:.1f} | {first / loop:.1f} | "
+                     f"{statistics.median(r['cached']):.2f} |")
+    lines += ["", "Compiles that dominate the first call (exclusive seconds, last round):", ""]
+    for c, r in results.items():
+        top = ", ".join(f"{name} {sec:.1f}" for name, sec in r["top"][:5])
+        lines.append(f"- correction {c}: {top}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--corrections", type=int, nargs="+", default=[0, 1, 3])
+    ap.add_argument("--json", help="write the raw figures here")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    results = measure(args.corrections, args.repeat)
+    print(table(results))
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
