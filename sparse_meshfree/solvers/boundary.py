@@ -24,6 +24,21 @@ right-hand side); see :meth:`ColumnMap.reduce`. The map is built once per
 particle set and applied to any operator with the same columns (Laplacian,
 dissipation for any ``lambda``) as one sparse product: nothing is re-assembled.
 
+**Boundary particles without ghosts.** Rules can also claim in-domain
+particles (the unknowns), typically the particles on a boundary: their rows of
+the operator equation are replaced by boundary rows,
+
+``alpha_i u_i + beta_i n_i . <grad u>_i = g_i``,
+
+with ``<grad u>_i`` the operators' gradient row (Eq. 5, corrected) and ``n_i``
+the outward unit normal: :meth:`BoundaryConditions.dirichlet` (``alpha = 1,
+beta = 0``: an identity row), :meth:`BoundaryConditions.flux` (``alpha = 0,
+beta = 1``) and :meth:`BoundaryConditions.robin`. The column map carries these
+rows (``boundary_rows``, in the columns of every particle, so they are folded
+by ``P`` like the operator), and :meth:`ColumnMap.reduce` puts them in place of
+the operator's rows, scaled so that their diagonal matches the operator's (see
+``docs/boundaries.md`` for the measurements behind that choice).
+
 Examples
 --------
 Poisson's equation ``-u'' = 2`` on ``[0, 1]`` with ``u = 1 - x^2`` (so
@@ -48,22 +63,43 @@ True
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from ..operators import Operators
 from ..particles import Particles
-from ..validation import as_float_array, finite_scalar
+from ..validation import as_float_array, finite_scalar, index_array, positive_scalar
 
-__all__ = ["BoundaryConditions", "ColumnMap", "mirror_images", "values_at"]
+__all__ = ["BOUNDARY_DELTA_FACTOR", "BOUNDARY_SCALES", "BoundaryConditions", "ColumnMap", "mirror_images", "values_at"]
 
 log = logging.getLogger(__name__)
 
 #: Longest chain of mirror rules (ghost -> ghost image -> ...) resolved before a
 #: cycle is reported; a corner of d mirror walls needs d steps.
 _MAX_CHAIN = 8
+
+#: Scalings of the boundary rows that :meth:`ColumnMap.reduce` accepts by name:
+#: ``"diagonal"`` (the default) multiplies each boundary row by the median diagonal
+#: of the operator's rows over the row's own diagonal (so every diagonal entry of
+#: the square system is the operator's typical one, of its sign); ``"none"`` keeps
+#: the rows as built. A number scales every boundary row by it.
+BOUNDARY_SCALES = ("diagonal", "none")
+
+#: A boundary row whose diagonal is below this fraction of its largest entry is
+#: scaled by that largest entry instead (``boundary_scale="diagonal"``).
+_SMALL_DIAGONAL = 1e-3
+
+_EMPTY_ROWS = np.zeros(0, dtype=np.int64)
+
+#: Default support of the flux and Robin rows relative to the operators' ``delta``:
+#: a boundary particle sees about half a support, and its gradient of degree ``p``
+#: is erratic at the interior's ``delta`` (measured in ``docs/boundaries.md``:
+#: correction 3 at delta 1.75 on the annulus, max error 6e-5 at h = 1/64 and order
+#: 1.5 with the rows at 1.75, 7.7e-6 and order 3.2 with the rows at 2.0).
+BOUNDARY_DELTA_FACTOR = 8.0 / 7.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,11 +115,27 @@ class ColumnMap:
         Known values: Dirichlet values, mirror offsets; zero on the unknowns.
     unknowns : (M,) int array
         Particle index of each unknown (the in-domain particles, in order).
+    boundary_rows : (K, N) csr_array or None
+        The rows ``alpha u + beta n . G`` of the in-domain particles claimed by a
+        rule (none: ``None``), in the columns of every particle, unscaled.
+    boundary_values : (K,) float array or None
+        Their right-hand sides ``g``.
+    boundary_particles : (K,) int array
+        Particle index of each boundary row (sorted; a subset of ``unknowns``).
+
+    Notes
+    -----
+    ``operator_targets`` are the unknowns whose rows the operator supplies (the
+    unknowns without a boundary row): an operator assembled with
+    ``targets=operator_targets`` has no row at the boundary particles.
     """
 
     matrix: sparse.csr_array
     offset: np.ndarray
     unknowns: np.ndarray
+    boundary_rows: sparse.csr_array | None = None
+    boundary_values: np.ndarray | None = None
+    boundary_particles: np.ndarray = field(default_factory=lambda: _EMPTY_ROWS.copy())
 
     @property
     def n_particles(self) -> int:
@@ -94,6 +146,32 @@ class ColumnMap:
     def n_unknowns(self) -> int:
         """Number of unknowns M."""
         return self.matrix.shape[1]
+
+    @property
+    def n_boundary_rows(self) -> int:
+        """Number of boundary rows K (in-domain particles claimed by a rule)."""
+        return len(self.boundary_particles)
+
+    @property
+    def boundary_positions(self) -> np.ndarray:
+        """(K,) int array: position of each boundary particle among the unknowns."""
+        return np.searchsorted(self.unknowns, self.boundary_particles)
+
+    @property
+    def operator_positions(self) -> np.ndarray:
+        """(M - K,) int array: positions among the unknowns of the operator's rows."""
+        keep = np.ones(self.n_unknowns, dtype=bool)
+        keep[self.boundary_positions] = False
+        return np.flatnonzero(keep)
+
+    @property
+    def operator_targets(self) -> np.ndarray:
+        """(M - K,) int array: particles whose operator rows the square system keeps.
+
+        Assemble the operator with ``targets=operator_targets`` to skip the
+        replaced rows (no work and no warnings there).
+        """
+        return self.unknowns[self.operator_positions]
 
     def extend(self, u) -> np.ndarray:
         """Values at every particle from values at the unknowns.
@@ -146,30 +224,85 @@ class ColumnMap:
         """
         return self._check_operator(operator) @ self.offset
 
-    def reduce(self, operator, rhs) -> tuple[sparse.csr_array, np.ndarray]:
+    def reduce(self, operator, rhs, *, boundary_scale="diagonal"
+               ) -> tuple[sparse.csr_array, np.ndarray]:
         """The square system of ``operator @ u_all = rhs`` in the unknowns.
+
+        Rows at particles with a boundary row (:attr:`boundary_particles`) are
+        replaced by that row, scaled by ``boundary_scale``, and its value.
 
         Parameters
         ----------
-        operator : (M, N) sparse matrix
-            Rows at the unknowns, columns at every particle.
-        rhs : (M,) float array or float
+        operator : (R, N) sparse matrix
+            Columns at every particle; rows either at every unknown (``R = M``,
+            the rows at boundary particles are not used) or at
+            :attr:`operator_targets` only (``R = M - K``).
+        rhs : (R,) float array or float
+            The right-hand side at the operator's rows.
+        boundary_scale : {"diagonal", "none"} or float, optional
+            How the boundary rows are scaled (with their values), see
+            :data:`BOUNDARY_SCALES`.
 
         Returns
         -------
         A : (M, M) csr_array
-            ``operator @ matrix``.
+            ``operator @ matrix`` with the boundary rows in place.
         b : (M,) float array
-            ``rhs - operator @ offset``.
+            ``rhs - operator @ offset``, likewise.
         """
         op = self._check_operator(operator)
-        if op.shape[0] != self.n_unknowns:
-            raise ValueError(f"operator must have one row per unknown ({self.n_unknowns}) for a "
-                             f"square system, got shape {op.shape}")
+        m, k = self.n_unknowns, self.n_boundary_rows
+        if op.shape[0] not in (m, m - k):
+            rows = f"{m} (one per unknown)" + (f" or {m - k} (one per operator target)"
+                                               if k else "")
+            raise ValueError(f"operator must have {rows} rows for a square system, got shape "
+                             f"{op.shape}")
         if np.ndim(rhs) == 0:
-            rhs = np.full(self.n_unknowns, rhs, dtype=float)
-        rhs = as_float_array("rhs", rhs, ndim=1, shape=(self.n_unknowns,))
-        return self.fold(op), rhs - op @ self.offset
+            rhs = np.full(op.shape[0], finite_scalar("rhs", rhs))
+        rhs = as_float_array("rhs", rhs, ndim=1, shape=(op.shape[0],))
+        if k == 0:
+            return self.fold(op), rhs - op @ self.offset
+        keep = self.operator_positions
+        if op.shape[0] == m:
+            op, rhs = sparse.csr_array(op[keep]), rhs[keep]
+        a_op, b_op = self.fold(op), rhs - op @ self.offset
+        a_bc = self.fold(self.boundary_rows)
+        b_bc = self.boundary_values - self.boundary_rows @ self.offset
+        scale = self._row_scale(a_op, keep, a_bc, boundary_scale)
+        a_bc = sparse.csr_array(sparse.diags_array(scale) @ a_bc)
+        order = np.argsort(np.concatenate([keep, self.boundary_positions]), kind="stable")
+        a = sparse.csr_array(sparse.vstack([a_op, a_bc], format="csr")[order])
+        a.sort_indices()
+        return a, np.concatenate([b_op, scale * b_bc])[order]
+
+    def _row_scale(self, a_op, keep, a_bc, boundary_scale) -> np.ndarray:
+        """(K,) factors of the boundary rows (see :data:`BOUNDARY_SCALES`)."""
+        k = self.n_boundary_rows
+        if isinstance(boundary_scale, str):
+            if boundary_scale not in BOUNDARY_SCALES:
+                raise ValueError(f"boundary_scale must be one of {BOUNDARY_SCALES} or a number, "
+                                 f"got {boundary_scale!r}")
+            if boundary_scale == "none":
+                return np.ones(k)
+            op_diag = _entries_at(a_op, keep)
+            op_diag = op_diag[op_diag != 0.0]
+            reference = float(np.median(op_diag)) if op_diag.size else 1.0
+            if reference == 0.0:
+                reference = 1.0
+            own = _entries_at(a_bc, self.boundary_positions)
+            largest = np.zeros(k)
+            counts = np.diff(a_bc.indptr)
+            if a_bc.nnz:
+                np.maximum.at(largest, np.repeat(np.arange(k), counts), np.abs(a_bc.data))
+            small = np.abs(own) < _SMALL_DIAGONAL * largest
+            own = np.where(small, np.where(own < 0, -largest, largest), own)
+            if (own == 0.0).any():
+                j = int(np.flatnonzero(own == 0.0)[0])
+                raise ValueError(f"the boundary row of particle {self.boundary_particles[j]} is "
+                                 f"zero on the unknowns (alpha = beta = 0, or only known "
+                                 f"columns): it cannot hold an equation")
+            return reference / own
+        return np.full(k, finite_scalar("boundary_scale", boundary_scale))
 
     def _check_operator(self, operator):
         if not sparse.issparse(operator):
@@ -234,6 +367,32 @@ def _mask(name: str, value, n: int) -> np.ndarray:
     return m
 
 
+def _entries_at(a: sparse.csr_array, columns: np.ndarray) -> np.ndarray:
+    """``a[i, columns[i]]`` for every row ``i`` of a canonical CSR matrix (0 if absent)."""
+    rows = np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))
+    hit = a.indices == columns[rows]
+    out = np.zeros(a.shape[0])
+    np.add.at(out, rows[hit], a.data[hit])
+    return out
+
+
+def _select(name: str, where, points: np.ndarray) -> np.ndarray:
+    """``where`` (bool mask, index array or callable of the points) as an (N,) bool mask."""
+    n = points.shape[0]
+    if callable(where):
+        mask = np.asarray(where(points))
+        if mask.dtype != bool or mask.shape != (n,):
+            raise ValueError(f"{name} must return one bool per point, shape ({n},), got dtype "
+                             f"{mask.dtype} shape {mask.shape}")
+        return mask
+    a = np.asarray(where)
+    if a.dtype == bool:
+        return _mask(name, a, n)
+    out = np.zeros(n, dtype=bool)
+    out[index_array(name, a, n)] = True
+    return out
+
+
 def values_at(name: str, value, points: np.ndarray) -> np.ndarray:
     """A scalar, or a callable of ``(G, d)`` points returning ``(G,)``, evaluated at points.
 
@@ -259,12 +418,15 @@ def values_at(name: str, value, points: np.ndarray) -> np.ndarray:
 
 
 class BoundaryConditions:
-    """Rules for the ghost particles of a particle set, resolved into a :class:`ColumnMap`.
+    """Rules for the ghost and boundary particles of a particle set, resolved into a :class:`ColumnMap`.
 
     Each ghost takes the first rule (in the order the rules were added) that
     claims it; :meth:`column_map` raises if a ghost is left unclaimed. The
-    unknowns are the in-domain particles (``particles.interior``). Methods
-    return ``self``, so rules chain.
+    unknowns are the in-domain particles (``particles.interior``). In-domain
+    particles selected by a ``where`` of :meth:`dirichlet`, :meth:`flux` or
+    :meth:`robin` (boundary particles without ghosts) stay unknowns whose
+    operator rows are replaced by boundary rows; each takes the first such rule
+    too. Methods return ``self``, so rules chain.
 
     Parameters
     ----------
@@ -275,6 +437,11 @@ class BoundaryConditions:
         ``ValueError`` (default). ``False`` records it in :attr:`walls` instead, for
         callers that see a part of the particles only and decide over all parts
         (the distributed column map).
+    normals : (N, d) float array, optional
+        Outward normals of the boundary particles (only the rows that a flux or
+        Robin rule claims are read; they are normalised). Default: the
+        particles' own ``normals`` when they carry them. A rule's ``normals=``
+        overrides both.
 
     Attributes
     ----------
@@ -295,49 +462,127 @@ class BoundaryConditions:
     [[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]]
     """
 
-    def __init__(self, particles: Particles, *, check_walls: bool = True):
+    def __init__(self, particles: Particles, *, check_walls: bool = True, normals=None):
         if not isinstance(particles, Particles):
             raise TypeError(f"particles must be a Particles set, got {type(particles).__name__}")
         self.particles = particles
         self.check_walls = bool(check_walls)
         self.walls: list[tuple[bool, str | None]] = []
-        n = particles.n
-        self._claimed = ~particles.ghost  # unknowns are never claimed by a rule
+        n, d = particles.n, particles.dim
+        if normals is None:
+            normals = getattr(particles, "normals", None)
+        self._normals = None if normals is None else \
+            as_float_array("normals", normals, ndim=2, shape=(n, d))
+        self._claimed = ~particles.ghost  # unknowns are never claimed by a ghost rule
         self._image = np.full(n, -1, dtype=np.int64)
         self._parity = np.zeros(n)
         self._offset = np.zeros(n)
         self._rules: list[tuple[str, int]] = []
+        # boundary rows of in-domain particles: alpha u + beta n . grad u = value
+        self._row = np.zeros(n, dtype=bool)
+        self._alpha = np.zeros(n)
+        self._beta = np.zeros(n)
+        self._value = np.zeros(n)
+        self._normal = np.zeros((n, d))
 
     @property
     def unclaimed(self) -> np.ndarray:
         """(N,) bool array: ghosts no rule has claimed yet."""
         return ~self._claimed
 
+    @property
+    def boundary_particles(self) -> np.ndarray:
+        """(K,) int array: in-domain particles a rule has claimed (their rows are replaced)."""
+        return np.flatnonzero(self._row)
+
+    @property
+    def operator_targets(self) -> np.ndarray:
+        """(M - K,) int array: in-domain particles without a boundary row.
+
+        The rows the operator must supply: ``Operators.from_particles(p, ...,
+        targets=bc.operator_targets)`` assembles nothing at the boundary rows.
+        """
+        return np.flatnonzero(self.particles.interior & ~self._row)
+
     def dirichlet(self, values, where=None) -> BoundaryConditions:
-        """Ghosts carry known values (moved to the right-hand side).
+        """Known values: ghosts carry them, in-domain particles get the row ``u_i = g_i``.
+
+        Ghosts' values are moved to the right-hand side (eliminated); an
+        in-domain particle (a boundary particle without ghosts) that ``where``
+        selects keeps its unknown, and its operator row is replaced by the
+        identity row.
 
         Parameters
         ----------
         values : float, (N,) float array, or callable
-            The value at each ghost: a number, one entry per particle (only
-            the claimed ghosts' entries are read), or ``values(points)`` with
-            ``points`` the ``(G, d)`` coordinates of the claimed ghosts.
-        where : (N,) bool array, optional
-            Ghosts this rule may claim; default every unclaimed ghost.
+            The value at each claimed particle: a number, one entry per particle
+            (only the claimed particles' entries are read), or ``values(points)``
+            with ``points`` the ``(G, d)`` coordinates of the claimed particles.
+        where : (N,) bool array, index array or callable, optional
+            Particles this rule may claim (a callable of the ``(N, d)`` points
+            returns the ``(N,)`` mask); default every unclaimed ghost.
 
         Returns
         -------
         BoundaryConditions
         """
-        n = self.particles.n
-        take = self.unclaimed if where is None else self.unclaimed & _mask("where", where, n)
-        if not callable(values) and np.ndim(values) == 1:
-            vals = as_float_array("values", values, ndim=1, shape=(n,))[take]
+        p = self.particles
+        if where is None:
+            take, rows = self.unclaimed, np.zeros(p.n, dtype=bool)
         else:
-            vals = values_at("values", values, self.particles.points[take])
-        self._offset[take] = vals
+            chosen = _select("where", where, p.points)
+            take, rows = self.unclaimed & chosen, chosen & p.interior & ~self._row
+        if take.any():
+            self._offset[take] = self._values("values", values, take)
         self._claim(take, "dirichlet")
+        if rows.any():
+            self._set_rows(rows, 1.0, 0.0, values, None, "dirichlet rows")
         return self
+
+    def flux(self, values, where=None, *, normals=None) -> BoundaryConditions:
+        """The outward normal derivative at boundary particles: ``n . grad u = g``.
+
+        The operator rows of the claimed in-domain particles are replaced by
+        ``n_i . <grad u>_i = g_i`` (:meth:`robin` with ``alpha = 0, beta = 1``),
+        with the operators' gradient given to :meth:`column_map`.
+
+        Parameters
+        ----------
+        values : float, (N,) float array, or callable
+            ``g``: a number, one entry per particle, or ``values(points)``.
+        where : (N,) bool array, index array or callable, optional
+            In-domain particles this rule may claim; default the particles'
+            ``boundary`` mask (when they carry one) less those already claimed.
+        normals : (N, d) float array or callable, optional
+            Outward normals (``normals(points)`` returns ``(G, d)``); default the
+            ones given to the constructor or carried by the particles.
+
+        Returns
+        -------
+        BoundaryConditions
+        """
+        return self._boundary_rule("flux", 0.0, 1.0, values, where, normals)
+
+    def robin(self, alpha, beta, values, where=None, *, normals=None) -> BoundaryConditions:
+        """A Robin condition at boundary particles: ``alpha u + beta n . grad u = g``.
+
+        Parameters
+        ----------
+        alpha, beta : float, (N,) float array, or callable
+            The coefficients (numbers, one entry per particle, or callables of the
+            points), not both zero at any claimed particle.
+        values : float, (N,) float array, or callable
+            ``g``.
+        where : (N,) bool array, index array or callable, optional
+            As :meth:`flux`.
+        normals : (N, d) float array or callable, optional
+            As :meth:`flux`.
+
+        Returns
+        -------
+        BoundaryConditions
+        """
+        return self._boundary_rule("robin", alpha, beta, values, where, normals)
 
     def mirror(self, axis: int, position: float, *, parity: int = 1,
                offset=0.0) -> BoundaryConditions:
@@ -463,8 +708,20 @@ class BoundaryConditions:
         return self.mirror(axis, position, parity=-1,
                            offset=self._wall_term(axis, position, value, "value", distance=False))
 
-    def column_map(self) -> ColumnMap:
-        """Resolve the rules into ``u_all = P @ u + c``.
+    def column_map(self, operators=None, *, boundary_delta=None) -> ColumnMap:
+        """Resolve the rules into ``u_all = P @ u + c`` and the boundary rows.
+
+        Parameters
+        ----------
+        operators : Operators, optional
+            Needed when a flux or Robin rule claims particles: their rows
+            ``n . G`` come from its gradient (Eq. 5) at those particles, taken
+            from ``operators.gradient()`` when its targets hold them all, else
+            assembled at those particles only by operators of the same settings.
+        boundary_delta : float, optional
+            Support scale factor of the flux and Robin rows' gradient; default
+            ``operators.delta * BOUNDARY_DELTA_FACTOR`` (a one-sided support needs
+            a wider one; ``operators.delta`` reuses the operators' own gradient).
 
         Returns
         -------
@@ -473,7 +730,8 @@ class BoundaryConditions:
         Raises
         ------
         ValueError
-            If a ghost has no rule, or mirror rules form a cycle.
+            If a ghost has no rule, mirror rules form a cycle, or a flux or Robin
+            rule has no operators to take the gradient from.
         """
         p = self.particles
         if self.unclaimed.any():
@@ -505,9 +763,96 @@ class BoundaryConditions:
         matrix.sort_indices()
         log.info("boundary: %d unknowns, %s", len(unknowns),
                  ", ".join(f"{name}: {count}" for name, count in self._rules))
-        return ColumnMap(matrix, offset, unknowns)
+        if not self._row.any():
+            return ColumnMap(matrix, offset, unknowns)
+        rows, values = self._boundary_rows(operators, boundary_delta)
+        return ColumnMap(matrix, offset, unknowns, rows, values, self.boundary_particles)
 
     # -- helpers -----------------------------------------------------------
+    def _values(self, name, value, take) -> np.ndarray:
+        """A number, an (N,) array or a callable of the points, at the particles ``take``."""
+        n = self.particles.n
+        if not callable(value) and np.ndim(value) == 1:
+            return as_float_array(name, value, ndim=1, shape=(n,))[take]
+        return values_at(name, value, self.particles.points[take])
+
+    def _boundary_rule(self, kind, alpha, beta, values, where, normals):
+        p = self.particles
+        if where is None:
+            mask = getattr(p, "boundary", None)
+            if mask is None:
+                raise ValueError(f"{kind}: where is required, these particles carry no "
+                                 f"boundary mask (pass a bool mask, indices or a callable of "
+                                 f"the points)")
+            chosen = _mask("particles.boundary", np.asarray(mask), p.n)
+        else:
+            chosen = _select("where", where, p.points)
+        ghosts = chosen & p.ghost
+        if ghosts.any():
+            k = int(np.flatnonzero(ghosts)[0])
+            raise ValueError(f"{kind}: where selects {int(ghosts.sum())} ghost particles (the "
+                             f"first is particle {k} at {p.points[k].tolist()}); flux and Robin "
+                             f"rules hold at in-domain particles, ghosts take dirichlet() or "
+                             f"mirror rules")
+        rows = chosen & ~self._row
+        if not rows.any():
+            raise ValueError(f"{kind}: where selects no in-domain particle that is not claimed "
+                             f"by an earlier rule ({int(chosen.sum())} selected)")
+        self._set_rows(rows, alpha, beta, values, normals, kind)
+        return self
+
+    def _set_rows(self, rows, alpha, beta, values, normals, name) -> None:
+        a = self._values("alpha", alpha, rows)
+        b = self._values("beta", beta, rows)
+        both = (a == 0.0) & (b == 0.0)
+        if both.any():
+            k = int(np.flatnonzero(rows)[np.flatnonzero(both)[0]])
+            raise ValueError(f"{name}: alpha and beta are both zero at particle {k} at "
+                             f"{self.particles.points[k].tolist()}: no equation")
+        self._alpha[rows], self._beta[rows] = a, b
+        self._value[rows] = self._values("values", values, rows)
+        if (b != 0.0).any():
+            self._normal[rows] = self._unit_normals(normals, rows, name)
+        self._row |= rows
+        self._rules.append((name, int(rows.sum())))
+
+    def _unit_normals(self, normals, rows, name) -> np.ndarray:
+        p = self.particles
+        g, d = int(rows.sum()), p.dim
+        if normals is None:
+            if self._normals is None:
+                raise ValueError(f"{name}: the particles carry no normals; pass normals= "
+                                 f"((N, d) array or a callable of the points) to the rule or to "
+                                 f"BoundaryConditions")
+            nrm = self._normals[rows]
+        elif callable(normals):
+            nrm = as_float_array("normals", normals(p.points[rows]), ndim=2, shape=(g, d))
+        else:
+            nrm = as_float_array("normals", normals, ndim=2, shape=(p.n, d))[rows]
+        length = np.linalg.norm(nrm, axis=1)
+        if (length <= 1e-12).any():
+            k = int(np.flatnonzero(rows)[np.flatnonzero(length <= 1e-12)[0]])
+            raise ValueError(f"{name}: the normal of particle {k} at {p.points[k].tolist()} is "
+                             f"zero: normals must have a direction")
+        return nrm / length[:, None]
+
+    def _boundary_rows(self, operators, boundary_delta):
+        """(K, N) rows ``alpha e_i + beta n . G_i`` and their (K,) values."""
+        idx = self.boundary_particles
+        alpha, beta = self._alpha[idx], self._beta[idx]
+        n, k = self.particles.n, len(idx)
+        rows = sparse.csr_array((alpha, (np.arange(k), idx)), shape=(k, n))
+        if (beta != 0.0).any():
+            weights = beta[:, None] * self._normal[idx]
+            blocks = _gradient_blocks(operators, self.particles, idx, boundary_delta)
+            for axis, block in enumerate(blocks):
+                rows = rows + sparse.diags_array(weights[:, axis]) @ block
+        rows = sparse.csr_array(rows)
+        rows.sum_duplicates()
+        rows.eliminate_zeros()
+        rows.sort_indices()
+        return rows, self._value[idx].copy()
+
     def _claim(self, take: np.ndarray, name: str) -> None:
         self._claimed = self._claimed | take
         self._rules.append((name, int(take.sum())))
@@ -539,3 +884,36 @@ class BoundaryConditions:
 
         return term
 
+
+def _gradient_blocks(operators, particles, idx, delta=None):
+    """The d ``(K, N)`` blocks of the operators' gradient at the particles ``idx``.
+
+    ``delta``: the support scale factor (default ``operators.delta`` times
+    :data:`BOUNDARY_DELTA_FACTOR`); the operators' own gradient rows are used when
+    it is the operators' and their targets hold ``idx``.
+    """
+    if operators is None:
+        raise ValueError("column_map needs operators= (an Operators of these particles) for "
+                         "the flux and Robin rows: their gradient gives n . grad u")
+    if not isinstance(operators, Operators):
+        raise TypeError(f"operators must be an Operators object, got "
+                        f"{type(operators).__name__}")
+    pts = operators.particles.points
+    if pts.shape != particles.points.shape or not np.array_equal(pts, particles.points):
+        raise ValueError(f"operators must be built on these particles ({particles.n} points), "
+                         f"got operators of {operators.n_particles} points that differ")
+    delta = operators.delta * BOUNDARY_DELTA_FACTOR if delta is None else \
+        positive_scalar("boundary_delta", delta)
+    where = np.full(particles.n, -1, dtype=np.int64)
+    where[operators.targets] = np.arange(operators.n_targets)
+    if (where[idx] < 0).any() or delta != operators.delta:  # at the boundary particles only
+        operators = Operators(pts, operators.particles.volumes, h=operators.h,
+                              delta=delta, coords=operators.coords.name,
+                              kernel=operators.kernel, correction=operators.correction,
+                              targets=idx, dtype=operators.dtype, search=operators.search)
+        pos = np.arange(len(idx))
+    else:
+        pos = where[idx]
+    grad = operators.gradient()
+    m = operators.n_targets
+    return [sparse.csr_array(grad[axis * m + pos]) for axis in range(particles.dim)]
