@@ -708,7 +708,7 @@ class BoundaryConditions:
         return self.mirror(axis, position, parity=-1,
                            offset=self._wall_term(axis, position, value, "value", distance=False))
 
-    def column_map(self, operators=None, *, boundary_delta=None) -> ColumnMap:
+    def column_map(self, operators=None, *, boundary_delta=None, rows_from=None) -> ColumnMap:
         """Resolve the rules into ``u_all = P @ u + c`` and the boundary rows.
 
         Parameters
@@ -722,6 +722,11 @@ class BoundaryConditions:
             Support scale factor of the flux and Robin rows' gradient; default
             ``operators.delta * BOUNDARY_DELTA_FACTOR`` (a one-sided support needs
             a wider one; ``operators.delta`` reuses the operators' own gradient).
+        rows_from : ColumnMap, optional
+            An earlier column map of the same rules (the same particles, alpha,
+            beta and normals; other values): its boundary rows are reused and only
+            the values are new, e.g. for boundary values that depend on time
+            (``boundary(t)`` of :class:`~sparse_meshfree.solvers.heat.HeatSystem`).
 
         Returns
         -------
@@ -765,7 +770,17 @@ class BoundaryConditions:
                  ", ".join(f"{name}: {count}" for name, count in self._rules))
         if not self._row.any():
             return ColumnMap(matrix, offset, unknowns)
-        rows, values = self._boundary_rows(operators, boundary_delta)
+        if rows_from is not None:
+            if not isinstance(rows_from, ColumnMap):
+                raise TypeError(f"rows_from must be a ColumnMap, got {type(rows_from).__name__}")
+            if not np.array_equal(rows_from.boundary_particles, self.boundary_particles) or \
+                    rows_from.n_particles != p.n:
+                raise ValueError(f"rows_from holds boundary rows at {rows_from.n_boundary_rows} "
+                                 f"particles, these rules at {len(self.boundary_particles)} "
+                                 f"others: it must come from the same rules")
+            rows, values = rows_from.boundary_rows, self._value[self.boundary_particles].copy()
+        else:
+            rows, values = self._boundary_rows(operators, boundary_delta)
         return ColumnMap(matrix, offset, unknowns, rows, values, self.boundary_particles)
 
     # -- helpers -----------------------------------------------------------

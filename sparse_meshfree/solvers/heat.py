@@ -22,6 +22,17 @@ dissipation assembled once; one of ``t`` a refill per time level; one of ``u``
 a refill per nonlinear iteration. Every refill is in place
 (``dissipation(lam, out=D)``: no neighbour search, no new matrix), and the
 stage matrix is folded into one matrix it owns (:class:`.folding.FoldPlan`).
+
+Boundary rows without ghosts (flux, Robin and Dirichlet rows of
+:class:`~sparse_meshfree.solvers.boundary.BoundaryConditions` at in-domain
+particles) are algebraic: at those unknowns the capacity is zero and
+``F_k = s_k (g_k(t) - B_k u_all)`` (``B_k`` the boundary row, ``s_k`` the
+scaling of :meth:`~sparse_meshfree.solvers.boundary.ColumnMap.reduce`), so every
+implicit stage solves ``B_k u_all^{n+1} = g_k(t^{n+1})`` exactly: the system is a
+DAE of index 1, whose algebraic rows backward Euler, Crank-Nicolson (after its
+backward-Euler start) and BDF2 satisfy at every step, keeping their orders. The
+boundary rows are spliced into the operator's rows once (the matrix ``K`` that
+the fold plan folds), and refills rewrite the operator's entries only.
 """
 
 from __future__ import annotations
@@ -30,6 +41,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 
 from ..operators import Operators
 from ..validation import as_float_array, finite_scalar
@@ -129,9 +141,19 @@ class HeatSystem:
             raise TypeError(f"operators must be an Operators object, got "
                             f"{type(operators).__name__}")
         self.operators = operators
-        n, m = operators.n_particles, operators.n_targets
+        self._map = None
+        self._splice: _Splice | None = None
+        if callable(boundary) and not isinstance(boundary, (ColumnMap, BoundaryConditions)):
+            self._boundary, self.time_dependent_boundary = boundary, True
+            self._map = self._check_map(boundary(0.0))  # the rules (the values follow t)
+        else:
+            self._boundary, self.time_dependent_boundary = None, False
+            self._map = self._check_map(boundary)
+        n, m = operators.n_particles, self._map.n_unknowns
+        #: Number of unknowns M (the operators' targets, and the boundary rows' particles).
+        self.n_unknowns = m
         self.points_all = np.asarray(operators.particles.points)
-        self.points = self.points_all[operators.targets]
+        self.points = self.points_all[self._map.unknowns]
         self.conductivity = as_coefficient("conductivity", conductivity, n)
         self.heat_source = as_coefficient("heat_source", heat_source, m)
         if np.ndim(capacity) == 0:
@@ -147,15 +169,16 @@ class HeatSystem:
         self.linear = not (self.conductivity.uses_u or self.heat_source.uses_u)
         constant = self.conductivity.kind == "constant"
         self.operators_used = ("laplacian",) if constant else ("dissipation",)
-        self._map = None
-        if callable(boundary) and not isinstance(boundary, (ColumnMap, BoundaryConditions)):
-            self._boundary, self.time_dependent_boundary = boundary, True
-        else:
-            self._boundary, self.time_dependent_boundary = None, False
-            self._map = self._check_map(boundary)
         self._map_t: float | None = None
         self.refills = {"dissipation": 0, "dissipation_jacobian": 0, "fold": 0, "boundary": 0}
         self.seconds = dict.fromkeys(self.refills, 0.0)
+        #: (M,) bool array or None: the unknowns whose rows are algebraic (boundary rows).
+        self.algebraic = None
+        if self._map.n_boundary_rows:
+            self.algebraic = np.zeros(m, dtype=bool)
+            self.algebraic[self._map.boundary_positions] = True
+            cap = np.where(self.algebraic, 0.0, np.broadcast_to(cap, (m,)))
+            self.capacity = cap
         self._matrix = operators.laplacian() if constant else None  # L, or D once filled
         self._jac = None
         self._version = 0
@@ -170,19 +193,20 @@ class HeatSystem:
         if not isinstance(cmap, ColumnMap):
             raise TypeError(f"boundary must be a ColumnMap, BoundaryConditions or a callable of "
                             f"t returning one, got {type(cmap).__name__}")
-        if not np.array_equal(cmap.unknowns, self.operators.targets):
-            raise ValueError(f"boundary: the column map's {cmap.n_unknowns} unknowns must be the "
-                             f"operators' {self.operators.n_targets} targets (build both from "
-                             f"one particle set, targets = its interior)")
+        targets = self.operators.targets
+        if not (np.array_equal(cmap.unknowns, targets)
+                or (cmap.n_boundary_rows and np.array_equal(cmap.operator_targets, targets))):
+            rows = f" or its {len(cmap.operator_targets)} operator targets" \
+                if cmap.n_boundary_rows else ""
+            raise ValueError(f"boundary: the column map's {cmap.n_unknowns} unknowns{rows} must "
+                             f"be the operators' {self.operators.n_targets} targets (build both "
+                             f"from one particle set, targets = its interior, or "
+                             f"bc.operator_targets)")
         if self._map is not None:
-            old = self._map.matrix
-            same = (cmap.matrix.shape == old.shape
-                    and np.array_equal(cmap.matrix.indptr, old.indptr)
-                    and np.array_equal(cmap.matrix.indices, old.indices)
-                    and np.array_equal(cmap.matrix.data, old.data))
-            if not same:
-                raise ValueError("boundary(t) changed the rules (the column map's matrix P); "
-                                 "only the boundary values may depend on t")
+            if not (_same_matrix(cmap.matrix, self._map.matrix)
+                    and _same_matrix(cmap.boundary_rows, self._map.boundary_rows)):
+                raise ValueError("boundary(t) changed the rules (the column map's matrix P or "
+                                 "its boundary rows); only the boundary values may depend on t")
         return cmap
 
     def column_map(self, t: float) -> ColumnMap:
@@ -217,13 +241,14 @@ class HeatSystem:
         -------
         HeatState
         """
-        u = as_float_array("u", u, ndim=1, shape=(self.operators.n_targets,))
+        u = as_float_array("u", u, ndim=1, shape=(self.n_unknowns,))
         t = finite_scalar("t", t)
-        u_all = self.column_map(t).extend(u)
+        cmap = self.column_map(t)
+        u_all = cmap.extend(u)
         kind = self.conductivity.kind
         if kind == "constant":
             lam = self.conductivity.value
-            flux = lam * (self._matrix @ u_all)
+            flux = lam * (self._spliced() @ u_all)
         else:
             lam = self.conductivity(u_all, self.points_all, t)
             stale = self._matrix is None or kind == "solution" or \
@@ -235,10 +260,21 @@ class HeatSystem:
                 self.refills["dissipation"] += 1
                 self._version += 1
                 self._filled_at = t
-            flux = self._matrix @ u_all
+            flux = self._spliced() @ u_all
         source = self.heat_source(u, self.points, t)
+        if self.algebraic is not None:  # F_k = s_k (g_k - B_k u_all) on the boundary rows
+            source = np.where(self.algebraic, 0.0, source)
+            flux[self.algebraic] += self._splice.rhs(cmap, lam)
         flux += source
         return HeatState(u, t, u_all, lam, source, flux, self._version)
+
+    def _spliced(self):
+        """The operator's matrix with the boundary rows in place (itself when there are none)."""
+        if self.algebraic is None:
+            return self._matrix
+        if self._splice is None:
+            self._splice = _Splice(self._matrix, self._map, self.conductivity)
+        return self._splice.refill(self._matrix)
 
     def residual(self, state: HeatState, diagonal, beta: float, rhs) -> np.ndarray:
         """``G(u) = diag(a) u - beta F(u, t) - r``, the equation of an implicit stage.
@@ -280,10 +316,11 @@ class HeatSystem:
         if self._stage is not None and not (lam_u or q_u) and key == self._stage_key:
             return self._stage, False
         cmap = self.column_map(state.t)
+        matrix = self._spliced()
         if self._plan is None:
-            self._plan = FoldPlan(self._matrix, cmap)
+            self._plan = FoldPlan(matrix, cmap)
             self._stage = self._plan.matrix()
-        entries, plus, scale = self._matrix.data, None, -float(beta)
+        entries, plus, scale = matrix.data, None, -float(beta)
         if self.conductivity.kind == "constant":
             scale *= self.conductivity.value
         if lam_u:
@@ -293,10 +330,13 @@ class HeatSystem:
                                                             out=self._jac)
             self.seconds["dissipation_jacobian"] += time.perf_counter() - t0
             self.refills["dissipation_jacobian"] += 1
-            plus = self._jac.data
+            plus = self._jac.data if self._splice is None else self._splice.entries(self._jac)
         diag = diagonal
         if q_u:
-            diag = diagonal - beta * self.heat_source.derivative(state.u, self.points, state.t)
+            dq = self.heat_source.derivative(state.u, self.points, state.t)
+            if self.algebraic is not None:
+                dq = np.where(self.algebraic, 0.0, dq)
+            diag = diagonal - beta * dq
         t0 = time.perf_counter()
         self._plan.fold(entries, plus=plus, scale=scale, diagonal=diag, out=self._stage)
         self.seconds["fold"] += time.perf_counter() - t0
@@ -312,3 +352,74 @@ class HeatSystem:
         if newton and self.conductivity.uses_u:
             return False
         return self._plan.asymmetry(matrix) <= SYMMETRY_TOL
+
+
+def _same_matrix(a, b) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return (a.shape == b.shape and np.array_equal(a.indptr, b.indptr)
+            and np.array_equal(a.indices, b.indices) and np.array_equal(a.data, b.data))
+
+
+class _Splice:
+    """The operator's ``(M, N)`` rows with the boundary rows ``-s B`` in their place.
+
+    ``K`` has the operator's pattern on its rows and the boundary rows' on theirs;
+    :meth:`refill` rewrites the operator's entries in place (a refilled dissipation),
+    the boundary entries stay. ``s`` is :meth:`ColumnMap.reduce`'s diagonal scaling
+    against ``-operator`` at the first fill (divided by a constant conductivity,
+    which scales the whole matrix).
+    """
+
+    def __init__(self, operator, cmap: ColumnMap, conductivity):
+        m = cmap.n_unknowns
+        keep = cmap.operator_positions
+        op = sparse.csr_array(operator)
+        lam = conductivity.value if conductivity.kind == "constant" else 1.0
+        whole = op.shape[0] == m  # rows at every unknown, or at the operator targets only
+        split = op[keep] if whole else op
+        a_op = cmap.fold(sparse.csr_array(-lam * split))
+        a_bc = cmap.fold(cmap.boundary_rows)
+        self.scale = cmap._row_scale(a_op, keep, a_bc, "diagonal")
+        rows_b = sparse.csr_array(sparse.diags_array(-self.scale / lam) @ cmap.boundary_rows)
+        rows_b.sort_indices()
+        self._lam = lam
+        # the operator's entries of the kept rows, in order
+        if whole:
+            row_of = np.repeat(np.arange(m), np.diff(op.indptr))
+            kept_row = np.zeros(m, dtype=bool)
+            kept_row[keep] = True
+            self._source = np.flatnonzero(kept_row[row_of])
+        else:
+            self._source = np.arange(op.nnz)
+        order = np.argsort(np.concatenate([keep, cmap.boundary_positions]), kind="stable")
+        stacked = sparse.vstack([split, rows_b], format="csr")
+        # where each stacked entry lands in K (rows permuted)
+        lengths = np.diff(stacked.indptr)[order]
+        indptr = np.concatenate([[0], np.cumsum(lengths)])
+        starts = stacked.indptr[order]
+        pos = np.repeat(starts - indptr[:-1], lengths) + np.arange(indptr[-1])
+        self.matrix = sparse.csr_array((stacked.data[pos].copy(), stacked.indices[pos].copy(),
+                                        indptr), shape=(m, op.shape[1]))
+        inverse = np.empty_like(pos)
+        inverse[pos] = np.arange(len(pos))
+        self._op_slots = inverse[: split.nnz]
+        self._bc_data = stacked.data[split.nnz:]
+        self._bc_slots = inverse[split.nnz:]
+
+    def refill(self, operator) -> sparse.csr_array:
+        """``K`` with the operator's current entries (in place)."""
+        self.matrix.data[self._op_slots] = operator.data[self._source]
+        return self.matrix
+
+    def entries(self, operator) -> np.ndarray:
+        """Entries of another matrix on the operator's pattern spliced onto ``K``'s (zeros
+        on the boundary rows): the Newton term."""
+        out = np.zeros(self.matrix.nnz)
+        out[self._op_slots] = operator.data[self._source]
+        return out
+
+    def rhs(self, cmap: ColumnMap, lam) -> np.ndarray:
+        """``s g`` of the boundary rows at the values of ``cmap`` (``lam`` times ``K``'s
+        boundary rows make ``-s B``)."""
+        return self.scale * cmap.boundary_values

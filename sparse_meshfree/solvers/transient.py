@@ -150,7 +150,7 @@ class TransientResult:
 
 
 def _initial(system: HeatSystem, initial, t0) -> np.ndarray:
-    m = system.operators.n_targets
+    m = system.n_unknowns
     if callable(initial):
         initial = initial(system.points)
     if np.ndim(initial) == 0 and not isinstance(initial, (str, bytes)) and initial is not None:
@@ -289,6 +289,8 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
                                  sum(w * values[-1 - i] for i, w in enumerate(stage.weights)))
             if stage.gamma:
                 rhs = rhs + stage.gamma * flux
+            if system.algebraic is not None:  # boundary rows: B u = g at t_to, whatever the scheme
+                rhs = np.where(system.algebraic, 0.0, rhs)
             state, nl = solve_stage(system, t_to, stage.alpha * cap / sub, stage.beta, rhs,
                                     guess if parts == 1 else u_from, method=nonlinear, tol=tol,
                                     max_iterations=max_iterations, solver=solver)
