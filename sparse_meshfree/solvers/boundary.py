@@ -253,10 +253,9 @@ class ColumnMap:
         op = self._check_operator(operator)
         m, k = self.n_unknowns, self.n_boundary_rows
         if op.shape[0] not in (m, m - k):
-            rows = f"{m} (one per unknown)" + (f" or {m - k} (one per operator target)"
-                                               if k else "")
-            raise ValueError(f"operator must have {rows} rows for a square system, got shape "
-                             f"{op.shape}")
+            targets = f", or one per operator target ({m - k})" if k else ""
+            raise ValueError(f"operator must have one row per unknown ({m}){targets} for a "
+                             f"square system, got shape {op.shape}")
         if np.ndim(rhs) == 0:
             rhs = np.full(op.shape[0], finite_scalar("rhs", rhs))
         rhs = as_float_array("rhs", rhs, ndim=1, shape=(op.shape[0],))
