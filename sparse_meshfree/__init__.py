@@ -45,6 +45,7 @@ from .correction import (
     get_correction,
 )
 from .diagnostics import Diagnostics
+from .export import write_vtu, write_xdmf_series
 from .fields import split_components, stack_components
 from .kernels import CubicSpline, Kernel, QuinticSpline, WendlandC2, get_kernel
 from .memory import MemoryBudgetError, MemoryEstimate
@@ -139,6 +140,8 @@ __all__ = [
     "solve",
     "split_components",
     "stack_components",
+    "write_vtu",
+    "write_xdmf_series",
 ]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import meshio
 import numpy as np
 import pytest
 
@@ -124,7 +125,10 @@ def test_cli_run_summary_json(tmp_path, capsys):
         "p-hat (Eq. 38, h = 0.1 -> 0.05)"
     text = capsys.readouterr().out
     assert "assembled: interpolation" in text and "skipped:" in text
-    assert (tmp_path / "res" / "L1.vtk").read_bytes().startswith(b"# vtk DataFile")
+    mesh = meshio.read(tmp_path / "res" / "L1.vtu")  # written through meshio
+    with np.load(tmp_path / "res" / "results.npz") as z:
+        np.testing.assert_allclose(mesh.points[:, 0], z["L1.points"][:, 0])
+        np.testing.assert_allclose(mesh.point_data["interpolation_u"], z["L1.interpolation_u"])
     assert (tmp_path / "res" / "interpolation_u.png").exists()
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import meshio
 import numpy as np
 import pytest
 
@@ -83,14 +84,21 @@ def test_transient_scene_outputs(tmp_path):
     pr = result.levels[0].problem
     with np.load(tmp_path / "results.npz") as z:
         np.testing.assert_array_equal(z["L0.solution"], pr["solution"])
-        times, series = z["L0.times"], z["L0.series"]
+        times, series, z_points = z["L0.times"], z["L0.series"], z["L0.points"]
         np.testing.assert_array_equal(series[-1], z["L0.solution"])
         assert times[0] == 0.0 and times[-1] == 0.25 and len(times) == 5  # every 2 of 8 steps
         assert series.shape == (5, len(z["L0.points"]))
         assert z["L0.series_error"][-1] == pytest.approx(pr["error"])
-    index = json.loads((tmp_path / "L0.vtk.series").read_text())
-    assert [f["time"] for f in index["files"]] == times.tolist()
-    assert all((tmp_path / f["name"]).exists() for f in index["files"])
+    with meshio.xdmf.TimeSeriesReader(tmp_path / "L0.xdmf") as reader:  # through meshio
+        points, _ = reader.read_points_cells()
+        assert reader.num_steps == len(times)
+        for k in range(reader.num_steps):
+            t, point_data, _ = reader.read_data(k)
+            assert t == times[k]
+            np.testing.assert_allclose(point_data["solution"], series[k])
+    np.testing.assert_allclose(points[:, :z_points.shape[1]], z_points)
+    mesh = meshio.read(tmp_path / "L0.vtu")
+    np.testing.assert_allclose(mesh.point_data["solution"], pr["solution"])
     assert (tmp_path / "history.png").stat().st_size > 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     pr = summary["levels"][0]["problem"]

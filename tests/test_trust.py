@@ -293,11 +293,11 @@ def test_results_of_another_scene_are_replaced_not_mixed(tmp_path):
                         "a.toml")
     second = _scene_file(tmp_path, BASE.replace('name = "base"', 'name = "other"'), "b.toml")
     run_scene(load_scene(first), out_dir=out, vtk=True)
-    assert {"lap.png", "L0.vtk"} <= {p.name for p in out.iterdir()}
+    assert {"lap.png", "L0.vtu"} <= {p.name for p in out.iterdir()}
     said = []
     run_scene(load_scene(second), out_dir=out, progress=said.append)
     names = {p.name for p in out.iterdir()}
-    assert "lap.png" not in names and "L0.vtk" not in names  # the first run's files are gone
+    assert "lap.png" not in names and "L0.vtu" not in names  # the first run's files are gone
     assert "laplacian_f.png" in names
     assert json.loads((out / "summary.json").read_text())["scene"] == "other"
     assert any("replacing the results of another scene, 'base'," in m for m in said), said

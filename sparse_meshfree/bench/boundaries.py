@@ -145,17 +145,24 @@ def system(h: float, case: str, correction: int, delta: float, *, boundary_delta
 
 
 def iterations(a, b, method: str, *, tol: float = 1e-10, maxiter: int = 500) -> int:
-    """Krylov iterations of ``method`` to ``tol`` (-1 when it does not converge).
+    """Krylov iterations of ``method`` to ``tol`` (-1: no convergence in ``maxiter``; -2: the
+    set-up failed, e.g. an exactly singular incomplete factor).
 
     ``"ilu"``: scipy GMRES (restart 40) with ``spilu(drop_tol=1e-4, fill_factor=10)``
     as the preconditioner; anything else a backend of
     :func:`~sparse_meshfree.solvers.make_solver`.
     """
     if method != "ilu":
-        _, report = make_solver(a, method).solve(b, tol=tol, maxiter=maxiter,
-                                                 on_failure="ignore")
+        try:
+            solver = make_solver(a, method)
+        except ValueError:
+            return -2
+        _, report = solver.solve(b, tol=tol, maxiter=maxiter, on_failure="ignore")
         return int(report.iterations) if report.converged else -1
-    ilu = sla.spilu(sparse.csc_matrix(a), drop_tol=1e-4, fill_factor=10)
+    try:
+        ilu = sla.spilu(sparse.csc_matrix(a), drop_tol=1e-4, fill_factor=10)
+    except RuntimeError:
+        return -2
     m = sla.LinearOperator(a.shape, ilu.solve)
     count = [0]
 

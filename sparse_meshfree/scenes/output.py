@@ -1,4 +1,6 @@
-"""Writing a scene's results: ``.npz``, plots and (optionally) legacy VTK for ParaView.
+"""Writing a scene's results: ``.npz``, plots and (optionally) VTU / XDMF files for ParaView.
+
+The VTU and XDMF files are written through meshio (:mod:`sparse_meshfree.export`).
 
 Every file of a run is written through :class:`~sparse_meshfree.files.StagedFiles`: each
 goes to a temporary file in the results directory, and only when all are complete are
@@ -17,73 +19,22 @@ from pathlib import Path
 import numpy as np
 
 from ..convergence import finest_order
-from ..files import StagedFiles, atomic_write, large_output_note
+from ..export import write_vtu, write_xdmf_series
+from ..files import StagedFiles, large_output_note
 from ..plotting import figure, save
 from .schema import SceneError
-from .series import plot_history, series_arrays, write_series_index
+from .series import plot_history, series_arrays
 
-__all__ = ["MANIFEST", "write_results", "write_vtk"]
+__all__ = ["MANIFEST", "write_results"]
 
 #: The manifest of a results directory (written last).
 MANIFEST = "summary.json"
 
 
-def _vtk(fh, points: np.ndarray, data: dict[str, np.ndarray]) -> None:
-    m, d = points.shape
-    xyz = np.zeros((m, 3), dtype=">f4")
-    xyz[:, :d] = points
-    fh.write(b"# vtk DataFile Version 3.0\nsparse_meshfree particles\nBINARY\n"
-             b"DATASET POLYDATA\n")
-    fh.write(f"POINTS {m} float\n".encode())
-    fh.write(xyz.tobytes())
-    verts = np.empty((m, 2), dtype=">i4")
-    verts[:, 0] = 1
-    verts[:, 1] = np.arange(m)
-    fh.write(f"\nVERTICES {m} {2 * m}\n".encode())
-    fh.write(verts.tobytes())
-    fh.write(f"\nPOINT_DATA {m}\n".encode())
-    for name, values in data.items():
-        v = np.asarray(values, dtype=float)
-        key = name.replace(" ", "_")
-        if v.ndim == 2 and v.shape[1] in (2, 3):
-            vec = np.zeros((m, 3), dtype=">f4")
-            vec[:, : v.shape[1]] = v
-            fh.write(f"VECTORS {key} float\n".encode())
-            fh.write(vec.tobytes())
-            fh.write(b"\n")
-            continue
-        cols = v.reshape(m, -1)
-        for c in range(cols.shape[1]):
-            suffix = f"_{c}" if cols.shape[1] > 1 else ""
-            fh.write(f"SCALARS {key}{suffix} float 1\nLOOKUP_TABLE default\n".encode())
-            fh.write(cols[:, c].astype(">f4").tobytes())
-            fh.write(b"\n")
-
-
-def write_vtk(path, points: np.ndarray, data: dict[str, np.ndarray]) -> Path:
-    """Write particles and their values as a legacy binary VTK polydata file.
-
-    Parameters
-    ----------
-    path : str or Path
-        Destination ``.vtk`` (written to a temporary file and renamed into place).
-    points : (M, d) float array
-        Coordinates (padded to 3D with zeros).
-    data : dict of str to (M,) or (M, c) float array
-        Point data; ``c`` = 2 or 3 becomes a VTK vector, other widths one scalar per column.
-
-    Returns
-    -------
-    Path
-    """
-    path = Path(path)
-    with atomic_write(path) as fh:
-        _vtk(fh, points, data)
-    return path
-
-
-def _vtk_bytes(m: int, data: dict) -> int:
-    return 20 * m + sum(12 * m if np.ndim(v) == 2 else 4 * m for v in data.values())
+def _vtu_bytes(m: int, data: dict) -> int:
+    """About the size of a VTU file of ``m`` particles and ``data`` (base64 float64)."""
+    return int(1.4 * (40 * m + sum(24 * m if np.ndim(v) == 2 else 8 * m
+                                   for v in data.values())))
 
 
 # -- figures -----------------------------------------------------------------------------
@@ -227,9 +178,10 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
     ``L<k>.solution`` and its records as ``L<k>.times``, ``L<k>.series``),
     ``summary.json`` (the manifest), one PNG per output (numerical, exact and error
     panels; ``convergence.png`` for refinement sequences, ``history.png`` for a transient
-    problem), and ``L<k>.vtk`` per level when ``vtk`` (with the records as
-    ``L<k>_<j>.vtk`` and their index ``L<k>.vtk.series``). All are renamed into place
-    together when every one is complete (see the module docstring).
+    problem), and ``L<k>.vtu`` per level when ``vtk`` (the particles, every output, the
+    solution and the boundary normals where the particles carry them; a transient
+    problem's records as the time series ``L<k>.xdmf``), through meshio. All are renamed
+    into place together when every one is complete (see the module docstring).
 
     Parameters
     ----------
@@ -265,7 +217,9 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
             if lv.problem.get("exact") is not None:
                 arrays[f"L{k}.solution.exact"] = lv.problem["exact"]
                 point_data["solution_exact"] = lv.problem["exact"]
-        vtk_data.append((pts, point_data))
+        normals = getattr(lv.particles, "normals", None)
+        vtk_data.append((pts, point_data,
+                         None if normals is None else np.asarray(normals)[lv.targets]))
         if lv.problem is not None and "series" in lv.problem:  # a transient problem
             arrays.update(series_arrays(k, lv.problem))
             transient.append((k, lv.problem))
@@ -274,11 +228,10 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
     if lv.problem is not None and "solution" in lv.problem:
         panels["solution"] = (lv.problem["solution"], lv.problem.get("exact"))
     names = ["results.npz", MANIFEST]
-    names += [f"L{k}.vtk" for k in range(len(result.levels))] if vtk else []
+    names += [f"L{k}.vtu" for k in range(len(result.levels))] if vtk else []
     names += [f"{n}.png" for n in panels] + ["convergence.png", "history.png"] if plots else []
     if vtk:
-        names += [f"L{k}.vtk.series" for k, _ in transient]
-        names += [f"L{k}_{j:04d}.vtk" for k, pr in transient for j in range(len(pr["series"]))]
+        names += [f"L{k}.xdmf" for k, _ in transient]
     old_scene, old_files = _previous(directory, names)
     if old_scene is not None:
         whose = "the previous results" if old_scene == scene.name else \
@@ -292,24 +245,20 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
             np.savez(fh, **arrays)
         files = [directory / "results.npz"]
         if vtk:
-            for k, (pts, data) in enumerate(vtk_data):
-                note = large_output_note(directory / f"L{k}.vtk", _vtk_bytes(len(pts), data))
+            for k, (pts, data, normals) in enumerate(vtk_data):
+                note = large_output_note(directory / f"L{k}.vtu", _vtu_bytes(len(pts), data))
                 if note:
                     say(note)
-                with staged.open(f"L{k}.vtk") as fh:
-                    _vtk(fh, pts, data)
-                files.append(directory / f"L{k}.vtk")
-            for k, problem in transient:  # one VTK file per record, and their index
-                pts = vtk_data[k][0]
-                steps = []
-                for j, u in enumerate(problem["series"]):
-                    with staged.open(f"L{k}_{j:04d}.vtk") as fh:
-                        _vtk(fh, pts, {"solution": u})
-                    steps.append(directory / f"L{k}_{j:04d}.vtk")
-                with staged.open(f"L{k}.vtk.series", "w") as fh:
-                    index = write_series_index(directory / f"L{k}.vtk.series", steps,
-                                               problem["times"], file=fh)
-                files += [*steps, index]
+                with staged.open(f"L{k}.vtu") as fh:
+                    files.append(write_vtu(directory / f"L{k}.vtu", pts, data,
+                                           normals=normals, file=fh))
+            for k, problem in transient:  # the records as one XDMF time series
+                pts, _, normals = vtk_data[k]
+                with staged.open(f"L{k}.xdmf") as fh:
+                    files.append(write_xdmf_series(
+                        directory / f"L{k}.xdmf", pts, problem["times"],
+                        {"solution": np.asarray(problem["series"])}, normals=normals,
+                        file=fh))
         if plots:
             axes_names = scene.coordinate_names[:scene.dim]
             pts = np.asarray(lv.particles.points)[lv.targets]

@@ -1,16 +1,15 @@
-"""Time series of a transient problem: the npz arrays, the VTK series index, the history plot."""
+"""Time series of a transient problem: the npz arrays and the history plot (the XDMF file of
+the records: :func:`sparse_meshfree.export.write_xdmf_series`)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_write
 from ..plotting import figure, save
 
-__all__ = ["plot_history", "series_arrays", "write_series_index"]
+__all__ = ["plot_history", "series_arrays"]
 
 
 def series_arrays(k: int, problem: dict) -> dict:
@@ -20,23 +19,6 @@ def series_arrays(k: int, problem: dict) -> dict:
     if problem.get("series_error") is not None:
         out[f"L{k}.series_error"] = np.asarray(problem["series_error"])
     return out
-
-
-def write_series_index(path, files, times, *, file=None) -> Path:
-    """ParaView's file-series index (``.vtk.series``, JSON) of one VTK file per time.
-
-    Written atomically, or into ``file`` (a text file object) when given.
-    """
-    path = Path(path)
-    entries = [{"name": Path(f).name, "time": float(t)} for f, t in zip(files, times,
-                                                                         strict=True)]
-    text = json.dumps({"file-series-version": "1.0", "files": entries}, indent=1)
-    if file is not None:
-        file.write(text)
-        return path
-    with atomic_write(path, "w") as fh:
-        fh.write(text)
-    return path
 
 
 def _profile(points: np.ndarray, names) -> tuple[np.ndarray, str]:

@@ -73,7 +73,8 @@ from ..operators import Operators
 from ..particles import Particles
 from ..validation import as_float_array, finite_scalar, index_array, positive_scalar
 
-__all__ = ["BOUNDARY_DELTA_FACTOR", "BOUNDARY_SCALES", "BoundaryConditions", "ColumnMap", "mirror_images", "values_at"]
+__all__ = ["BOUNDARY_DELTA_FACTOR", "BOUNDARY_SCALES", "BoundaryConditions", "ColumnMap",
+           "mirror_images", "values_at"]
 
 log = logging.getLogger(__name__)
 
@@ -417,7 +418,7 @@ def values_at(name: str, value, points: np.ndarray) -> np.ndarray:
 
 
 class BoundaryConditions:
-    """Rules for the ghost and boundary particles of a particle set, resolved into a :class:`ColumnMap`.
+    """Rules for the ghost and boundary particles of a particle set, giving a :class:`ColumnMap`.
 
     Each ghost takes the first rule (in the order the rules were added) that
     claims it; :meth:`column_map` raises if a ghost is left unclaimed. The
