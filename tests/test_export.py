@@ -42,7 +42,7 @@ def test_xdmf_series_round_trip(tmp_path):
     path = write_xdmf_series(tmp_path / "s.xdmf", pts, times, {"solution": series},
                              static={"exact": series[-1]})
     with meshio.xdmf.TimeSeriesReader(path) as reader:
-        points, cells = reader.read_points_cells()
+        points, _ = reader.read_points_cells()
         np.testing.assert_allclose(points[:, :2], pts)
         assert reader.num_steps == 3
         for k in range(3):

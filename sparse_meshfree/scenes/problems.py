@@ -33,7 +33,14 @@ def _point_function(ns_factory, text, where):
 
 
 def boundary_rules(scene, particles, ns_at, *, bc=None) -> BoundaryConditions:
-    """The scene's ``[problem.boundary]`` as rules: axis, Neumann walls, then Dirichlet.
+    """The scene's rules: ``[[boundary]]`` entries, then ``[problem.boundary]``'s axis,
+    Neumann walls and Dirichlet ghosts.
+
+    The ``[[boundary]]`` entries (in order; the first that claims a particle wins) are the
+    rules of boundary particles without ghosts: ``dirichlet`` (identity rows at in-domain
+    particles, known values at ghosts), ``flux`` (``n . grad u = value``) and ``robin``
+    (``alpha u + beta n . grad u = value``), on the particles where the expression
+    ``where`` is non-zero, with the normals of ``normal`` or the particles' own.
 
     Parameters
     ----------
@@ -52,6 +59,8 @@ def boundary_rules(scene, particles, ns_at, *, bc=None) -> BoundaryConditions:
     pr = scene.problem
     bnd = pr["boundary"]
     bc = BoundaryConditions(particles) if bc is None else bc
+    for k, row in enumerate(pr.get("rows") or []):
+        _boundary_row(bc, row, ns_at, f"boundary[{k}]")
     if bnd["axis"] == "symmetry":
         try:
             bc.symmetry_axis()
@@ -70,6 +79,34 @@ def boundary_rules(scene, particles, ns_at, *, bc=None) -> BoundaryConditions:
     if bc.unclaimed.any():
         bc.dirichlet(_point_function(ns_at, dirichlet, "problem.boundary.dirichlet"))
     return bc
+
+
+def _boundary_row(bc, row, ns_at, where):
+    """One ``[[boundary]]`` entry as a rule of ``bc``."""
+
+    def mask(points):
+        return ns_at(points).evaluate(row["where"], f"{where}.where") != 0
+
+    value = _point_function(ns_at, row["value"], f"{where}.value")
+    normals = None
+    if row["normal"] is not None:
+        def normals(points):
+            return np.stack([ns_at(points).evaluate(text, f"{where}.normal[{c}]")
+                             * np.ones(len(points)) for c, text in enumerate(row["normal"])],
+                            axis=1)
+    try:
+        if row["type"] == "dirichlet":
+            bc.dirichlet(value, where=mask)
+        elif row["type"] == "flux":
+            bc.flux(value, where=mask, normals=normals)
+        else:
+            bc.robin(_point_function(ns_at, row["alpha"], f"{where}.alpha"),
+                     _point_function(ns_at, row["beta"], f"{where}.beta"), value, where=mask,
+                     normals=normals)
+    except SceneError:
+        raise
+    except ValueError as exc:  # no particle selected, no normals, ...
+        raise SceneError(f"{where}: {exc}") from None
 
 
 def problem_terms(scene, fields, namespace):
@@ -152,7 +189,8 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
     matrix = -(ops.laplacian() if name == "laplacian" else ops.dissipation(lam))
     inner = np.asarray(particles.points)[ops.targets]
     rhs = Namespace(scene, inner).evaluate(rhs_text, rhs_where)
-    cmap = boundary_rules(scene, particles, lambda points: Namespace(scene, points)).column_map()
+    bc = boundary_rules(scene, particles, lambda points: Namespace(scene, points))
+    cmap = bc.column_map(operators=ops)
     a, b = cmap.reduce(matrix, rhs)
     sol = scene.problem["solver"]
     try:

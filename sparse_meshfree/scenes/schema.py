@@ -89,6 +89,9 @@ def _t(keys, required=False):
     return _Key("table", required=required, keys=keys)
 
 
+#: ``type`` of a ``[[boundary]]`` entry: a rule of the boundary particles (no ghosts).
+BOUNDARY_ROW_TYPES = ("dirichlet", "flux", "robin")
+
 SCHEMA: dict[str, _Key] = {
     "name": _Key("str"),
     "description": _Key("str"),
@@ -152,6 +155,14 @@ SCHEMA: dict[str, _Key] = {
             "maxiter": _Key("int", default=200),
             "method": _Key("choice", default="auto", choices=backend_names()),
         }),
+    }),
+    "boundary": _Key("tables", keys={
+        "type": _Key("choice", required=True, choices=BOUNDARY_ROW_TYPES),
+        "where": _Key("str", required=True),
+        "value": _Key("exprs"),
+        "alpha": _Key("exprs"),
+        "beta": _Key("exprs"),
+        "normal": _Key("exprs"),
     }),
     "cache": _t({"file": _Key("str", required=True)}),
     "output": _t({
@@ -533,6 +544,9 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene",
     problem = t["problem"]
     if problem is not None:
         _check_problem(problem, fields, names, d, cs, dom["lower"])
+        problem["rows"] = _check_rows(t["boundary"] or [], problem, names, d)
+    elif t["boundary"]:
+        _fail("boundary", "[[boundary]] rules need a [problem] to hold them")
     if not outputs and problem is None:
         _fail("outputs", "the scene asks for nothing: add [[outputs]] entries or a [problem]")
     get_kernel(disc["kernel"])
@@ -632,6 +646,51 @@ def _check_problem(pr, fields, names, d, cs, lower):
                                        f"problem.boundary.neumann for a symmetry wall)")
     if bnd["axis"] is None and cs.is_radial and lower[0] == 0.0:
         bnd["axis"] = "symmetry"  # zero flux at r = 0 by mirror ghosts
+
+
+def _check_rows(rows, pr, names, d) -> list:
+    """The ``[[boundary]]`` entries: rules of in-domain boundary particles (no ghosts)."""
+    timed = (*names, TIME_NAME) if pr["type"] == "transient_heat" else names
+    out = []
+    for k, row in enumerate(rows):
+        p = f"boundary[{k}]"
+        kind = row["type"]
+        _expr(row["where"], names, f"{p}.where")
+        value = row["value"]
+        if value is None:
+            if kind != "dirichlet" or pr["exact"] is None:
+                _fail(f"{p}.value", f"is missing (the {kind} value g"
+                                    + ("; it defaults to problem.exact, which is not given)"
+                                       if kind == "dirichlet" else ")"))
+            value = pr["exact"]
+        for key, text, allowed in (("value", value, timed), ("alpha", row["alpha"], names),
+                                   ("beta", row["beta"], names)):
+            if text is None:
+                continue
+            if isinstance(text, list):
+                _fail(f"{p}.{key}", "must be one expression")
+            _expr(text, allowed, f"{p}.{key}")
+        if kind == "robin":
+            for key in ("alpha", "beta"):
+                if row[key] is None:
+                    _fail(f"{p}.{key}", "is missing (a robin rule is alpha u + beta du/dn = "
+                                        "value)")
+        else:
+            for key in ("alpha", "beta"):
+                if row[key] is not None:
+                    _fail(f"{p}.{key}", f"only a robin rule takes {key}, not {kind!r}")
+        normal = row["normal"]
+        if normal is not None:
+            if kind == "dirichlet":
+                _fail(f"{p}.normal", "a dirichlet rule has no normal")
+            if not isinstance(normal, list) or len(normal) != d:
+                _fail(f"{p}.normal", f"must be {d} expressions (one per coordinate), got "
+                                     f"{normal!r}")
+            for c, text in enumerate(normal):
+                _expr(text, names, f"{p}.normal[{c}]")
+        out.append({"type": kind, "where": row["where"], "value": value,
+                    "alpha": row["alpha"], "beta": row["beta"], "normal": normal})
+    return out
 
 
 def _check_time(pr):

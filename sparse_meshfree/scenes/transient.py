@@ -109,10 +109,17 @@ def solve_transient(scene, ops, particles, fields, namespace) -> dict:
     capacity = 1.0 if pr["capacity"] is None else \
         Namespace(scene, inner).evaluate(pr["capacity"], "problem.capacity")
     bnd = pr["boundary"]
-    texts = [bnd["dirichlet"] or pr["exact"], *[w["flux"] for w in bnd["neumann"] or []]]
+    texts = [bnd["dirichlet"] or pr["exact"], *[w["flux"] for w in bnd["neumann"] or []],
+             *[row["value"] for row in pr.get("rows") or []]]
+    first = []  # the column map of the first call: its boundary rows serve every t
 
     def boundary(t):
-        return boundary_rules(scene, particles, lambda p: TimedNamespace(scene, p, t))
+        bc = boundary_rules(scene, particles, lambda p: TimedNamespace(scene, p, t))
+        if not len(bc.boundary_particles):
+            return bc
+        cmap = bc.column_map(operators=ops, rows_from=first[0] if first else None)
+        first[:1] = [cmap]
+        return cmap
 
     if not _uses_time(texts, scene):
         boundary = boundary(tm["start"])
