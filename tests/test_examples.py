@@ -114,3 +114,15 @@ def test_transient_heat_example_at_64():
         assert abs(out["axis"][scheme]["order"] - order) < 0.35, out["axis"][scheme]
     cy = out["cylinder"]
     assert cy["steady_error"] < 3e-4 and max(r["max_difference"] for r in cy["rows"]) < 1.5e-3
+
+
+def test_annulus_flux_example():
+    """Flux and Robin rows without ghosts (issue 23): correction 3 near order 3, correction 1
+    near order 1, at a small size."""
+    out = importlib.import_module("annulus_flux").main(size=32, levels=3, verbose=False)
+    for case in ("dirichlet", "robin"):
+        third, first = out[(case, 3)], out[(case, 1)]
+        assert third["order"] >= 2.5, (case, third)
+        assert 0.8 <= first["order"] <= 1.3, (case, first)
+        assert third["error"][-1] < first["error"][-1] / 50, (case, third, first)
+        assert max(third["iterations"]) <= 100, third
