@@ -162,15 +162,17 @@ def report(paths: list[Path]) -> str:
     lines.append("**Assembly** (DistributedOperators + laplacian(): wall seconds of the slowest "
                  "rank in the fastest of the repeats, and CPU seconds of the busiest rank):\n")
     lines.append(_row(["ranks", "repartition", "halo", "local Operators", "PETSc Mat",
-                       "total", "speed-up", "CPU s", "CPU speed-up", "mallocs"]))
-    lines.append(_row(["---"] * 10))
+                       "PETSc Mat / local", "total", "speed-up", "CPU s", "CPU speed-up",
+                       "mallocs"]))
+    lines.append(_row(["---"] * 11))
     base = None
     for p in sorted(runs):
         worst = {k: max(r["assembly"].get(k, 0.0) for r in runs[p])
                  for k in ("partition", "halo", "assemble", "petsc", "total", "cpu")}
         base = (worst["total"], worst["cpu"]) if base is None else base
         lines.append(_row([str(p)] + [f"{worst[k]:.2f}" for k in
-                                      ("partition", "halo", "assemble", "petsc", "total")]
+                                      ("partition", "halo", "assemble", "petsc")]
+                          + [f"{_matrix_share(runs[p]):.2f}x", f"{worst['total']:.2f}"]
                           + [f"{base[0] / worst['total']:.2f}x", f"{worst['cpu']:.2f}",
                              f"{base[1] / worst['cpu']:.2f}x",
                              str(runs[p][0]["mallocs"])]))
@@ -207,6 +209,12 @@ def report(paths: list[Path]) -> str:
                                else f"{s['operator_complexity']:.2f}"]))
     lines.append("\n" + projection(runs))
     return "\n".join(lines)
+
+
+def _matrix_share(ranks: list) -> float:
+    """The PETSc matrix step over the local assembly, the largest over the ranks."""
+    return max(r["assembly"].get("petsc", 0.0) / max(r["assembly"]["assemble"], 1e-300)
+               for r in ranks)
 
 
 def projection(runs: dict) -> str:
@@ -273,6 +281,8 @@ def main(argv=None) -> int:
         if args.json:
             args.json.write_text(text)
         print(text)
+        print(f"PETSc matrix step / local assembly: {_matrix_share(every):.3f} "
+              f"(slowest rank; {len(every)} ranks)")
     return 0
 
 

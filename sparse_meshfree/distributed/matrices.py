@@ -7,9 +7,15 @@ component-major (column ``b n + j``). PETSc wants the rank's rows in global
 numbering, here interleaved by component: global row ``c t + a`` for target
 number ``t`` and component ``a`` of ``c``, global column ``e p + b`` for column
 number ``p`` and component ``b`` of ``e``. :class:`BlockPattern` holds that
-renumbering for one local pattern and fills any number of matrices of it:
-preallocated exactly (``d_nnz``/``o_nnz`` counted from the pattern), so PETSc
-allocates once and never mallocs during assembly.
+renumbering for one local pattern and fills any number of matrices of it.
+
+PETSc is handed the arrays in one call: the rank's rows split into the
+diagonal block (columns this rank owns, local numbering) and the off-diagonal
+block (global numbering), each row's columns sorted, passed to
+``MatCreateMPIAIJWithSplitArrays`` (``MatCreateSeqAIJWithArrays`` on one rank),
+which uses them without a copy and without a ``MatSetValues`` per row. A refill
+(:meth:`BlockPattern.fill`) writes the new entries into those same value arrays
+and re-assembles: no allocation, no search.
 """
 
 from __future__ import annotations
@@ -102,6 +108,19 @@ class BlockPattern:
                                                dtype=PETSc.IntType)
         self.o_nnz = (counts - self.d_nnz).astype(PETSc.IntType)
         self.sizes = ((c * m, c * shape[0]), (e * (p1 - p0), e * shape[1]))
+        # the split arrays: entries of each block in row order, columns sorted in each row
+        row = np.repeat(np.arange(c * m, dtype=np.int64), counts)
+        self._diag = _sorted_entries(np.flatnonzero(in_diag), row, global_cols)
+        self._off = _sorted_entries(np.flatnonzero(~in_diag), row, global_cols)
+        self._diag_indptr = np.zeros(c * m + 1, dtype=PETSc.IntType)
+        np.cumsum(self.d_nnz, out=self._diag_indptr[1:])
+        self._off_indptr = np.zeros(c * m + 1, dtype=PETSc.IntType)
+        np.cumsum(self.o_nnz, out=self._off_indptr[1:])
+        self._diag_cols = (global_cols[self._diag] - e * p0).astype(PETSc.IntType)
+        self._off_cols = global_cols[self._off].astype(PETSc.IntType)
+        if self.source is not None:  # PETSc entry -> local data position, composed once
+            self._diag, self._off = self.source[self._diag], self.source[self._off]
+        self._ranks = comm.getSize()
 
     @property
     def nnz(self) -> int:
@@ -119,20 +138,31 @@ class BlockPattern:
         Returns
         -------
         petsc4py.PETSc.Mat
-            Preallocated exactly; ``getInfo()["mallocs"] == 0``.
+            Built from the split arrays in one call (``getInfo()["mallocs"] == 0``).
         """
         PETSc = petsc()
-        mat = PETSc.Mat().create(comm=self.comm)
-        mat.setSizes(self.sizes)
-        mat.setBlockSizes(self.layout.row_components, self.layout.col_components)
-        mat.setType(PETSc.Mat.Type.AIJ)
-        mat.setPreallocationNNZ((self.d_nnz, self.o_nnz))
+        values = np.asarray(data, dtype=PETSc.ScalarType)
+        if values.shape != (self.nnz,):
+            raise ValueError(f"data must hold the {self.nnz} entries of the local block, got "
+                             f"shape {values.shape}")
+        diag = (self._diag_indptr.copy(), self._diag_cols.copy(), values[self._diag])
+        bsize = (self.layout.row_components, self.layout.col_components)
+        if self._ranks == 1:
+            csr = diag
+        else:  # the off-diagonal column numbers are rewritten by PETSc: a copy per matrix
+            csr = (diag, (self._off_indptr.copy(), self._off_cols.copy(), values[self._off]))
+        mat = PETSc.Mat().createAIJWithArrays(self.sizes, csr, bsize=bsize, comm=self.comm)
+        held = mat.getAttr("__csr__")  # the arrays PETSc uses (petsc4py keeps them alive)
+        held = (held,) if self._ranks == 1 else held
+        mat.setAttr("sparse_meshfree.values", tuple(part[2] for part in held))
         mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         mat.setAttr("sparse_meshfree.layout", self.layout)
-        return self.fill(mat, data)
+        return mat
 
     def fill(self, mat, data: np.ndarray):
         """Overwrite the entries of a matrix made by :meth:`create` (same pattern; collective).
+
+        The new entries go into the value arrays PETSc holds, in place.
 
         Parameters
         ----------
@@ -146,8 +176,24 @@ class BlockPattern:
             ``mat``.
         """
         PETSc = petsc()
+        held = mat.getAttr("sparse_meshfree.values")
+        if held is None:
+            raise ValueError("mat must be a matrix made by this pattern's create()")
         values = np.asarray(data, dtype=PETSc.ScalarType)
-        values = np.ascontiguousarray(values if self.source is None else values[self.source])
-        mat.setValuesCSR(self.indptr, self.indices, values, addv=PETSc.InsertMode.INSERT_VALUES)
-        mat.assemble()
+        if values.shape != (self.nnz,):
+            raise ValueError(f"data must hold the {self.nnz} entries of the local block, got "
+                             f"shape {values.shape}")
+        np.take(values, self._diag, out=held[0])
+        if len(held) > 1:
+            np.take(values, self._off, out=held[1])
+        mat.assemble()  # a new state: preconditioners built on it know it changed
         return mat
+
+
+def _sorted_entries(entries: np.ndarray, row: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``entries`` ordered by (row, column): as given when each row's columns are sorted."""
+    r, k = row[entries], cols[entries]
+    same = r[1:] == r[:-1]
+    if not (k[1:][same] <= k[:-1][same]).any():
+        return entries
+    return entries[np.lexsort((k, r))]

@@ -170,9 +170,81 @@ class PETScSolver:
             mat = mat.copy()
             mat.scale(-1.0)
         self._mat = mat
-        self.ksp = self._ksp(PETSc, mat, method, preconditioner, options or {})
+        self._pmat = mat  # the matrix the preconditioner was built from
+        self._sign_known = sign
+        self._options = dict(options or {})
+        self.ksp = self._ksp(PETSc, mat, method, preconditioner, self._options)
         self.ksp.setUp()
         self.setup_time = time.perf_counter() - t0
+
+    def with_matrix(self, matrix, *, symmetric: bool | None = None) -> PETScSolver:
+        """A solver of a changed ``matrix`` that keeps this one's preconditioner (no new set-up).
+
+        The new solver runs its Krylov method on ``matrix`` with the preconditioner
+        built for :attr:`matrix` (PETSc's ``KSPSetOperators(ksp, A_new, P_old)`` with
+        the preconditioner reused): cheap while the matrices are close (a new
+        conductivity, time step or Newton iterate). The two solvers share the PC; each
+        solve sets its own operators, so neither changes the other's results.
+
+        Parameters
+        ----------
+        matrix : (M, M) sparse matrix or petsc4py.PETSc.Mat
+            The same kind, shape and diagonal sign as :attr:`matrix` (a PETSc matrix
+            on the same communicator). Referenced, not copied.
+        symmetric : bool, optional
+            Whether ``matrix`` is symmetric, if known (skips the check): a CG solver
+            given a nonsymmetric matrix solves it with GMRES.
+
+        Returns
+        -------
+        PETScSolver
+            ``setup_time`` 0.
+        """
+        PETSc = petsc_module()
+        if self._serial:
+            if isinstance(matrix, PETSc.Mat):
+                raise TypeError("matrix must be a scipy sparse matrix, as the set-up's")
+            a = as_square_csr("matrix", matrix)
+            if a.shape != self.matrix.shape:
+                raise ValueError(f"matrix must have the shape of the set-up's matrix, "
+                                 f"{self.matrix.shape}, got {a.shape}")
+            diag = a.diagonal()
+            sign = 1 if (diag > 0).all() else -1 if (diag < 0).all() else 0
+            if symmetric is None:
+                symmetric = matrix_properties(a).symmetric
+            mat = to_petsc(a)
+        else:
+            if not isinstance(matrix, PETSc.Mat):
+                raise TypeError(f"matrix must be a petsc4py.PETSc.Mat, as the set-up's, got "
+                                f"{type(matrix).__name__}")
+            if matrix.getSize() != self.matrix.getSize():
+                raise ValueError(f"matrix must have the global size of the set-up's matrix, "
+                                 f"{self.matrix.getSize()}, got {matrix.getSize()}")
+            lo, hi = _diagonal_signs(PETSc, matrix)
+            sign = 1 if lo > 0 else -1 if hi < 0 else 0
+            if symmetric is None:
+                symmetric = bool(matrix.isSymmetric(1e-10 * max(abs(lo), abs(hi), 1e-300)))
+            mat = matrix
+        if sign != self._sign_known:
+            raise ValueError(f"matrix has a diagonal of sign {sign:+d} where the preconditioner "
+                             f"was built for sign {self._sign_known:+d}: build a new solver")
+        if self._sign < 0:
+            mat = mat.copy()
+            mat.scale(-1.0)
+        method = self.method if symmetric or self.method == "gmres" else "gmres"
+        new = object.__new__(PETScSolver)
+        new.__dict__.update(self.__dict__)
+        new.matrix, new._mat, new.method = matrix, mat, method
+        ksp = PETSc.KSP().create(comm=mat.getComm())
+        ksp.setType(method)
+        if method == "gmres":
+            ksp.setGMRESRestart(GMRES_RESTART)
+            ksp.setPCSide(PETSc.PC.Side.RIGHT)
+        ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+        ksp.setPC(self.ksp.getPC())
+        new.ksp = ksp
+        new.setup_time = 0.0
+        return new
 
     @property
     def label(self) -> str:
@@ -231,6 +303,10 @@ class PETScSolver:
             b_arr, x_arr = rhs, x0
         b_arr, tol, maxiter, x_arr = check_solve_arguments(n_local, b_arr, tol, maxiter, x_arr,
                                                           on_failure)
+        # the operators of this solver (the PC may be shared with a with_matrix solver):
+        # the preconditioner is rebuilt only when its own matrix changed, never for A
+        self.ksp.setOperators(self._mat, self._pmat)
+        self.ksp.getPC().setReusePreconditioner(self._mat is not self._pmat)
         x, b = self._mat.createVecs()
         b.setArray(self._sign * b_arr)
         x.setArray(x_arr)
