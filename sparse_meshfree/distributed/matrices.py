@@ -152,6 +152,7 @@ class BlockPattern:
         else:  # the off-diagonal column numbers are rewritten by PETSc: a copy per matrix
             csr = (diag, (self._off_indptr.copy(), self._off_cols.copy(), values[self._off]))
         mat = PETSc.Mat().createAIJWithArrays(self.sizes, csr, bsize=bsize, comm=self.comm)
+        mat.setBlockSizes(*bsize)  # petsc4py 3.18 does not pass bsize on to the matrix
         held = mat.getAttr("__csr__")  # the arrays PETSc uses (petsc4py keeps them alive)
         held = (held,) if self._ranks == 1 else held
         mat.setAttr("sparse_meshfree.values", tuple(part[2] for part in held))
