@@ -92,11 +92,16 @@ class HeatSystem:
     Parameters
     ----------
     operators : Operators
-        Rows at the unknowns (``targets``), e.g. ``Operators.from_particles(p, delta=...)``.
+        Rows at the unknowns (``targets``), e.g. ``Operators.from_particles(p, delta=...)``,
+        or, with boundary rows, at the unknowns without one (``bc.operator_targets``).
     boundary : ColumnMap, BoundaryConditions or callable
         The ghost rules; a callable ``boundary(t)`` returning either, for
         boundary values that depend on time (it must keep the same rules, so
-        the same ``P``, and change only the values).
+        the same ``P`` and boundary rows, and change only the values; it is called
+        once at ``t = 0`` here to learn the rules). Boundary rows (flux, Robin,
+        Dirichlet rows at in-domain particles) need a ColumnMap
+        (``bc.column_map(operators=...)``; for ``boundary(t)``, ``rows_from=`` the
+        first map); their unknowns are algebraic (:attr:`algebraic`).
     conductivity : float, (N,) float array, callable or Coefficient
         ``lambda`` at every particle: a number (uses the Laplacian), a fixed
         field, or ``lambda(u, x, t)`` (see

@@ -56,3 +56,45 @@ def test_negative_diagonal_and_failures(cartesian_system):
         make_solver(s.matrix, "petsc", krylov="bicg")
     with pytest.raises(ValueError, match="preconditioner must be"):
         make_solver(s.matrix, "petsc", preconditioner="ilu0")
+
+
+@pytest.mark.parametrize("method", ["petsc", "petsc-hypre"])
+def test_with_matrix_keeps_the_preconditioner(cartesian_system, method):
+    """A shifted matrix solved with the set-up's preconditioner: no set-up, the same answer
+    as a fresh solver, and the first solver unchanged (issue 14's PETScSolver.with_matrix)."""
+    from scipy import sparse
+
+    s = cartesian_system
+    solver = make_solver(s.matrix, method)
+    shifted = s.matrix + 0.05 * abs(s.matrix.diagonal()).mean() * sparse.eye_array(
+        s.matrix.shape[0], format="csr")
+    kept = solver.with_matrix(shifted)
+    assert kept.setup_time == 0.0 and kept.ksp.getPC() == solver.ksp.getPC()
+    x, report = kept.solve(s.rhs, tol=1e-10)
+    fresh, _ = make_solver(shifted, method).solve(s.rhs, tol=1e-10)
+    diff = np.linalg.norm(x - fresh) / np.linalg.norm(fresh)
+    assert report.converged and diff < 1e-7, diff  # two solves to a residual of 1e-10
+    # the original still solves its own matrix (each solve sets its operators)
+    u, again = solver.solve(s.rhs, tol=1e-10)
+    res = np.linalg.norm(s.rhs - s.matrix @ u) / np.linalg.norm(s.rhs)
+    assert again.converged and res <= 1e-10
+    with pytest.raises(ValueError, match="sign"):
+        solver.with_matrix(-s.matrix)
+    with pytest.raises(ValueError, match="shape"):
+        solver.with_matrix(s.matrix[:-1, :-1])
+
+
+def test_reusing_solver_with_petsc(cartesian_system):
+    """ReusingSolver keeps one PETSc set-up across changing matrices."""
+    from scipy import sparse
+
+    from sparse_meshfree.solvers import ReusingSolver
+
+    s = cartesian_system
+    reuse = ReusingSolver("petsc")
+    eye = sparse.eye_array(s.matrix.shape[0], format="csr")
+    scale = abs(s.matrix.diagonal()).mean()
+    for k in range(4):
+        x, report = reuse.solve(s.matrix + 0.01 * k * scale * eye, s.rhs, tol=1e-10)
+        assert report.converged
+    assert reuse.counts.setups == 1 and reuse.counts.reuses == 3, reuse.counts
