@@ -459,7 +459,8 @@ class DistributedOperators:
                 indptr, indices = local.indptr, local.indices
             self._patterns[layout] = BlockPattern(
                 indptr, indices, layout, self._local_records["p"], self.target_range,
-                self.particle_range, (self.n_targets, self.n_particles), self.petsc_comm)
+                self.particle_range, (self.n_targets, self.n_particles), self.petsc_comm,
+                sorted_rows=True if local is None else bool(local.has_sorted_indices))
         return self._patterns[layout]
 
     def assemble(self, *names: str) -> dict:
@@ -486,7 +487,9 @@ class DistributedOperators:
             for key in wanted:
                 local = built.get(key)
                 block = self._block_pattern(self._layout(key), local)
-                self._mats[key] = block.create(np.zeros(0) if local is None else local.data)
+                # the local operators' cached entries, which nothing changes: no copy
+                self._mats[key] = block.create(np.zeros(0) if local is None else local.data,
+                                               copy=False)
             self.timings["petsc"] = self.timings.get("petsc", 0.0) + time.perf_counter() - t0
         return {name: self._mats[key] for name, key in zip(names, keys, strict=True)}
 
