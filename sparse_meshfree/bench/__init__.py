@@ -21,6 +21,10 @@ module              measures
                     lattices and jittered clouds: every correction, the
                     RBF-FD baseline and findiff (issue 18)
 ``rbf_fd``          the RBF-FD baseline (r^3 + polynomials, k nearest)
+``boundaries``      flux and Robin rows without ghosts on an annulus:
+                    orders, solver iterations, row scaling and support,
+                    the time order of heat (issue 23;
+                    ``benchmarks/bench_boundaries.py``)
 ``target``          the 1e6-particle 3D Laplacian (time, peak memory)
 ==================  ====================================================
 """

@@ -95,6 +95,6 @@ def test_reusing_solver_with_petsc(cartesian_system):
     eye = sparse.eye_array(s.matrix.shape[0], format="csr")
     scale = abs(s.matrix.diagonal()).mean()
     for k in range(4):
-        x, report = reuse.solve(s.matrix + 0.01 * k * scale * eye, s.rhs, tol=1e-10)
+        _, report = reuse.solve(s.matrix + 0.01 * k * scale * eye, s.rhs, tol=1e-10)
         assert report.converged
     assert reuse.counts.setups == 1 and reuse.counts.reuses == 3, reuse.counts
