@@ -232,3 +232,29 @@ def test_heat_boundary_rows_hold_at_every_step(cloud):
 
     integrate(system, cubic, end=0.2, steps=4, callback=check)
     assert len(seen) == 4 and max(seen) < 1e-6, seen
+
+
+def test_heat_with_a_conductivity_field_keeps_a_steady_cubic(cloud):
+    """The dissipation path (lambda of x, refilled into the spliced rows): a steady cubic
+    with Dirichlet and flux rows stays where it is (correction 3 is exact for it)."""
+    from sparse_meshfree.solvers import Coefficient
+
+    p = cloud.particles
+    flux = np.sum(cubic_gradient(p.points) * cloud.normals, axis=1)
+    bc = BoundaryConditions(p, normals=cloud.normals).dirichlet(cubic, where=cloud.outer)
+    bc.flux(flux, where=cloud.hole)
+    ops = sm.Operators.from_particles(p, delta=1.75, correction=3, targets=bc.operator_targets)
+    cmap = bc.column_map(operators=ops)
+
+    def lam(x):
+        return 1.0 + 0.3 * x[:, 0]
+
+    def q(u, x, t):  # -div(lam grad u) of the cubic
+        return -(lam(x) * (-cubic_source(x)) + 0.3 * cubic_gradient(x)[:, 0])
+
+    system = HeatSystem(ops, cmap, Coefficient(lambda u, x, t: lam(x), uses_u=False,
+                                               uses_t=False),
+                        heat_source=Coefficient(q, uses_u=False, uses_t=False))
+    assert system.operators_used == ("dissipation",)
+    res = integrate(system, cubic, end=0.5, steps=5)
+    np.testing.assert_allclose(cmap.extend(res.u), cubic(p.points), atol=1e-10)
