@@ -148,6 +148,7 @@ class HeatSystem:
         self.operators = operators
         self._map = None
         self._splice: _Splice | None = None
+        self._spliced_version = -1
         if callable(boundary) and not isinstance(boundary, (ColumnMap, BoundaryConditions)):
             self._boundary, self.time_dependent_boundary = boundary, True
             self._map = self._check_map(boundary(0.0))  # the rules (the values follow t)
@@ -279,7 +280,11 @@ class HeatSystem:
             return self._matrix
         if self._splice is None:
             self._splice = _Splice(self._matrix, self._map, self.conductivity)
-        return self._splice.refill(self._matrix)
+            self._spliced_version = self._version
+        elif self._spliced_version != self._version:  # the dissipation was refilled
+            self._splice.refill(self._matrix)
+            self._spliced_version = self._version
+        return self._splice.matrix
 
     def residual(self, state: HeatState, diagonal, beta: float, rhs) -> np.ndarray:
         """``G(u) = diag(a) u - beta F(u, t) - r``, the equation of an implicit stage.
