@@ -62,7 +62,8 @@ def _ring(centre, radius, h):
     return np.asarray(centre) + radius * unit, unit
 
 
-def annulus(h: float, *, jitter: float = 0.25, seed: int = 0, gap: float = 0.5) -> AnnulusCloud:
+def annulus(h: float, *, jitter: float = 0.25, seed: int = 0,
+            gap: float = 0.5) -> AnnulusCloud:
     """A jittered particle cloud of the disc with an off-centre hole (2D Cartesian).
 
     Parameters
@@ -72,6 +73,8 @@ def annulus(h: float, *, jitter: float = 0.25, seed: int = 0, gap: float = 0.5) 
     jitter : float, optional
         Jitter of the lattice per axis in units of ``h``, ``0 <= jitter < 0.5``.
     seed : int, optional
+    gap : float, optional
+        Smallest distance of a lattice particle from either circle, in units of ``h``.
 
     Returns
     -------
