@@ -3,7 +3,9 @@
 Every hot loop of the library is compiled (:mod:`sparse_meshfree._compiled`):
 neighbour search, assembly, the new-lambda dissipation and the CSR product,
 each over chunks of rows on every core. This module is their public face:
-the thread count (``SPARSE_MESHFREE_THREADS``, default the usable cores), the
+the decorator every compiled function of the package is made with (:func:`compiled`:
+cached in the package's one cache directory), the thread count
+(``SPARSE_MESHFREE_THREADS``, default the usable cores), the
 row-parallel driver, where the compiled code is cached and how long this process
 spent compiling it (:func:`compile_seconds`: keep it out of the timings of the
 work), the CSR product of
@@ -17,14 +19,14 @@ import numba
 import numpy as np
 
 from ._compiled import cache_directory
-from ._compiled.cache import compile_seconds
+from ._compiled.cache import compile_seconds, compiled
 from ._compiled._threads import run_rows, threads
 from ._compiled.layout import row_chunks
 from ._compiled.products import csr_matvec
 from ._compiled.products import triad as _triad
 
-__all__ = ["cache_directory", "compile_seconds", "matvec", "numba", "run_rows", "threads",
-           "triad"]
+__all__ = ["cache_directory", "compile_seconds", "compiled", "matvec", "numba", "run_rows",
+           "threads", "triad"]
 
 #: Nonzeros per chunk of rows of :func:`matvec`.
 MATVEC_CHUNK = 1 << 16

@@ -76,12 +76,13 @@ def test_every_compiled_function_uses_the_package_cache():
                 assert isinstance(value._cache, cache._Cache), value
                 assert value._cache.cache_path == directory, value
                 seen.add(path.stem)
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):  # nobody calls numba.njit / numba.jit directly
-            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and \
-                    node.value.id == "numba" and node.attr in ("njit", "jit", "cfunc"):
-                assert path.name == "cache.py", f"{path.name}: numba.{node.attr}"
     assert {"rows", "steps", "high_order", "search", "writers", "linalg"} <= seen, seen
+    for path in sorted(PACKAGE.rglob("*.py")):  # nobody calls numba's decorators directly
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and \
+                    node.value.id == "numba" and node.attr in ("njit", "jit", "cfunc",
+                                                               "vectorize"):
+                assert path.name == "cache.py", f"{path}: numba.{node.attr}"
 
 
 def test_empty_cache_fills_the_directory_not_the_package(filled):

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..jit import numba
+from ..jit import compiled
 from ..solvers.petsc import petsc_module as petsc
 
 __all__ = ["BlockPattern", "Layout"]
@@ -329,7 +329,7 @@ class _OwnWalk:
         return out
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _count_own(indptr, cols, own, d_nnz):  # pragma: no cover - compiled
     for r in range(len(indptr) - 1):
         k = 0
@@ -339,7 +339,7 @@ def _count_own(indptr, cols, own, d_nnz):  # pragma: no cover - compiled
         d_nnz[r] = k
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _split_columns(indptr, cols, own, renumber, d_indptr, o_indptr, dj, oj, opos):
     # pragma: no cover - compiled
     for r in range(len(indptr) - 1):
@@ -361,7 +361,7 @@ def _split_columns(indptr, cols, own, renumber, d_indptr, o_indptr, dj, oj, opos
             oj[b + 1], opos[b + 1] = c, p
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled
 def _own_values(indptr, cols, own, values, out):  # pragma: no cover - compiled
     k = 0
     for e in range(len(cols)):
