@@ -19,8 +19,8 @@ import numba
 import numpy as np
 
 from ._compiled import cache_directory
-from ._compiled.cache import compile_seconds, compiled
 from ._compiled._threads import run_rows, threads
+from ._compiled.cache import compile_seconds, compiled
 from ._compiled.layout import row_chunks
 from ._compiled.products import csr_matvec
 from ._compiled.products import triad as _triad
