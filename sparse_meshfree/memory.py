@@ -290,10 +290,11 @@ def estimate_memory(*, n_pairs: int, n_targets: int, n_columns: int, dim: int, n
     pattern_bytes = (m + 1) * it + n_pairs * it + 2 * m * it
     ops = []
     for name in dict.fromkeys(names):
-        if name == "dissipation":
-            if "laplacian" not in names:
-                ops.append(OperatorMemory("laplacian", (m, n), n_pairs, n_pairs * itemsize, 0))
-            ops.append(OperatorMemory("dissipation", (m, n), n_pairs, n_pairs * itemsize, 0))
+        piece = get_operator(name).piece
+        if piece is not None:  # a one-pass product of its piece's (pattern-shaped) matrix
+            if piece not in names:
+                ops.append(OperatorMemory(piece, (m, n), n_pairs, n_pairs * itemsize, 0))
+            ops.append(OperatorMemory(name, (m, n), n_pairs, n_pairs * itemsize, 0))
             continue
         br, bc, nb = operator_blocks(name, dim)
         nnz = nb * n_pairs

@@ -113,6 +113,10 @@ class OperatorSpec:
         The corrected quantity of a row its writer reads: ``"interpolation"``
         (``b_j W^R_ij``), ``"gradient"`` (``b_j grad_i W^R_ij``) or ``"laplacian"``
         (the Laplacian's pair weights), the correction system that gives it.
+    order : int
+        Its derivative order: 0 (interpolation), 1 (gradient, curl, divergence), 2
+        (Laplacian, dissipation); an error scales like ``h^(p + 1 - order)`` for a scheme
+        exact for degree ``p``.
     dims : tuple of int
         Dimensions in which it exists.
     parameter : str or None
@@ -131,6 +135,7 @@ class OperatorSpec:
     present: Callable[[int], np.ndarray] = field(repr=False)
     writer: Callable | None = field(default=None, repr=False)
     system: str | None = None
+    order: int = 0
     dims: tuple = (1, 2, 3)
     parameter: str | None = None
     piece: str | None = None
@@ -192,18 +197,19 @@ OPERATORS: dict[str, OperatorSpec] = {spec.name: spec for spec in (
     OperatorSpec("interpolation", "Eq. 4", "<f>_i = sum_j b_j f_j W^R_ij", 0, 0, _scalar,
                  writers.write_interpolation, "interpolation"),
     OperatorSpec("gradient", "Eq. 5", "<grad f>_i = sum_j b_j f_j grad_i W^R_ij", 0, 1,
-                 _gradient, writers.write_gradient, "gradient"),
+                 _gradient, writers.write_gradient, "gradient", 1),
     OperatorSpec("curl", "Eq. 6", "<curl V>_i = sum_j b_j (V_i - V_j) x grad_i W^R_ij", 1, 1,
-                 _curl, writers.write_curl, "gradient", dims=(2, 3)),
+                 _curl, writers.write_curl, "gradient", 1, dims=(2, 3)),
     OperatorSpec("divergence", "Eq. 7",
                  "<div V>_i = sum_j b_j [2Omega_ij : V_j - V_i] . grad_i W^R_ij", 1, 0,
-                 _divergence, writers.write_divergence, "gradient"),
+                 _divergence, writers.write_divergence, "gradient", 1),
     OperatorSpec("laplacian", "Eq. 8",
                  "<Lap f>_i = sum_j 2 b_j (f_i - f_j) 1Omega_ij (r_ij . grad_i W^R_ij) / r_ij^2",
-                 0, 0, _scalar, writers.write_laplacian, "laplacian"),
+                 0, 0, _scalar, writers.write_laplacian, "laplacian", 2),
     OperatorSpec("dissipation", "Eq. 9",
                  "<div(lam grad phi)>_i = sum_j b_j (lam_i + lam_j)(phi_i - phi_j) K'_ij", 0, 0,
-                 _scalar, system="laplacian", parameter="lam", piece="laplacian"),
+                 _scalar, system="laplacian", order=2, parameter="lam",
+                 piece="laplacian"),
 )}
 
 #: Operator names, in the paper's order.

@@ -70,26 +70,25 @@ def _ours(p, cells, delta, kernel, correction, budget):
             "kernel": kernel, "correction": "none" if correction is None else correction,
             "per_row": pat.nnz / ops.n_targets}
     rows = []
-    t_lap = None
-    for name in OPERATORS:
+    t_piece = {}  # assembly seconds of each operator, for those assembled from its matrix
+    for name, spec in OPERATORS.items():
         o = Operators.from_particles(p, delta=delta, kernel=kernel, correction=correction,
                                      memory_budget=budget, pattern=pat)
         try:
             t = time.perf_counter()
-            if name == "dissipation":
-                lap = o.laplacian()
-                t_lap_here = time.perf_counter() - t
+            if spec.parameter is not None:  # the dissipation: a product of its piece's matrix
+                piece = o.assemble(spec.piece)[spec.piece]
+                t_piece_here = time.perf_counter() - t
                 t = time.perf_counter()
-                mat = o.dissipation(fl["lam"])
-                t_asm = (t_lap if t_lap is not None else t_lap_here) + time.perf_counter() - t
-                nbytes = mat.data.nbytes + lap.data.nbytes
+                mat = getattr(o, name)(fl[spec.parameter])  # Operators.dissipation(lam)
+                t_asm = t_piece.get(spec.piece, t_piece_here) + time.perf_counter() - t
+                nbytes = mat.data.nbytes + piece.data.nbytes
             else:
                 mat = o.assemble(name)[name]
                 t_asm = time.perf_counter() - t
                 nbytes = mat.data.nbytes + (0 if mat.indices is pat.indices else
                                             mat.indices.nbytes + mat.indptr.nbytes)
-                if name == "laplacian":
-                    t_lap = t_asm
+                t_piece[name] = t_asm
         except MemoryBudgetError:
             rows.append({**base, "operator": name, "note": "over budget"})
             continue

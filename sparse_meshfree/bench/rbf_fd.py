@@ -65,6 +65,7 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from ..polynomials import basis_size, monomials
+from ..registry import get_operator
 from ..validation import as_float_array, index_array
 
 __all__ = ["DEGREES", "OPERATORS", "RBFFDError", "default_stencil_size", "gradient",
@@ -166,7 +167,7 @@ def _rhs(local: np.ndarray, exps: np.ndarray, names) -> np.ndarray:
     r = np.sqrt(np.einsum("ckd,ckd->ck", local, local))
     cols = []
     for name in names:
-        if name == "laplacian":
+        if get_operator(name).order == 2:  # the Laplacian
             # Lap_x |x - x_j|^3 = 3 (d + 1) |x - x_j|; Lap x^a at 0 is 2 for a = 2 e_i, else 0
             poly = np.where((exps.sum(axis=1) == 2) & (exps.max(axis=1) == 2), 2.0, 0.0)
             cols.append(np.concatenate([3.0 * (dim + 1) * r, np.broadcast_to(poly, (c, len(poly)))],
@@ -213,8 +214,8 @@ def _weights(pts, centres, nb, exps, names):
             + ": coincident or (nearly) collinear/coplanar neighbours; increase k or lower "
               "degree")
     w = sol[:, :k, :]
-    power = np.array([2 if n == "laplacian" else 1 for n in names for _ in
-                      range(1 if n == "laplacian" else local.shape[2])], dtype=float)
+    power = np.array([get_operator(n).order for n in names
+                      for _ in range(get_operator(n).components(local.shape[2]))], dtype=float)
     return w / scale[:, None, None] ** power
 
 
@@ -273,7 +274,7 @@ def operators(points, names=OPERATORS, *, degree: int = 3, k: int | None = None,
     _, nb = stencils(pts, k, idx)
     size = k + len(exps)
     chunk = max(1, int(chunk_bytes) // (8 * (size * size + 3 * k * k)))
-    widths = [1 if name == "laplacian" else dim for name in names]
+    widths = [get_operator(name).components(dim) for name in names]
     out = np.empty((sum(widths), len(idx), k))
     for start in range(0, len(idx), chunk):
         stop = min(start + chunk, len(idx))

@@ -254,22 +254,15 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
     for k, s in enumerate(only):
         if on_section is not None:
             on_section(k, len(only), s)
-        if s == "compiled":
-            body, _ = _compiled(preset, progress)
-        elif s == "target":
-            body, _ = _target(preset, progress)
-        elif s == "scaling":
-            body, _ = _scaling(preset, progress, img)
-        elif s == "spmv":
-            body, _ = _spmv(preset, progress)
-        elif s == "dissipation":
-            body, _ = _dissipation(preset, progress)
-        elif s == "evaluation":
-            body, _ = _evaluation(preset, progress)
-        elif s == "irregular":
-            body, _ = _irregular(preset, progress, img)
-        else:
-            body, _ = _accuracy(preset, progress, img, csv_path)
+        run = {"compiled": lambda: _compiled(preset, progress),
+               "target": lambda: _target(preset, progress),
+               "scaling": lambda: _scaling(preset, progress, img),
+               "spmv": lambda: _spmv(preset, progress),
+               "dissipation": lambda: _dissipation(preset, progress),
+               "evaluation": lambda: _evaluation(preset, progress),
+               "irregular": lambda: _irregular(preset, progress, img)}.get(
+                   s, lambda: _accuracy(preset, progress, img, csv_path))
+        body, _ = run()
         parts.append(f"## {titles[s]}\n\nCommand: `{_cmd(preset, s)}`\n\n{body}\n")
     if on_section is not None:
         on_section(len(only), len(only), "done")

@@ -641,7 +641,7 @@ class DistributedOperators:
         """
         key = self._keys([name])[0]
         block = self._assemble_local([key]).get(key)
-        if name != "dissipation":
+        if get_operator(name).parameter is None:
             return block
         if lam is None:
             raise ValueError("the dissipation needs lam")

@@ -84,7 +84,7 @@ class Setup:
 
     @property
     def operators(self) -> tuple[str, ...]:
-        ops = [n for n in OPERATORS if n != "curl" or self.dim > 1]
+        ops = [n for n in OPERATORS if self.dim in get_operator(n).dims]
         return (*ops, *self.extra)
 
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..coordinates import get_coordinate_system
+from ..registry import OPERATORS
 from ..validation import as_float_array
 
 __all__ = ["EXACT_OPERATORS", "PAPER_PROBLEMS", "Cos", "Function", "Polynomial", "Problem",
@@ -285,24 +286,27 @@ class Problem:
         if k and (r <= 0).any():
             raise ValueError(f"points must have xi_1 > 0 for exact values in {cs.name} "
                              f"coordinates, got min xi_1 = {float(r.min())!r}")
-        if operator == "f":
-            return self.f(pts)
-        if operator == "gradient":
-            return self.f.gradient(pts)
-        if operator == "laplacian":
+        def laplacian():
             out = self.f.second(pts).sum(axis=1)
             return out + k * self.f.gradient(pts)[:, 0] / r if k else out
-        if operator == "divergence":
+
+        def divergence():
             out = sum(c.gradient(pts)[:, a] for a, c in enumerate(self.V))
             return out + k * self.V[0](pts) / r if k else out
-        if operator == "dissipation":
+
+        def dissipation():
             dl, dp = self.lam.gradient(pts), self.phi.gradient(pts)
             lam = self.lam(pts)
             out = (dl * dp).sum(axis=1) + lam * self.phi.second(pts).sum(axis=1)
             return out + k * lam * dp[:, 0] / r if k else out
-        if operator == "curl":
-            return self._curl(pts)
-        raise ValueError(f"operator must be one of {list(EXACT_OPERATORS)}, got {operator!r}")
+
+        exact = {"f": lambda: self.f(pts), "gradient": lambda: self.f.gradient(pts),
+                 "laplacian": laplacian, "divergence": divergence,
+                 "dissipation": dissipation, "curl": lambda: self._curl(pts)}
+        if not isinstance(operator, str) or operator not in exact:
+            raise ValueError(f"operator must be one of {list(EXACT_OPERATORS)}, got "
+                             f"{operator!r}")
+        return exact[operator]()
 
     def _curl(self, pts):
         d = self.dim
@@ -316,7 +320,8 @@ class Problem:
 
     def operators(self) -> tuple[str, ...]:
         """The operators with exact values for this problem (no curl in 1D)."""
-        return tuple(op for op in EXACT_OPERATORS if op != "curl" or self.dim > 1)
+        return tuple(op for op in EXACT_OPERATORS
+                     if op not in OPERATORS or self.dim in OPERATORS[op].dims)
 
 
 _PI = math.pi

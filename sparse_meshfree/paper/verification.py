@@ -260,8 +260,7 @@ def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartes
     support = kern.radius * delta * h
     per_row = _pairs_per_row(dim, kern.radius * delta)
     rows_per_block = max(1, int(max_pairs // per_row))
-    needed = sorted({MATRICES[n] for n in names if n != "dissipation"}
-                    | ({"laplacian"} if "dissipation" in names else set()))
+    needed = sorted({get_operator(MATRICES[n]).piece or MATRICES[n] for n in names})
     sums = dict.fromkeys(names, 0.0)
     comp_sums = {}
     scales = dict.fromkeys(names, 0.0)

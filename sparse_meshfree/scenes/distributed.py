@@ -29,6 +29,7 @@ import numpy as np
 from ..distributed import DistributedOperators
 from ..distributed.exchange import gather_records
 from ..particles import Particles
+from ..registry import get_operator
 from ..solvers.base import make_solver
 from .namespace import Namespace
 from .problems import boundary_rules, problem_result, problem_terms
@@ -138,7 +139,7 @@ def run_scene_distributed(scene: Scene, *, comm=None, h=None, out_dir=None, plot
         values = {}
         for out in scene.outputs:
             lam = None
-            if out.operator == "dissipation":
+            if get_operator(out.operator).parameter is not None:
                 lam = fields[out.lam] if out.lam in fields else \
                     ns_owned.evaluate(out.lam, "lam")
             vec = ops.apply(out.operator, fields[out.field], lam=lam)

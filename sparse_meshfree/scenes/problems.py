@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..registry import get_operator
 from ..solvers.base import ConvergenceError, make_solver
 from ..solvers.boundary import BoundaryConditions
 from .namespace import Namespace
@@ -186,7 +187,9 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         ``setup_seconds``, ``solve_seconds``.
     """
     name, lam, (rhs_text, rhs_where) = problem_terms(scene, fields, namespace)
-    matrix = -(ops.laplacian() if name == "laplacian" else ops.dissipation(lam))
+    spec = get_operator(name)
+    matrix = -(ops.assemble(name)[name] if spec.parameter is None else
+               getattr(ops, name)(lam))  # Operators.dissipation(lam)
     inner = np.asarray(particles.points)[ops.targets]
     rhs = Namespace(scene, inner).evaluate(rhs_text, rhs_where)
     bc = boundary_rules(scene, particles, lambda points: Namespace(scene, points))

@@ -368,7 +368,7 @@ def resolutions(scene, h) -> list[float]:
 def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
     """One output: its operator applied to its field, ``(M,)`` or ``(M, c)``."""
     lam = None
-    if out.operator == "dissipation":
+    if get_operator(out.operator).parameter is not None:
         lam = fields[out.lam] if out.lam in fields else ns_all.evaluate(out.lam, "lam")
     return ops.apply(out.operator, fields[out.field], lam=lam)
 
