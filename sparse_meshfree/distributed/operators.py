@@ -53,9 +53,10 @@ log = logging.getLogger(__name__)
 
 
 def _record_dtype(d: int) -> np.dtype:
-    """A particle on the move: coordinates, volume, serial index and serial row (-1: none)."""
-    return np.dtype([("x", np.float64, (d,)), ("b", np.float64), ("id", np.int64),
-                     ("row", np.int64), ("p", np.int64), ("t", np.int64)])
+    """A particle on the move: coordinates, volume, spacing, serial index and serial row
+    (-1: none)."""
+    return np.dtype([("x", np.float64, (d,)), ("b", np.float64), ("h", np.float64),
+                     ("id", np.int64), ("row", np.int64), ("p", np.int64), ("t", np.int64)])
 
 
 def _nothing(*args, **kwargs):
@@ -168,16 +169,21 @@ class DistributedOperators:
         t0 = time.perf_counter()
         pts, vol, tg = collective(comm, "checking the arguments", self._check_input, points,
                                    volumes, h, delta, coords, kernel, targets)
-        mine = (pts.shape[1], float(h), float(delta), get_coordinate_system(coords).name,
-                get_kernel(kernel).name, repr(correction))
+        per_particle = np.ndim(h) > 0
+        mine = (pts.shape[1], "per particle" if per_particle else float(h), float(delta),
+                get_coordinate_system(coords).name, get_kernel(kernel).name, repr(correction))
         others = comm.allgather(mine)
         if any(o != mine for o in others):
             raise ValueError(f"every rank must pass the same dimension, h, delta, coords, kernel "
                              f"and correction; got {sorted(set(others))}")
-        self.h, self.delta = float(h), float(delta)
+        self.delta = float(delta)
+        # a per-particle h travels with its particle; the halo takes the largest support
+        # (a superset of every row's gather support: the local rows search their own)
+        self.h = np.asarray(h, dtype=np.float64) if per_particle else float(h)
+        h_max = comm.allreduce(float(np.max(self.h, initial=0.0)), op=MPI.MAX)
         self.coords_name = get_coordinate_system(coords).name
         self.kernel = get_kernel(kernel)
-        self.radius = self.kernel.radius * self.delta * self.h
+        self.radius = self.kernel.radius * self.delta * h_max
         self.dim = pts.shape[1]
         n_in, m_in = len(pts), len(tg)
         self._input_offset, self.n_particles = _exscan(comm, MPI, n_in)
@@ -188,7 +194,7 @@ class DistributedOperators:
         row = np.full(n_in, -1, dtype=np.int64)
         row[tg] = row_offset + np.arange(m_in)
         records = np.zeros(n_in, dtype=_record_dtype(self.dim))
-        records["x"], records["b"] = pts, vol
+        records["x"], records["b"], records["h"] = pts, vol, self.h
         records["id"] = self._input_offset + np.arange(n_in)
         records["row"] = row
         # -- repartition: recursive coordinate bisection balanced by targets
@@ -217,7 +223,8 @@ class DistributedOperators:
         # this rank's rows: the serial assembler on its own and halo particles
         self.local: Operators | None = collective(
             comm, "building the local operators", Operators if len(target_order) else _nothing,
-            local["x"], local["b"], h=self.h, delta=self.delta, coords=coords, kernel=kernel,
+            local["x"], local["b"], h=local["h"] if per_particle else self.h, delta=self.delta,
+            coords=coords, kernel=kernel,
             correction=correction, targets=self._local_targets, search=search)
         self._patterns: dict[Layout, BlockPattern] = {}
         self._mats: dict[str, object] = {}
@@ -227,7 +234,13 @@ class DistributedOperators:
     # -- construction -------------------------------------------------------
     @staticmethod
     def _check_input(points, volumes, h, delta, coords, kernel, targets):
-        positive_scalar("h", h)
+        if np.ndim(h) == 0:
+            positive_scalar("h", h)
+        else:
+            hs = as_float_array("h", h, ndim=1, shape=(len(np.asarray(points)),))
+            if not (hs > 0).all():
+                k = int(np.flatnonzero(~(hs > 0))[0])
+                raise ValueError(f"h must be positive, got h[{k}] = {float(hs[k])!r}")
         positive_scalar("delta", delta)
         cs = get_coordinate_system(coords)
         get_kernel(kernel)

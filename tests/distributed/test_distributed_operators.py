@@ -91,3 +91,25 @@ def test_other_kernels(comm, kernel):
     verdict(comm, lambda: next(
         (f"{kernel} {k}: {m}" for k in got if (m := compare_csr(got[k], ref.assemble(k)[k]))),
         None))
+
+
+@pytest.mark.parametrize("correction", [0, 3])
+def test_per_particle_h_gathers_to_the_serial_matrix(comm, correction):
+    """A per-particle h travels with its particle: gather == serial (the gather support)."""
+    rng = np.random.default_rng(11)
+    n = 400
+    pts = rng.uniform(0.0, 1.0, (n, 2))
+    h = (1.0 + 3.0 * pts[:, 0]) / 40.0  # a spacing graded 4x along x
+    parts = pieces(n, comm.size, 7)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(pts[mine], h[mine] ** 2, h=h[mine], delta=1.75,
+                               correction=correction, comm=comm)
+    names = ("gradient", "laplacian")
+    mats = ops.assemble(*names)
+    got = {k: ops.gather(m) for k, m in mats.items()}
+    order = np.concatenate(parts)
+    ref = sm.Operators(pts[order], h[order] ** 2, h=h[order], delta=1.75,
+                       correction=correction) if comm.rank == 0 else None
+    verdict(comm, lambda: next(
+        (f"correction={correction} {k}, {comm.size} ranks: {m}" for k in got
+         if (m := compare_csr(got[k], ref.assemble(k)[k]))), None))
