@@ -631,7 +631,7 @@ class Operators:
         """
         return self.assemble("laplacian")["laplacian"]
 
-    def dissipation(self, lam, *, out=None) -> sparse.csr_array:
+    def dissipation(self, lam, *, out=None, allow_negative=False) -> sparse.csr_array:
         """Dissipation term ``div(lambda grad phi)``, Eq. 9, for one ``lambda``.
 
         ``<div(lam grad phi)>_i = sum_j b_j (lam_i + lam_j)(phi_i - phi_j) K'_ij``
@@ -653,6 +653,10 @@ class Operators:
             its entries are overwritten in place and it is returned. This skips
             allocating fresh memory for the entries, which on many machines costs
             more than computing them (see ``docs/performance.md``).
+        allow_negative : bool, optional
+            Accept negative entries of ``lam`` (an anti-diffusion, whose implicit
+            solves are unstable). By default a negative entry is a ``ValueError``
+            naming the first one.
 
         Returns
         -------
@@ -672,6 +676,11 @@ class Operators:
         """
         lap = self.assemble("dissipation")["dissipation"]
         lam = self._per_particle("lam", lam)
+        if not allow_negative and lam.size and float(lam.min()) < 0.0:
+            k = int(np.argmax(lam < 0))
+            raise ValueError(f"lam[{k}] = {float(lam[k])!r} is negative (particle {k}; "
+                             f"{int((lam < 0).sum())} of {lam.size} entries): a conductivity "
+                             f"is >= 0; pass allow_negative=True to mean it")
         pat = self._pattern_of(lap)
         data = self._entries_for(out, lap, pat, "dissipation")
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below

@@ -58,6 +58,14 @@ def _record_dtype(d: int) -> np.dtype:
                      ("row", np.int64), ("p", np.int64), ("t", np.int64)])
 
 
+def _check_lam(lam: np.ndarray, allow_negative: bool) -> None:
+    """``ValueError`` naming the first negative entry of a rank's owned ``lam``."""
+    if not allow_negative and lam.size and float(lam.min()) < 0.0:
+        k = int(np.argmax(lam < 0))
+        raise ValueError(f"lam[{k}] = {float(lam[k])!r} (owned particle {k} of this rank) is "
+                         f"negative: a conductivity is >= 0; pass allow_negative=True to mean it")
+
+
 def _nothing(*args, **kwargs):
     """What a rank without targets computes locally: nothing (it still joins the collectives)."""
     return None
@@ -554,7 +562,7 @@ class DistributedOperators:
         """
         return self.assemble("laplacian")["laplacian"]
 
-    def dissipation(self, lam, *, out=None):
+    def dissipation(self, lam, *, out=None, allow_negative=False):
         """Eq. 9, ``div(lambda grad phi)``, for one ``lambda``, as a PETSc matrix (collective).
 
         One halo update of ``lam`` (owned values to the halo copies), then the
@@ -570,12 +578,15 @@ class DistributedOperators:
         out : petsc4py.PETSc.Mat, optional
             A matrix returned by an earlier ``dissipation`` call of this object:
             overwritten in place (the same pattern, so no allocation) and returned.
+        allow_negative : bool, optional
+            Accept negative entries of ``lam``; by default the first one (its index in
+            the owned values of its rank) is a ``ValueError`` on every rank.
 
         Returns
         -------
         (M, N) petsc4py.PETSc.Mat
         """
-        local = self.local_block("dissipation", lam=lam)
+        local = self.local_block("dissipation", lam=lam, allow_negative=allow_negative)
         data = np.zeros(0) if local is None else local.data
         block = self._block_pattern(self._layout("laplacian"), local)  # the Laplacian's
         if out is not None:
@@ -619,7 +630,8 @@ class DistributedOperators:
             mat.destroy()
         return y
 
-    def local_block(self, name: str, *, lam=None) -> sparse.csr_array | None:
+    def local_block(self, name: str, *, lam=None,
+                    allow_negative=False) -> sparse.csr_array | None:
         """This rank's rows of operator ``name`` as the local ``Operators`` returns them.
 
         Collective (the dissipation updates the halo of ``lam``). Rows are the owned
@@ -631,6 +643,9 @@ class DistributedOperators:
         name : str
         lam : float, (n_owned,) float array or petsc4py.PETSc.Vec, optional
             The dissipation's lambda at the owned particles.
+        allow_negative : bool, optional
+            As for :meth:`Operators.dissipation`: a negative entry is otherwise a
+            ``ValueError`` (on every rank) naming the first one.
 
         Returns
         -------
@@ -644,10 +659,12 @@ class DistributedOperators:
             raise ValueError("the dissipation needs lam")
         if np.ndim(lam) == 0 and not isinstance(lam, (str, bytes, petsc().Vec)):
             lam = np.full(self.n_owned, float(lam))
-        lam_local = self.halo.update(self._owned_array(lam, self.n_owned, "lam"))
+        owned = self._owned_array(lam, self.n_owned, "lam")
+        collective(self.comm, "lam", _check_lam, owned, allow_negative)
+        lam_local = self.halo.update(owned)
         return collective(self.comm, "the dissipation",
                           _nothing if self.local is None else self.local.dissipation,
-                          lam_local)
+                          lam_local, allow_negative=True)  # checked on the owned values
 
     def column_map(self, rules):
         """Boundary conditions: ``rules`` applied to every rank's columns (collective).

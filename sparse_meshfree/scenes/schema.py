@@ -43,6 +43,7 @@ from ..registry import OPERATOR_NAMES, OPERATORS
 from ..solvers.base import backend_names
 from ..solvers.nonlinear import METHODS as NONLINEAR_METHODS
 from ..solvers.schemes import SCHEMES
+from ..solvers.transient import MIN_RTOL
 from .expressions import Expression, ExpressionError
 
 __all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "RESERVED_OUTPUT_NAMES", "SCHEMA", "Output", "Scene",
@@ -185,6 +186,10 @@ def _check_value(path, spec: _Key, value):
     if kind in ("number", "positive", "int"):
         ok = isinstance(value, int if kind == "int" else (int, float)) \
             and not isinstance(value, bool)
+        if kind == "int" and isinstance(value, float) and math.isfinite(value) \
+                and value == int(value):
+            _fail(path, f"must be an integer, got the float {value!r} (write "
+                        f"{int(value)}, not {value!r})")
         if not ok or not math.isfinite(value):
             _fail(path, f"must be a {'whole number' if kind == 'int' else 'number'}, "
                         f"got {value!r}")
@@ -643,10 +648,14 @@ def _check_time(pr):
         if tm["scheme"] != "bdf2":
             _fail("problem.time.adaptive", f"needs scheme = 'bdf2' (its error estimate), got "
                                            f"{tm['scheme']!r}")
-    elif not tm["steps"]:
+        if not tm["rtol"] >= MIN_RTOL:
+            _fail("problem.time.rtol", f"= {tm['rtol']!r} cannot be met in float64 (the error "
+                                       f"estimate carries rounding errors of about 1e-16 "
+                                       f"relative); use at least {MIN_RTOL:g}")
+    elif tm["steps"] is None:
         _fail("problem.time.steps", "is missing (a number >= 1 of fixed steps; or set "
                                     "adaptive = true)")
-    for key in ("output_every", "max_iterations"):
+    for key in ("steps", "output_every", "max_iterations"):
         if tm[key] is not None and tm[key] < 1:
             _fail(f"problem.time.{key}", f"must be >= 1, got {tm[key]!r}")
 

@@ -133,8 +133,11 @@ def solve_transient(scene, ops, particles, fields, namespace) -> dict:
                         max_iterations=tm["max_iterations"], method=pr["solver"]["method"],
                         record_every=every)
     except NonlinearConvergenceError as exc:
-        raise SceneError(f"problem.time: {exc}; try more steps, adaptive = true or "
-                         f"nonlinear = 'newton'") from None
+        hints = ["a larger max_iterations"] if tm["adaptive"] else \
+            ["more steps", "adaptive = true"]
+        if tm["nonlinear"] != "newton":  # not a hint to those already using it
+            hints.append("nonlinear = 'newton'")
+        raise SceneError(f"problem.time: {exc}; try {' or '.join(hints)}") from None
     except ValueError as exc:  # a singular system: name the scene's table
         raise SceneError(f"problem: {exc}") from None
     out = {"solution": res.u, "exact": None, "error": None, "max_error": None,

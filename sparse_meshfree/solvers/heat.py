@@ -144,6 +144,8 @@ class HeatSystem:
             raise ValueError(f"capacity (rho c) must be > 0 everywhere, got minimum "
                              f"{float(np.min(cap))!r}")
         self.capacity = cap
+        if self.conductivity.kind == "constant":
+            self._check_conductivity(self.conductivity.value, None)
         self.linear = not (self.conductivity.uses_u or self.heat_source.uses_u)
         constant = self.conductivity.kind == "constant"
         self.operators_used = ("laplacian",) if constant else ("dissipation",)
@@ -226,6 +228,7 @@ class HeatSystem:
             flux = lam * (self._matrix @ u_all)
         else:
             lam = self.conductivity(u_all, self.points_all, t)
+            self._check_conductivity(lam, t)
             stale = self._matrix is None or kind == "solution" or \
                 (kind == "time" and self._filled_at != t)
             if stale:
@@ -239,6 +242,25 @@ class HeatSystem:
         source = self.heat_source(u, self.points, t)
         flux += source
         return HeatState(u, t, u_all, lam, source, flux, self._version)
+
+    def _check_conductivity(self, lam, t) -> None:
+        """``ValueError`` naming the first particle where ``lam <= 0`` (one vectorised min).
+
+        A conductivity that is zero or negative makes ``-D(lam)`` singular or indefinite:
+        the implicit solve would converge to a meaningless answer, or not at all.
+        """
+        if np.ndim(lam) == 0:
+            if not lam > 0:
+                raise ValueError(f"conductivity: lambda = {float(lam)!r} must be > 0")
+            return
+        if lam.size and float(lam.min()) > 0:
+            return
+        k = int(np.argmax(lam <= 0))
+        at = "" if t is None else f" at t = {t:g}"
+        where = ", ".join(f"{c:.6g}" for c in self.points_all[k])
+        raise ValueError(f"conductivity: lambda = {float(lam[k])!r} at particle {k} (x = "
+                         f"({where})){at}: it must be > 0 everywhere ({int((lam <= 0).sum())} "
+                         f"of {lam.size} particles are not)")
 
     def residual(self, state: HeatState, diagonal, beta: float, rhs) -> np.ndarray:
         """``G(u) = diag(a) u - beta F(u, t) - r``, the equation of an implicit stage.

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..memory import check_available
 from ..validation import as_float_array, finite_scalar, positive_scalar
 from .base import ConvergenceWarning
 from .heat import HeatSystem
@@ -43,6 +44,10 @@ SAFETY = 0.9
 
 #: Smallest adaptive step, relative to the interval, before giving up.
 MIN_STEP = 1e-12
+
+#: Smallest ``rtol`` of the adaptive steps: below it the local error estimate (a difference
+#: of two solutions, each rounded to float64) cannot reach the tolerance.
+MIN_RTOL = 1e-13
 
 
 class NonlinearConvergenceError(RuntimeError):
@@ -160,7 +165,8 @@ def _initial(system: HeatSystem, initial, t0) -> np.ndarray:
 
 def _wrms(error, u_old, u_new, rtol, atol) -> float:
     weight = atol + rtol * np.maximum(np.abs(u_old), np.abs(u_new))
-    return float(np.sqrt(np.mean((error / weight) ** 2)))
+    with np.errstate(over="ignore"):  # an error far above the tolerance is inf: a rejection
+        return float(np.sqrt(np.mean((error / weight) ** 2)))
 
 
 def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
@@ -251,12 +257,21 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
             raise ValueError(f"adaptive steps need scheme='bdf2' (its embedded error "
                              f"estimate), got scheme={scheme!r}")
         rtol, atol = positive_scalar("rtol", rtol), positive_scalar("atol", atol)
+        if rtol < MIN_RTOL:
+            raise ValueError(f"rtol={rtol!r} cannot be met in float64 (the error estimate "
+                             f"carries rounding errors of about 1e-16 relative); use at least "
+                             f"{MIN_RTOL:g}")
         dt = positive_scalar("dt0", dt0) if dt0 is not None else \
             span / steps if steps is not None else 1e-3 * span
     elif steps is None:
         raise ValueError("steps is required for fixed steps (or pass adaptive=True)")
     else:
         dt = span / steps
+    if steps is not None:  # the records kept (and their stacked copy at the end)
+        records = steps // record_every + 2
+        check_available(2 * 8 * records * system.operators.n_targets,
+                        f"keeping {records:.3g} records of the solution (steps={steps}, "
+                        f"record_every={record_every})", "record fewer (a larger record_every)")
     solver = ReusingSolver(method)
     cap = system.capacity
     u = _initial(system, initial, start)
@@ -321,6 +336,11 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
             next_dt = dt * factor
             if err > 1.0:
                 report.rejected += 1
+                if next_dt < MIN_STEP * span:
+                    raise ValueError(
+                        f"adaptive steps: the local error estimate stays above rtol={rtol:g}, "
+                        f"atol={atol:g} down to dt = {next_dt:.3g} (below {MIN_STEP:g} of the "
+                        f"interval) at t = {t:.6g}: the tolerances cannot be met; raise them")
                 dt = next_dt
                 continue
         t, n, u = t_new, n + 1, state.u
