@@ -25,11 +25,12 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["TEMPORARY_SUFFIX", "StagedFiles", "atomic_write", "large_output_note"]
+__all__ = ["TEMPORARY_SUFFIX", "StagedFiles", "atomic_write", "file_digest", "large_output_note"]
 
 #: Suffix of the temporary files (``.<name>.<random>.tmp``).
 TEMPORARY_SUFFIX = ".tmp"
@@ -60,6 +61,27 @@ def _temporary(path: Path, mode: str, encoding: str | None):
         os.close(fd)
         os.unlink(tmp)
         raise
+
+
+def file_digest(path) -> str | None:
+    """SHA-256 of a regular file's bytes (hex), or None for a symlink or a missing file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    str or None
+    """
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        return None
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def _finish(fh, tmp: Path) -> None:
@@ -124,6 +146,9 @@ class StagedFiles:
     directory : Path
     files : list of Path
         Destinations written, in the order they were opened (after the ``with``).
+    digests : dict of str to str
+        SHA-256 (:func:`file_digest`) of each file once it is complete, by name: what a
+        manifest records, so that a later run replaces or removes only what it wrote.
     """
 
     def __init__(self, directory, *, last: str | None = None):
@@ -131,6 +156,7 @@ class StagedFiles:
         self.last = last
         self._staged: dict[str, Path] = {}
         self.files: list[Path] = []
+        self.digests: dict[str, str] = {}
 
     @contextlib.contextmanager
     def open(self, name: str, mode: str = "wb", *, encoding: str | None = None):
@@ -150,6 +176,7 @@ class StagedFiles:
         try:
             yield fh
             _finish(fh, tmp)
+            self.digests[name] = file_digest(tmp)
         except BaseException:
             fh.close()
             raise

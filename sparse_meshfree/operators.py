@@ -35,7 +35,7 @@ from .neighbours import (
 )
 from .particles import Particles
 from .registry import OPERATOR_NAMES, get_operator
-from .validation import as_float_array, index_array, positive_scalar
+from .validation import as_float_array, check_spacing, index_array, positive_scalar
 from .volumes import VOLUME_METHODS, estimate_volumes
 
 __all__ = ["Operators"]
@@ -207,11 +207,7 @@ class Operators:
         if extent > _MAX_COORDINATE:
             raise ValueError(f"points: coordinates up to {extent:.3g} overflow the squared "
                              f"distances (at most {_MAX_COORDINATE:.0e}); rescale them")
-        if extent * np.finfo(float).eps > 1e-6 * self.h:
-            log.warning("points: coordinates up to %.3g are %.3g times h=%g, so their "
-                        "separations carry relative rounding errors of %.1e; translate the "
-                        "points towards the origin", extent, extent / self.h, self.h,
-                        extent * np.finfo(float).eps / self.h)
+        check_spacing(self.particles.points, self.h)
         ratio = np.log10(self.particles.volumes) - d * math.log10(self.h)
         worst = int(np.argmax(np.abs(ratio)))
         if abs(ratio[worst]) > _MAX_VOLUME_RATIO:
@@ -792,6 +788,11 @@ class Operators:
         if self._adopted_pattern is None:  # matrices adopted (e.g. loaded): no search needed
             rows = np.repeat(np.arange(self.n_targets), np.diff(mat.indptr))
             selfp = np.flatnonzero(mat.indices == self.targets[rows]).astype(mat.indices.dtype)
+            if selfp.size != self.n_targets:  # the compiled passes read one per row
+                k = int(np.argmax(np.bincount(rows[selfp], minlength=self.n_targets) != 1))
+                raise ValueError(f"the Laplacian's row {k} (target {int(self.targets[k])}) has "
+                                 f"no diagonal entry: adopted matrices must hold every pair of "
+                                 f"the neighbour pattern")
             tg = np.asarray(self.targets, dtype=mat.indices.dtype)
             for a in (selfp, tg):
                 a.flags.writeable = False

@@ -111,6 +111,37 @@ def _physical_memory() -> float:
         return math.inf
 
 
+def lattice_bytes(dim: int, n: float) -> float:
+    """Peak bytes :func:`lattice` allocates for ``n`` points in ``dim`` coordinates.
+
+    The points, their meshgrid temporaries and the interior flags: measured with
+    ``tracemalloc`` at 35, 42 and 58 bytes a particle in 1D, 2D and 3D
+    (``tests/test_trust.py::test_lattice_bytes_bound_the_measured_peak``); this bound
+    is ``16 d + 20``.
+
+    Parameters
+    ----------
+    dim : int
+    n : float
+        Particles.
+
+    Returns
+    -------
+    float
+    """
+    return (16.0 * dim + 20.0) * n
+
+
+def _memory_room() -> tuple[float, str]:
+    """Bytes the machine has available now, and their source (physical memory if unknown)."""
+    from .memory import available_memory  # the core's memory module imports the assembly
+
+    avail = available_memory()
+    if avail is None:
+        return _physical_memory(), "physical memory"
+    return float(avail[0]), avail[1]
+
+
 def _as_corner(name: str, value) -> np.ndarray:
     try:
         return np.atleast_1d(np.asarray(value, dtype=float))
@@ -188,13 +219,14 @@ def lattice(lower, upper, h, *, ghost_layers: int = 0, coords: str = "cartesian"
             first = k * base + min(k, extra)
             stop = first + base + (k < extra)
             total = float(stop - first)
-    need = 3.0 * 8 * d * total  # the points and the meshgrid temporaries
-    if not (total <= MAX_LATTICE_POINTS and need <= _physical_memory()):
+    need = lattice_bytes(d, total)
+    room, source = _memory_room()
+    if not (total <= MAX_LATTICE_POINTS and need <= room):
         raise ValueError(
             f"h={h!r} with ghost_layers={g} gives a lattice of {total:.3g} particles "
             f"({' x '.join(f'{c + 2 * g:.3g}' for c in cells)}), about {need / 2**30:.3g} GiB "
-            f"to build; the limit is {MAX_LATTICE_POINTS} particles and this machine's "
-            f"{_physical_memory() / 2**30:.3g} GiB: use a larger h")
+            f"to build; the limit is {MAX_LATTICE_POINTS} particles and the "
+            f"{room / 2**30:.3g} GiB available ({source}): use a larger h")
     n = np.rint(cells).astype(np.int64)
     if (np.abs(cells - n) > 1e-6 * np.maximum(cells, 1.0)).any() or (n < 1).any():
         axis = int(np.argmax(np.abs(cells - n)))

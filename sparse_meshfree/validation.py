@@ -6,9 +6,19 @@ object) with a message that names the argument and the offending value.
 
 from __future__ import annotations
 
+import logging
 import numbers
 
 import numpy as np
+
+log = logging.getLogger(__name__)
+
+#: ``eps * max|x|`` (the rounding of the coordinates) above this fraction of the spacing is
+#: refused: the points no longer carry their own separations (``check_spacing``).
+SPACING_TOLERANCE = 1e-2
+
+#: ... and above this fraction a warning is logged.
+SPACING_WARNING = 1e-6
 
 
 def _describe_bad(a: np.ndarray) -> str:
@@ -109,3 +119,53 @@ def index_array(name: str, value, n: int) -> np.ndarray:
     if idx.size == 0:
         raise ValueError(f"{name} selects no particle")
     return idx
+
+
+def check_spacing(points: np.ndarray, h, name: str = "points") -> None:
+    """Refuse coordinates whose float64 rounding is not small against the spacing ``h``.
+
+    A coordinate ``x`` is held to ``eps |x|`` (``eps = 2.2e-16``): far from the origin
+    the points move by a visible part of their spacing, or merge (a cloud offset by
+    ``1e15`` at ``h = 0.03``: every pair collapses and the Laplacian of ``x^2 + y^2``
+    came out 0). The operators themselves do not depend on a translation, but the
+    points passed in are already rounded, so no later step can recover them.
+
+    Parameters
+    ----------
+    points : (N, d) float array
+    h : float or (N,) float array
+        The spacing (its smallest value is checked).
+    name : str, optional
+        The argument named in the message.
+
+    Raises
+    ------
+    ValueError
+        When ``eps max|x| > SPACING_TOLERANCE * min(h)``, naming both figures; a
+        warning is logged above ``SPACING_WARNING * min(h)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> check_spacing(np.array([[0.0], [0.5]]) + 1e6, 0.5)
+    >>> check_spacing(np.array([[0.0], [0.03]]) + 1e15, 0.03)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: points: coordinates up to 1e+15 are rounded to 0.222 in float64 ...
+    """
+    if points.size == 0:
+        return
+    extent = float(np.abs(points).max())
+    spacing = float(np.min(h))
+    rounding = extent * float(np.finfo(np.float64).eps)
+    if rounding > SPACING_TOLERANCE * spacing:
+        raise ValueError(
+            f"{name}: coordinates up to {extent:.3g} are rounded to {rounding:.3g} in float64 "
+            f"(eps max|x|), {rounding / spacing:.2g} times the spacing h = {spacing:.3g} (at "
+            f"most {SPACING_TOLERANCE:g} of it): the points cannot hold their separations; "
+            f"translate them towards the origin (e.g. subtract their mean) before building the "
+            f"operators")
+    if rounding > SPACING_WARNING * spacing:
+        log.warning("%s: coordinates up to %.3g are %.3g times h=%g, so their separations "
+                    "carry relative rounding errors of %.1e; translate the points towards the "
+                    "origin", name, extent, extent / spacing, spacing, rounding / spacing)

@@ -175,7 +175,10 @@ def test_storage_roundtrip_and_dissipation_without_search(tmp_path):
     assert set(storage.load_operators(fresh, tmp_path / "o.npz")) == {"dissipation",
                                                                         "gradient"}
     np.testing.assert_array_equal(fresh.dissipation(lam).toarray(), ref)
-    assert fresh._pattern is None  # no neighbour search was needed
+    # the load ran the neighbour search to check the file's pattern against the particles
+    # (issue 24: cheaper than checking every stored pair), and the dissipation shares it
+    assert fresh._pattern is not None
+    assert np.shares_memory(fresh.dissipation(lam).indices, fresh.pattern.indices)
     moved = sm.Operators(p.points + 1e-9, p.volumes, h=0.1, delta=1.5, targets=p.interior)
     assert storage.load_operators(moved, tmp_path / "o.npz") == ()
     other = sm.Operators.from_particles(p, delta=1.5, correction=1)

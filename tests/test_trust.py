@@ -23,6 +23,7 @@ import numpy as np
 import pyamg
 import pytest
 from cases import SCENE_1D
+from scipy import sparse
 
 import sparse_meshfree as sm
 from sparse_meshfree import files, memory
@@ -136,6 +137,90 @@ def test_tampered_saved_operators_are_one_line_errors(saved, case):
     text = str(err.value)
     assert text.startswith(str(path)) and "\n" not in text
     assert fresh.assembled == ()  # nothing was loaded
+
+
+def _drop_diagonals(rows):
+    """Remove the diagonal entry of ``rows`` (target rows) of the saved Laplacian, leaving
+    canonical CSR (the other entries shift down, indptr follows)."""
+    def change(a):
+        data, indices, indptr = (a[f"laplacian.{k}"] for k in ("data", "indices", "indptr"))
+        _, ops = _ops()
+        keep = np.ones(data.size, bool)
+        for r in rows:
+            cols = indices[indptr[r]:indptr[r + 1]]
+            keep[indptr[r] + int(np.flatnonzero(cols == ops.targets[r])[0])] = False
+        removed = np.cumsum(np.r_[0, ~keep])[indptr]
+        a["laplacian.data"], a["laplacian.indices"] = data[keep], indices[keep]
+        a["laplacian.indptr"] = indptr - removed
+    return change
+
+
+GEOMETRY_TAMPERED = {  # digests recomputed: only the checks against the particles catch them
+    "every diagonal removed": (_drop_diagonals(range(50)),
+                               r"'laplacian' row 0 \(target 3\) holds 2 entries where the "
+                               r"particles give 3, and not its diagonal \(3\)"),
+    "one diagonal removed": (_drop_diagonals([17]),
+                             r"'laplacian' row 17 \(target 20\) holds 2 entries where the "
+                             r"particles give 3, and not its diagonal"),
+    "values doubled": (_set("laplacian.data", lambda x: 2 * x),
+                       r"'laplacian' row \d+ \(target \d+\) differs from what the particles "
+                       r"give: column \d+ holds .*, assembled .*values were changed"),
+    "a diagonal changed": (_set("laplacian.data", _entry(40, 7.0)),
+                           r"'laplacian' row 13 \(target 16\) sums to .*a Laplacian "
+                           r"annihilates constants"),
+    "gradient doubled": (_set("gradient.data", lambda x: 2 * x),
+                         r"'gradient' row \d+ .* differs from what the particles give"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(GEOMETRY_TAMPERED))
+def test_saved_operators_checked_against_the_particles(saved, case):
+    """Issue 24: a file edited and re-digested is refused (it used to load, then
+    ``dissipation()`` segfaulted or its rows no longer summed to 0)."""
+    path, tamper = saved
+    change, match = GEOMETRY_TAMPERED[case]
+    tamper(change)
+    _, fresh = _ops()
+    t0 = time.perf_counter()
+    with pytest.raises(SavedOperatorError, match=match) as err:
+        storage.load_operators(fresh, path)
+    assert time.perf_counter() - t0 < 1.0
+    assert str(err.value).startswith(str(path)) and "\n" not in str(err.value)
+    assert fresh.assembled == ()
+
+
+@pytest.mark.parametrize("case", ["every diagonal removed", "values doubled"])
+def test_tampered_cache_of_a_scene_run_is_reassembled(tmp_path, case, capsys):
+    """The same through a scene's ``[cache]`` and the command line (it segfaulted, exit
+    139): one warning line, the right answer, exit 0."""
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(CACHE_SCENE)
+    first = run_scene(load_scene(scene_file), out_dir=False)
+    with np.load(tmp_path / "ops.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    GEOMETRY_TAMPERED[case][0](arrays)
+    meta = json.loads(str(arrays["fingerprint"]))
+    meta["matrices"]["laplacian"] = storage.matrix_digest(
+        *(arrays[f"laplacian.{k}"] for k in ("data", "indices", "indptr", "shape")))
+    arrays["fingerprint"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "ops.npz", **arrays)
+    with pytest.warns(UserWarning, match=r"cache\.file: .*ops\.npz: 'laplacian' row .*; "
+                                         r"assembling anew"):
+        again = run_scene(load_scene(scene_file), out_dir=False)
+    assert again.loaded == () and again.levels[0].outputs["laplacian_f"]["error"] == \
+        first.levels[0].outputs["laplacian_f"]["error"]
+
+
+def test_adopted_matrix_without_diagonals_is_an_error_not_a_segfault():
+    _, ops = _ops()
+    lap = ops.laplacian().tocoo()
+    keep = lap.col != ops.targets[lap.row]
+    off = sparse.csr_array((lap.data[keep], (lap.row[keep], lap.col[keep])), shape=lap.shape)
+    _, fresh = _ops()
+    fresh.adopt({"laplacian": off})
+    with pytest.raises(ValueError, match=r"the Laplacian's row 0 \(target 3\) has no "
+                                         r"diagonal entry"):
+        fresh.dissipation(1.0)
 
 
 @pytest.mark.parametrize("content, match", [
@@ -281,10 +366,14 @@ def test_symlink_in_the_output_directory_is_not_followed(tmp_path):
     precious.write_text("keep me")
     (tmp_path / "out" / "results.npz").unlink()
     (tmp_path / "out" / "results.npz").symlink_to(precious)  # planted in a results directory
-    run_scene(load_scene(path))
+    # not followed, and not replaced either: the manifest's digest is not the link's
+    # (issue 24: only what the library wrote is replaced)
+    with pytest.raises(SceneError, match=r"holds 'results\.npz', which is not the result of a "
+                                         r"scene run \(its content is not what summary\.json "
+                                         r"says this library wrote\)"):
+        run_scene(load_scene(path))
     assert precious.read_text() == "keep me"
-    link = tmp_path / "out" / "results.npz"
-    assert not link.is_symlink() and np.load(link)["h"].tolist() == [0.1]
+    assert (tmp_path / "out" / "results.npz").is_symlink()
 
 
 def test_results_of_another_scene_are_replaced_not_mixed(tmp_path):

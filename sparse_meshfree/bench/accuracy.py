@@ -80,7 +80,7 @@ def _ours(p, cells, delta, kernel, correction, budget):
                 lap = o.laplacian()
                 t_lap_here = time.perf_counter() - t
                 t = time.perf_counter()
-                mat = o.dissipation(fl["lam"])
+                mat = o.dissipation(fl["lam"], allow_negative=True)  # Eq. 44's sin
                 t_asm = (t_lap if t_lap is not None else t_lap_here) + time.perf_counter() - t
                 nbytes = mat.data.nbytes + lap.data.nbytes
             else:

@@ -597,7 +597,7 @@ class DistributedOperators:
         mat.setAttr("sparse_meshfree.dissipation", id(self))
         return mat
 
-    def apply(self, name: str, field, lam=None):
+    def apply(self, name: str, field, lam=None, *, allow_negative=False):
         """Operator ``name`` applied to a field at the owned particles (collective).
 
         Parameters
@@ -607,6 +607,8 @@ class DistributedOperators:
             Scalar or vector field in the distributed particle order.
         lam : float, (n_owned,) float array or petsc4py.PETSc.Vec, optional
             The dissipation's lambda.
+        allow_negative : bool, optional
+            As for :meth:`dissipation`.
 
         Returns
         -------
@@ -620,7 +622,8 @@ class DistributedOperators:
         if field.shape != want:
             raise ValueError(f"the {name} acts on a field of shape {want} here, got "
                              f"{field.shape}")
-        mat = self.dissipation(lam) if spec.parameter else self.assemble(name)[name]
+        mat = self.dissipation(lam, allow_negative=allow_negative) if spec.parameter else \
+            self.assemble(name)[name]
         x = self.vector(field)
         y = mat.createVecLeft()
         mat.mult(x, y)

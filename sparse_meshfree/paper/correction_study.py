@@ -175,7 +175,9 @@ def evaluate(ops: Operators, fields: dict, names) -> dict:
         spec = get_operator(op)
         field = fields["V"] if spec.input_rank else fields["phi"] if spec.parameter else \
             fields["f"]
-        value = ops.apply(op, field, lam=lam if spec.parameter else None)
+        # the study's lam (Eq. 44's sin) changes sign: a test field, not a conductivity
+        value = spec.apply(ops.dissipation(lam, allow_negative=True), field, ops.dim) \
+            if spec.parameter else ops.apply(op, field)
         out[name] = value.reshape(len(value), -1)
     return out
 
@@ -272,5 +274,6 @@ def exactness(coords: str, dim: int, h: float, correction=1, *, fraction: float 
     lam = pts @ g + 3.0
     phi = pts @ a
     want = lam * (k * a[0] / x1 if k else 0.0) + g @ a
-    out["dissipation (lam, phi linear)"] = _relative(ops.dissipation(lam) @ phi, want)
+    lam_phi = ops.dissipation(lam, allow_negative=True) @ phi  # a test field: it may be < 0
+    out["dissipation (lam, phi linear)"] = _relative(lam_phi, want)
     return out

@@ -194,7 +194,9 @@ def _apply(name, ops, fields):
     op = MATRICES[name]
     spec = get_operator(op)
     field = fields["V"] if spec.input_rank else fields["phi"] if spec.parameter else fields["f"]
-    return ops.apply(op, field, lam=fields["lam"] if spec.parameter else None)
+    if spec.parameter:  # Eq. 44's lam = sin(...) changes sign: a test field, meant
+        return spec.apply(ops.dissipation(fields["lam"], allow_negative=True), field, ops.dim)
+    return ops.apply(op, field)
 
 
 def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartesian",

@@ -141,7 +141,8 @@ def run_scene_distributed(scene: Scene, *, comm=None, h=None, out_dir=None, plot
             if out.operator == "dissipation":
                 lam = fields[out.lam] if out.lam in fields else \
                     ns_owned.evaluate(out.lam, "lam")
-            vec = ops.apply(out.operator, fields[out.field], lam=lam)
+            vec = ops.apply(out.operator, fields[out.field], lam=lam,
+                            allow_negative=True)  # an output, not a solve (Eq. 44's lam)
             values[out.name] = ops.gather_vector(vec)
             vec.destroy()
         solved = _solve(scene, ops, fields, ns_owned) if scene.problem is not None else None

@@ -4,20 +4,24 @@ Every file of a run is written through :class:`~sparse_meshfree.files.StagedFile
 goes to a temporary file in the results directory, and only when all are complete are
 they renamed into place, ``summary.json`` (the manifest: scene, files) last. An
 interrupted run leaves the previous results as they were. A directory that holds the
-results of an earlier run (its ``summary.json``) is replaced file by file, the files of
-that run which this one does not write are removed, and what was replaced is said; a
-directory with other files of the same names and no manifest is refused.
+results of an earlier run is replaced file by file, the files of that run which this one
+does not write are removed, and what was replaced is said. Only files the library wrote
+are ever replaced or removed: the manifest records the SHA-256 of each file it wrote
+(``written``), and a file whose name or content is not there is left alone; a directory
+where this run would overwrite such a file (another program's ``summary.json`` included)
+is refused before anything is written.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
 from ..convergence import finest_order
-from ..files import StagedFiles, atomic_write, large_output_note
+from ..files import StagedFiles, atomic_write, file_digest, large_output_note
 from ..plotting import figure, save
 from .schema import SceneError
 from .series import plot_history, series_arrays, write_series_index
@@ -26,6 +30,9 @@ __all__ = ["MANIFEST", "write_results", "write_vtk"]
 
 #: The manifest of a results directory (written last).
 MANIFEST = "summary.json"
+
+#: Its ``writer``: a manifest without it (and its ``written`` digests) is not this library's.
+WRITER = "sparse_meshfree"
 
 
 def _vtk(fh, points: np.ndarray, data: dict[str, np.ndarray]) -> None:
@@ -194,29 +201,49 @@ def _plot_convergence(path, result, series, file=None) -> Path:
 
 
 # -- the results directory ---------------------------------------------------------------
-def _previous(directory: Path, names: list[str]):
-    """What a run into ``directory`` replaces: ``(scene or None, files of that run)``.
+#: The names of the files a run writes (a manifest listing others is not followed for them).
+_OUTPUT_NAME = re.compile(r"(results\.npz|[^/]+\.png|L\d+(_\d+)?\.vtk|L\d+\.vtk\.series)")
 
-    Raises SceneError when the directory holds files of these names that are not the
-    results of a scene run (no manifest).
+
+def _is_plain(name) -> bool:
+    return isinstance(name, str) and name not in ("", ".", "..") and Path(name).name == name \
+        and _OUTPUT_NAME.fullmatch(name) is not None
+
+
+def _previous(directory: Path, names: list[str]):
+    """What a run into ``directory`` may replace: ``(scene or None, {name: digest})``.
+
+    Only files this library wrote are replaced or removed: those the manifest
+    (``summary.json``, key ``written``) lists by a plain name with the SHA-256 of the
+    file now there. Raises SceneError when a file this run writes exists and is not
+    one of them (a foreign ``summary.json`` included), before anything is written.
     """
     if not directory.exists():
-        return None, []
+        return None, {}
     if not directory.is_dir():
         raise SceneError(f"output directory {directory} is a file, not a directory")
     manifest = directory / MANIFEST
+    scene, written = None, {}
     try:
         data = json.loads(manifest.read_text())
-        files = [Path(f).name for f in data["files"]]
-        return str(data["scene"]), files
-    except (OSError, ValueError, KeyError, TypeError):
+        if data.get("writer") == WRITER and isinstance(data.get("written"), dict):
+            scene = str(data["scene"])
+            written = {n: d for n, d in data["written"].items()
+                       if _is_plain(n) and n != MANIFEST and isinstance(d, str)}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
-    clash = [n for n in names if (directory / n).exists() or (directory / n).is_symlink()]
+    owned = {n: d for n, d in written.items() if file_digest(directory / n) == d}
+    clash = [n for n in names if n not in owned and n != MANIFEST
+             and ((directory / n).exists() or (directory / n).is_symlink())]
+    if scene is None and (manifest.exists() or manifest.is_symlink()):
+        clash.insert(0, MANIFEST)
     if clash:
+        why = f"no {MANIFEST} of a scene run lists it" if scene is None else \
+            f"its content is not what {MANIFEST} says this library wrote"
         raise SceneError(f"output directory {directory} holds {clash[0]!r}, which is not the "
-                         f"result of a scene run (no readable {MANIFEST}); choose a new or "
-                         f"empty directory (--out) or remove the file")
-    return None, []
+                         f"result of a scene run ({why}); choose a new or empty directory "
+                         f"(--out) or remove the file")
+    return scene, owned
 
 
 def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list[Path]:
@@ -332,11 +359,13 @@ def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list
         result.files = files
         summary = result.summary()
         summary["scene_directory"] = str(scene.base)
+        summary["writer"] = WRITER
+        summary["written"] = dict(staged.digests)  # the manifest's own digest is not in it
         with staged.open(MANIFEST, "w") as fh:
             json.dump(summary, fh, indent=2)
     written = {f.name for f in files}
     stale = [n for n in old_files if n not in written]
-    for n in stale:
+    for n in stale:  # written by the previous run and unchanged since (its digest)
         (directory / n).unlink(missing_ok=True)
     if stale:
         say(f"removed {len(stale)} files of the previous run that this one does not write "

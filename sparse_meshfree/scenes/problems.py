@@ -149,7 +149,10 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
         ``setup_seconds``, ``solve_seconds``.
     """
     name, lam, (rhs_text, rhs_where) = problem_terms(scene, fields, namespace)
-    matrix = -(ops.laplacian() if name == "laplacian" else ops.dissipation(lam))
+    try:  # a negative conductivity (lam) is an error naming its first particle
+        matrix = -(ops.laplacian() if name == "laplacian" else ops.dissipation(lam))
+    except ValueError as exc:
+        raise SceneError(f"problem.conductivity: {exc}") from None
     inner = np.asarray(particles.points)[ops.targets]
     rhs = Namespace(scene, inner).evaluate(rhs_text, rhs_where)
     cmap = boundary_rules(scene, particles, lambda points: Namespace(scene, points)).column_map()

@@ -367,10 +367,11 @@ def resolutions(scene, h) -> list[float]:
 
 def _apply(ops: Operators, out, fields, ns_all) -> np.ndarray:
     """One output: its operator applied to its field, ``(M,)`` or ``(M, c)``."""
-    lam = None
-    if out.operator == "dissipation":
+    if out.operator == "dissipation":  # an output, not a solve: lam may change sign (Eq. 44)
         lam = fields[out.lam] if out.lam in fields else ns_all.evaluate(out.lam, "lam")
-    return ops.apply(out.operator, fields[out.field], lam=lam)
+        return get_operator("dissipation").apply(ops.dissipation(lam, allow_negative=True),
+                                                 fields[out.field], ops.dim)
+    return ops.apply(out.operator, fields[out.field])
 
 
 def _order_pair(h, err) -> dict:
@@ -487,7 +488,12 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
             try:
                 got = load_operators(ops, cache)
             except SavedOperatorError as exc:
-                warnings.warn(f"cache.file: {exc}; assembling anew", stacklevel=2)
+                if exc.foreign:  # someone else's file: read, never overwritten
+                    warnings.warn(f"cache.file: {exc}; assembling anew, and leaving the file "
+                                  f"as it is (no cache is written over it)", stacklevel=2)
+                    cache = None
+                else:
+                    warnings.warn(f"cache.file: {exc}; assembling anew", stacklevel=2)
         todo = [n for n in needed if n not in got]
         say(f"level {k + 1}/{len(levels_h)}: h={hk:g}, N={particles.n}, M={ops.n_targets}; "
             f"assembling {', '.join(todo) or 'nothing'}"

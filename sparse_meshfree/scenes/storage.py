@@ -27,10 +27,10 @@ import numpy as np
 from scipy import sparse
 
 from ..files import atomic_write
-from ..registry import OPERATOR_NAMES
+from ..registry import OPERATOR_NAMES, get_operator
 
-__all__ = ["FORMAT_VERSION", "SavedOperatorError", "fingerprint", "load_operators",
-           "matrix_digest", "save_operators", "saved_bytes"]
+__all__ = ["FORMAT_VERSION", "ROW_SUM_TOLERANCE", "SAMPLED_ROWS", "SavedOperatorError",
+           "fingerprint", "load_operators", "matrix_digest", "save_operators", "saved_bytes"]
 
 log = logging.getLogger(__name__)
 
@@ -38,8 +38,33 @@ log = logging.getLogger(__name__)
 FORMAT_VERSION = 2
 
 
+#: Rows of each loaded matrix assembled anew and compared with the file's (besides the first
+#: and the last target): a file whose values were scaled or edited in many rows is caught.
+SAMPLED_ROWS = 16
+
+#: A Laplacian row (Eq. 8, every correction: ``sum_j w_ij (f_i - f_j)``) sums to 0; a
+#: loaded row whose sum exceeds this fraction of its absolute sum is refused (assembled
+#: rows: about 3e-16).
+ROW_SUM_TOLERANCE = 1e-10
+
+#: The relative difference allowed between a sampled row and its fresh assembly (the same
+#: code gives the same bits; this leaves room for another CPU's rounding).
+SAMPLE_TOLERANCE = 1e-12
+
+
 class SavedOperatorError(ValueError):
-    """A saved-operator file that cannot be trusted; the message names the file and why."""
+    """A saved-operator file that cannot be trusted; the message names the file and why.
+
+    Attributes
+    ----------
+    foreign : bool
+        True when the file is not a saved-operator file at all (unreadable, no
+        fingerprint): it is someone else's, and a cache must not overwrite it.
+    """
+
+    def __init__(self, message: str, *, foreign: bool = False):
+        super().__init__(message)
+        self.foreign = foreign
 
 
 def _digest(a: np.ndarray) -> str:
@@ -196,12 +221,12 @@ def load_operators(ops, path) -> tuple[str, ...]:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         text = " ".join(str(exc).split()) or type(exc).__name__
-        raise SavedOperatorError(f"{path}: not a readable saved-operator file ({text})") \
-            from None
+        raise SavedOperatorError(f"{path}: not a readable saved-operator file ({text})",
+                                 foreign=True) from None
 
 
-def _fail(path, message):
-    raise SavedOperatorError(f"{path}: {message}")
+def _fail(path, message, *, foreign=False):
+    raise SavedOperatorError(f"{path}: {message}", foreign=foreign)
 
 
 def _read(z, key: str, path):
@@ -277,16 +302,16 @@ def _load_into(ops, fh, path: Path) -> tuple[str, ...]:
     """:func:`load_operators` on an open file."""
     z = np.load(fh, allow_pickle=False)
     if not isinstance(z, np.lib.npyio.NpzFile):
-        _fail(path, "is a single .npy array, not a saved-operator .npz file")
+        _fail(path, "is a single .npy array, not a saved-operator .npz file", foreign=True)
     with z:
         if "fingerprint" not in z.files:
-            _fail(path, "not a saved-operator file (it has no fingerprint)")
+            _fail(path, "not a saved-operator file (it has no fingerprint)", foreign=True)
         try:
             saved = json.loads(str(z["fingerprint"]))
         except ValueError as exc:
-            _fail(path, f"the fingerprint is not valid JSON ({exc})")
+            _fail(path, f"the fingerprint is not valid JSON ({exc})", foreign=True)
         if not isinstance(saved, dict):
-            _fail(path, "the fingerprint is not a table of parameters")
+            _fail(path, "the fingerprint is not a table of parameters", foreign=True)
         digests = saved.pop("matrices", None)
         now = fingerprint(ops)
         changed = sorted(k for k in set(now) | set(saved) if now.get(k) != saved.get(k))
@@ -306,6 +331,97 @@ def _load_into(ops, fh, path: Path) -> tuple[str, ...]:
         if not isinstance(digests, dict) or set(digests) != set(names):
             _fail(path, "the fingerprint has no digest for every saved matrix")
         loaded = {name: _matrix(z, name, ops, ops.dtype, digests[name], path) for name in names}
+    loaded = _check_against_geometry(ops, loaded, path)
     ops.adopt(loaded)
     log.info("loaded %s from %s", ", ".join(loaded), path)
     return tuple(loaded)
+
+
+def _expected_structure(pattern, name: str, dim: int) -> sparse.csr_array:
+    """The sparsity of operator ``name`` on ``pattern``: its blocks, component-major."""
+    one = sparse.csr_array((np.ones(pattern.nnz, dtype=np.int8), pattern.indices,
+                            pattern.indptr), shape=pattern.shape)
+    mask = get_operator(name).present(dim)
+    if mask.shape == (1, 1):
+        return one
+    return sparse.block_array([[one if m else None for m in row] for row in mask],
+                              format="csr")
+
+
+def _first_difference(want: sparse.csr_array, got: sparse.csr_array) -> int:
+    """The first row whose columns differ."""
+    counts = np.diff(want.indptr) != np.diff(got.indptr)
+    if counts.any():
+        return int(np.argmax(counts))
+    k = int(np.argmax(want.indices != got.indices))
+    return int(np.searchsorted(want.indptr, k, side="right") - 1)
+
+
+def _check_against_geometry(ops, loaded: dict, path) -> dict:
+    """Check the loaded matrices against what the particles give, before any is used.
+
+    * The pattern: the neighbour search is run anew (it costs about a fifth of an
+      assembly: ``benchmarks/bench_guards.py``, cheaper than checking each stored pair's
+      distance), and every matrix's columns must be the operator's blocks on it: so
+      each target's row has its diagonal at the search's self position, the sizes
+      agree and no pair is missing or added.
+    * The Laplacian's rows sum to 0 (to ``ROW_SUM_TOLERANCE`` of their absolute sums).
+    * ``SAMPLED_ROWS`` rows (and the first and last) of every matrix are assembled
+      anew for those targets alone and must match (to ``SAMPLE_TOLERANCE``).
+
+    Returns the matrices, the single-block ones on the pattern's index arrays.
+    """
+    from ..operators import Operators
+
+    pattern = ops.pattern
+    out = {}
+    for name, mat in loaded.items():
+        want = _expected_structure(pattern, name, ops.dim)
+        if not (np.array_equal(want.indptr, mat.indptr)
+                and np.array_equal(want.indices, mat.indices)):
+            row = _first_difference(want, mat)
+            m = ops.n_targets
+            target = int(ops.targets[row % m])
+            cols = mat.indices[mat.indptr[row]:mat.indptr[row + 1]]
+            diag = "" if row >= m or target in cols else f", and not its diagonal ({target})"
+            _fail(path, f"{name!r} row {row} (target {target}) holds {cols.size} entries where "
+                        f"the particles give {int(want.indptr[row + 1] - want.indptr[row])}"
+                        f"{diag}: its pattern is not the one of these particles")
+        if get_operator(name).present(ops.dim).shape == (1, 1):
+            mat = sparse.csr_array((mat.data, pattern.indices, pattern.indptr),
+                                   shape=mat.shape, copy=False)
+            mat.has_canonical_format = True
+        out[name] = mat
+    for name, mat in out.items():
+        if (get_operator(name).piece or name) != "laplacian":
+            continue
+        sums = np.abs(mat.sum(axis=1))
+        scale = abs(mat).sum(axis=1)
+        bad = sums > ROW_SUM_TOLERANCE * scale
+        if bad.any():
+            k = int(np.argmax(bad))
+            _fail(path, f"{name!r} row {k} (target {int(ops.targets[k])}) sums to "
+                        f"{float(mat.sum(axis=1)[k]):.3g}, {float(sums[k] / scale[k]):.2g} of "
+                        f"its absolute sum: a Laplacian annihilates constants")
+    m = ops.n_targets
+    rng = np.random.default_rng()  # unseeded: a file cannot be edited around the sample
+    rows = np.unique(np.r_[0, m - 1, rng.integers(0, m, min(SAMPLED_ROWS, m))])
+    sub = Operators(ops.particles.points, ops.particles.volumes, h=ops.h, delta=ops.delta,
+                    coords=ops.coords.name, kernel=ops.kernel.name, correction=ops.correction,
+                    targets=ops.targets[rows], dtype=ops.dtype)
+    fresh = sub.assemble(*out)
+    for name, mat in out.items():
+        blocks = mat.shape[0] // m
+        picked = np.concatenate([b * m + rows for b in range(blocks)])
+        got, new = mat[picked], fresh[name]  # the same columns (the pattern was checked)
+        scale = np.repeat(abs(new).sum(axis=1), np.diff(new.indptr)) + np.finfo(float).tiny
+        diff = np.abs(got.data - new.data) / scale
+        if not (np.array_equal(got.indices, new.indices) and (diff <= SAMPLE_TOLERANCE).all()):
+            k = int(np.argmax(diff)) if got.indices.size == new.indices.size else 0
+            i = int(np.searchsorted(new.indptr, k, side="right") - 1)
+            row = int(picked[i])
+            _fail(path, f"{name!r} row {row} (target {int(ops.targets[row % m])}) differs from "
+                        f"what the particles give: column {int(new.indices[k])} holds "
+                        f"{float(got.data[k]):.6g}, assembled {float(new.data[k]):.6g} (the "
+                        f"values were changed)")
+    return out

@@ -233,7 +233,10 @@ class HeatSystem:
                 (kind == "time" and self._filled_at != t)
             if stale:
                 t0 = time.perf_counter()
-                self._matrix = self.operators.dissipation(lam, out=self._matrix)
+                # lam > 0 was checked at the unknowns; the ghosts' values extend it
+                # beyond the domain and may change sign (e.g. the exact solution's)
+                self._matrix = self.operators.dissipation(lam, out=self._matrix,
+                                                          allow_negative=True)
                 self.seconds["dissipation"] += time.perf_counter() - t0
                 self.refills["dissipation"] += 1
                 self._version += 1
@@ -244,23 +247,26 @@ class HeatSystem:
         return HeatState(u, t, u_all, lam, source, flux, self._version)
 
     def _check_conductivity(self, lam, t) -> None:
-        """``ValueError`` naming the first particle where ``lam <= 0`` (one vectorised min).
+        """``ValueError`` naming the first unknown where ``lam <= 0`` (one vectorised min).
 
-        A conductivity that is zero or negative makes ``-D(lam)`` singular or indefinite:
-        the implicit solve would converge to a meaningless answer, or not at all.
+        A conductivity that is zero or negative in the domain makes ``-D(lam)`` singular
+        or indefinite: the implicit solve would converge to a meaningless answer, or not
+        at all. Ghost particles are not checked (their values extend the field beyond
+        the domain).
         """
         if np.ndim(lam) == 0:
             if not lam > 0:
                 raise ValueError(f"conductivity: lambda = {float(lam)!r} must be > 0")
             return
-        if lam.size and float(lam.min()) > 0:
+        inside = lam[self.operators.targets]
+        if inside.size and float(inside.min()) > 0:
             return
-        k = int(np.argmax(lam <= 0))
+        k = int(self.operators.targets[np.argmax(inside <= 0)])
         at = "" if t is None else f" at t = {t:g}"
         where = ", ".join(f"{c:.6g}" for c in self.points_all[k])
         raise ValueError(f"conductivity: lambda = {float(lam[k])!r} at particle {k} (x = "
-                         f"({where})){at}: it must be > 0 everywhere ({int((lam <= 0).sum())} "
-                         f"of {lam.size} particles are not)")
+                         f"({where})){at}: it must be > 0 in the domain "
+                         f"({int((inside <= 0).sum())} of {inside.size} unknowns are not)")
 
     def residual(self, state: HeatState, diagonal, beta: float, rhs) -> np.ndarray:
         """``G(u) = diag(a) u - beta F(u, t) - r``, the equation of an implicit stage.
