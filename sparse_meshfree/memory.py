@@ -32,9 +32,9 @@ from .assembly import DEFAULT_BLOCK_PAIRS, workspace_bytes
 from .neighbours import index_dtype
 from .registry import get_operator
 
-__all__ = ["MemoryBudgetError", "MemoryEstimate", "OperatorMemory", "available_memory",
-           "check_available", "estimate_memory", "format_bytes", "lattice_pairs_per_row",
-           "operator_blocks", "parse_bytes"]
+__all__ = ["USABLE_FRACTION", "MemoryBudgetError", "MemoryEstimate", "OperatorMemory",
+           "available_memory", "check_available", "estimate_memory", "format_bytes",
+           "lattice_pairs_per_row", "operator_blocks", "parse_bytes"]
 
 
 class MemoryBudgetError(MemoryError):
@@ -90,8 +90,16 @@ def available_memory() -> tuple[int, str] | None:
     return found
 
 
+#: The part of :func:`available_memory` a step may plan to use: the estimates leave out the
+#: interpreter and libraries (about 0.15 GB), and what is available changes while a long
+#: assembly runs. A request of 22.7 GiB with 22.8 GiB available (45,000 points at
+#: delta = 3000) ran for minutes, then failed; it is refused at once.
+USABLE_FRACTION = 0.9
+
+
 def check_available(nbytes: int, what: str, hint: str = "") -> None:
-    """Raise :class:`MemoryBudgetError` if ``nbytes`` exceed :func:`available_memory`.
+    """Raise :class:`MemoryBudgetError` if ``nbytes`` exceed ``USABLE_FRACTION`` of
+    :func:`available_memory`.
 
     Parameters
     ----------
@@ -103,11 +111,12 @@ def check_available(nbytes: int, what: str, hint: str = "") -> None:
         What to do instead, appended to the message.
     """
     avail = available_memory()
-    if avail is None or nbytes <= avail[0]:
+    if avail is None or nbytes <= USABLE_FRACTION * avail[0]:
         return
     raise MemoryBudgetError(
         f"{what} would need about {format_bytes(nbytes)}, but the machine has "
-        f"{format_bytes(avail[0])} available ({avail[1]})" + (f"; {hint}" if hint else ""))
+        f"{format_bytes(avail[0])} available ({avail[1]}; at most "
+        f"{USABLE_FRACTION:.0%} of it is used)" + (f"; {hint}" if hint else ""))
 
 
 def lattice_pairs_per_row(dim: int, radius_cells: float) -> float:

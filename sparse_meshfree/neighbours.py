@@ -336,6 +336,10 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
         xb = pack(points, np.zeros(len(points)))
         return int(lattice_counts(grid, xb, targets, cut2).sum()), True
     m = len(targets)
+    if m > sample and _mean_neighbours(points, radius) > CELL_COUNT_NEIGHBOURS:
+        counted = _cell_count_estimate(points, targets, radius, sample, seed)
+        if counted is not None:
+            return counted, False
     tree = cKDTree(points)
     r = radius * (1.0 - EDGE_TOLERANCE)
     if m <= sample:
@@ -343,6 +347,71 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
     pick = np.random.default_rng(seed).choice(m, size=sample, replace=False)
     c = tree.query_ball_point(points[targets[pick]], r, return_length=True)
     return int(np.ceil(c.mean() * m)), False
+
+
+#: Above this many neighbours a row (from the bounding box's density), the pair count is
+#: estimated from cell occupancies, without enumerating any pair.
+CELL_COUNT_NEIGHBOURS = 256
+
+#: Cells per support radius of that estimate.
+_CELLS_PER_RADIUS = 4
+
+
+def _mean_neighbours(points: np.ndarray, radius: float) -> float:
+    """Points in a ball of ``radius`` at the bounding box's mean density (capped at N)."""
+    n, d = points.shape
+    ext = np.maximum(points.max(axis=0) - points.min(axis=0), 2.0 * radius)
+    ball = {1: 2.0, 2: np.pi, 3: 4.0 / 3.0 * np.pi}.get(d, 1.0) * radius**d
+    return float(min(n, n * ball / np.prod(ext)))
+
+
+def _cell_count_estimate(points, targets, radius, sample, seed) -> int | None:
+    """Pairs from cell occupancies: the points of the cells whose centres lie within
+    ``radius`` of a sampled target's cell centre, summed with prefix sums along the last
+    axis (no pair is enumerated; ``sample * ~(2k)^(d-1)`` look-ups). None when the grid
+    would have more cells than ``4 N`` (small radii: the k-d tree sample is cheap then).
+    """
+    n, d = points.shape
+    c = radius / _CELLS_PER_RADIUS
+    lo = points.min(axis=0)
+    shape = (np.floor((points.max(axis=0) - lo) / c).astype(np.int64) + 1)
+    if float(np.prod(shape.astype(float))) > 4.0 * n + 4096:
+        return None
+    cell = np.minimum(((points - lo) / c).astype(np.int64), shape - 1)
+    counts = np.bincount(np.ravel_multi_index(tuple(cell.T), tuple(shape)),
+                         minlength=int(np.prod(shape))).reshape(tuple(shape))
+    prefix = np.zeros((*shape[:-1], shape[-1] + 1), dtype=np.int64)
+    np.cumsum(counts, axis=-1, out=prefix[..., 1:])
+    k = _CELLS_PER_RADIUS
+    offsets = list(itertools.product(range(-k, k + 1), repeat=d - 1))
+    lead = np.array(offsets, dtype=np.int64).reshape(len(offsets), d - 1)
+    lead = lead[(lead**2).sum(axis=1) <= k * k]
+    reach = np.sqrt(k * k - (lead**2).sum(axis=1))  # along the last axis, in cells
+    inner = np.floor(reach - 0.5).astype(np.int64)  # cells wholly inside
+    edge = reach - (inner + 0.5)  # the covered part of the next cell on either side
+    pick = np.random.default_rng(seed).choice(len(targets), size=sample, replace=False)
+    at = cell[targets[pick]]  # (S, d)
+    rows = at[:, None, :-1] + lead[None, :, :]  # (S, O, d - 1)
+    inside = ((rows >= 0) & (rows < shape[:-1])).all(axis=2)
+    rows = np.where(inside[..., None], rows, 0)
+    flat = prefix.reshape(-1, shape[-1] + 1)
+    row_index = np.ravel_multi_index(tuple(np.moveaxis(rows, 2, 0)), tuple(shape[:-1])) \
+        if d > 1 else np.zeros(rows.shape[:2], dtype=np.int64)
+
+    def points_in(a, b):  # points of the cells a .. b - 1 of each row (clipped to the grid)
+        a, b = np.clip(a, 0, shape[-1]), np.clip(b, 0, shape[-1])
+        return flat[row_index, b] - flat[row_index, a]
+
+    centre = at[:, None, -1]
+    whole = points_in(centre - inner, centre + inner + 1)
+    sides = points_in(centre - inner - 1, centre - inner) + \
+        points_in(centre + inner + 1, centre + inner + 2)
+    per_target = np.where(inside, whole + edge * sides, 0.0).sum(axis=1)
+    # the rows sample the ball at their centres: scale by the ball's volume over the
+    # stencil's (4.7 % in 2D), which makes the count exact for a uniform density
+    ball = {1: 2.0, 2: np.pi, 3: 4.0 / 3.0 * np.pi}[d] * k**d
+    per_target = np.minimum(per_target * (ball / float((2.0 * reach).sum())), n)
+    return int(np.ceil(per_target.mean() * len(targets)))
 
 
 def search_workspace_bytes(method: str, n_points: int, n_targets: int, n_pairs: int) -> int:
