@@ -25,6 +25,7 @@ from ..convergence import error_norm, finest_order, fitted_order, max_magnitude
 from ..files import large_output_note
 from ..kernels import get_kernel
 from ..memory import (
+    USABLE_FRACTION,
     MemoryBudgetError,
     available_memory,
     estimate_memory,
@@ -40,8 +41,9 @@ from .schema import Scene, SceneError
 from .storage import SavedOperatorError, load_operators, save_operators, saved_bytes
 from .transient import solve_transient
 
-__all__ = ["LevelResult", "SceneResult", "check_scene_memory", "field_values",
-           "level_particles", "output_entry", "resolutions", "run_scene", "scene_result"]
+__all__ = ["BASE_BYTES", "SOLVE_PAIR_BYTES", "LevelResult", "SceneResult", "check_scene_memory",
+           "field_values", "level_particles", "output_entry", "resolutions", "run_scene",
+           "scene_memory", "scene_result"]
 
 log = logging.getLogger(__name__)
 
@@ -389,13 +391,86 @@ def _particle_bytes(d: int) -> int:
     return 8 * (4 * d + 3) + 1
 
 
+#: Resident bytes of the interpreter with numpy, scipy, numba's compiled passes and pyamg
+#: loaded, before any particle (measured: ``benchmarks/bench_scene_memory.py``).
+BASE_BYTES = 224 * 2**20
+
+#: Bytes per neighbour pair of a problem's matrices beside the operators: the negated
+#: matrix and the reduced one (entries and indices each, 12 B a pair), the temporaries of
+#: the reduction's sparse products and the smoothed-aggregation hierarchy (operator
+#: complexity about 1.5, with its prolongation and restriction); fitted to the measured
+#: peaks of ``benchmarks/bench_scene_memory.py`` and rounded up.
+SOLVE_PAIR_BYTES = {"poisson": 80, "heat": 95, "transient_heat": 160}
+
+
+def scene_memory(scene: Scene, h: float) -> dict:
+    """Bytes one level of a scene holds at its peak, item by item (before it runs).
+
+    The whole run: the interpreter and libraries, the particles and fields, the
+    neighbour pattern and the operators (:func:`~sparse_meshfree.memory.estimate_memory`
+    with the lattice stencil's pairs per row), a problem's matrices and solver hierarchy
+    (``SOLVE_PAIR_BYTES`` a pair), a transient problem's stored records, and the
+    outputs. Within 1.3x of the measured peak resident memory
+    (``benchmarks/bench_scene_memory.py``).
+
+    Parameters
+    ----------
+    scene : Scene
+        With lattice particles (a file's particles are counted as the lattice of the
+        domain at ``h``, the same spacing).
+    h : float
+        The level's spacing.
+
+    Returns
+    -------
+    dict
+        ``particles``, ``rows``, ``pairs`` (counts) and the bytes of ``base``,
+        ``particle_data``, ``operators`` (pattern, matrices, assembly workspace),
+        ``problem``, ``records``, ``outputs`` and their ``total``.
+    """
+    kern = get_kernel(scene.kernel)
+    g = scene.particles.get("ghost_layers")
+    g = math.ceil(kern.radius * scene.delta) + 1 if g is None else g
+    d = scene.dim
+    comps = sum(1 if isinstance(v, str) else d for v in scene.fields.values())
+    per_row = lattice_pairs_per_row(d, kern.radius * scene.delta)
+    cells = [max(1, round((b - a) / h)) for a, b in zip(scene.lower, scene.upper, strict=True)]
+    m = math.prod(cells)
+    n = math.prod(c + 2 * g for c in cells)
+    pairs = int(min(m * per_row, m * n))
+    est = estimate_memory(n_pairs=pairs, n_targets=m, n_columns=n, dim=d,
+                          names=scene.operators_needed)
+    outputs = sum(m * get_operator(o.operator).components(d) * 8 * 3 for o in scene.outputs)
+    problem = records = 0
+    pr = scene.problem
+    if pr is not None:
+        problem = SOLVE_PAIR_BYTES[pr["type"]] * pairs + 8 * 12 * n  # and a dozen vectors
+        outputs += 8 * 3 * m
+        if pr["type"] == "transient_heat":
+            tm = pr["time"]
+            from .transient import DEFAULT_RECORDS
+
+            steps = tm["steps"] or 0
+            every = tm["output_every"] or (max(1, steps // DEFAULT_RECORDS) if steps
+                                           and not tm["adaptive"] else DEFAULT_RECORDS)
+            kept = (steps // every + 2) if steps else DEFAULT_RECORDS + 2
+            records = 3 * 8 * kept * m  # the records, their stack and the exact series
+    items = {"particles": n, "rows": m, "pairs": pairs, "base": BASE_BYTES,
+             "particle_data": n * (_particle_bytes(d) + _FIELD_BYTES * comps),
+             "operators": est.total, "problem": problem, "records": records,
+             "outputs": outputs}
+    items["total"] = sum(items[k] for k in ("base", "particle_data", "operators", "problem",
+                                            "records", "outputs"))
+    return items
+
+
 def check_scene_memory(scene: Scene, levels_h) -> None:
     """Raise MemoryBudgetError before a scene starts if a level cannot fit in memory.
 
     For lattice particles the size of every level is known from the domain, ``h`` and
-    the ghost layers: particles, fields, the neighbour pattern and the operators the
-    scene needs (:func:`~sparse_meshfree.memory.estimate_memory`, pairs per row of the
-    lattice stencil). Particles from a file are checked by ``Operators`` itself.
+    the ghost layers: :func:`scene_memory` counts the whole run of each level and it
+    must stay within ``USABLE_FRACTION`` of the available memory. Particles from a file
+    are checked by ``Operators`` itself.
 
     Parameters
     ----------
@@ -405,33 +480,25 @@ def check_scene_memory(scene: Scene, levels_h) -> None:
     avail = available_memory()
     if avail is None or scene.particles["source"] != "lattice":
         return
-    kern = get_kernel(scene.kernel)
     g = scene.particles.get("ghost_layers")
-    g = math.ceil(kern.radius * scene.delta) + 1 if g is None else g
-    d = scene.dim
-    comps = sum(1 if isinstance(v, str) else d for v in scene.fields.values())
-    per_row = lattice_pairs_per_row(d, kern.radius * scene.delta)
     for h in levels_h:
-        cells = [max(1, round((b - a) / h)) for a, b in zip(scene.lower, scene.upper,
-                                                               strict=True)]
-        m = math.prod(cells)
-        n = math.prod(c + 2 * g for c in cells)
-        pairs = int(min(m * per_row, m * n))
-        est = estimate_memory(n_pairs=pairs, n_targets=m, n_columns=n, dim=d,
-                              names=scene.operators_needed)
-        outputs = sum(m * get_operator(o.operator).components(d) * 8 * 3
-                      for o in scene.outputs)
-        total = est.total + n * (_particle_bytes(d) + _FIELD_BYTES * comps) + outputs
-        if total > avail[0]:
+        est = scene_memory(scene, h)
+        total = est["total"]
+        if total > USABLE_FRACTION * avail[0]:
+            big = max(("operators", "problem", "records", "outputs", "particle_data"),
+                      key=est.get)
             raise MemoryBudgetError(
                 f"discretisation.h: the level h = {h:g}"
-                + (f" with particles.ghost_layers = {g}"
-                   if scene.particles.get("ghost_layers") is not None else "")
+                + (f" with particles.ghost_layers = {g}" if g is not None else "")
                 + f" would need about {format_bytes(total)} "
-                f"({n:.3g} particles, {m:.3g} rows, ~{pairs:.3g} neighbour pairs, operators "
-                f"{', '.join(scene.operators_needed)}), but the machine has "
-                f"{format_bytes(avail[0])} available ({avail[1]}); coarsen h, lower delta or "
-                f"ghost_layers")
+                f"({est['particles']:.3g} particles, {est['rows']:.3g} rows, "
+                f"~{est['pairs']:.3g} neighbour pairs, operators "
+                f"{', '.join(scene.operators_needed)}; the largest part: {big.replace('_', ' ')}"
+                f" {format_bytes(est[big])}), but the machine has {format_bytes(avail[0])} "
+                f"available ({avail[1]}; at most {USABLE_FRACTION:.0%} of it is used); "
+                f"coarsen h, lower delta or ghost_layers"
+                + ("" if big != "records" else ", or keep fewer records "
+                   "(problem.time.output_every)"))
 
 
 def _check_finite(value: np.ndarray, where: str) -> None:
