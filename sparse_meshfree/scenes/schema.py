@@ -43,7 +43,7 @@ from ..registry import OPERATOR_NAMES, OPERATORS
 from ..solvers.base import backend_names
 from ..solvers.nonlinear import METHODS as NONLINEAR_METHODS
 from ..solvers.schemes import SCHEMES
-from ..solvers.transient import MIN_RTOL
+from ..solvers.transient import MIN_RTOL, TOLERANCE_MARGIN
 from .expressions import Expression, ExpressionError
 
 __all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "RESERVED_OUTPUT_NAMES", "SCHEMA", "Output", "Scene",
@@ -652,6 +652,11 @@ def _check_time(pr):
             _fail("problem.time.rtol", f"= {tm['rtol']!r} cannot be met in float64 (the error "
                                        f"estimate carries rounding errors of about 1e-16 "
                                        f"relative); use at least {MIN_RTOL:g}")
+        if tm["rtol"] < TOLERANCE_MARGIN * tm["tol"]:
+            _fail("problem.time.rtol", f"= {tm['rtol']!r} is below {TOLERANCE_MARGIN:g} times "
+                                       f"problem.time.tol = {tm['tol']!r} (each step's "
+                                       f"nonlinear iterations): the error estimate cannot "
+                                       f"resolve it; raise rtol or lower tol")
     elif tm["steps"] is None:
         _fail("problem.time.steps", "is missing (a number >= 1 of fixed steps; or set "
                                     "adaptive = true)")

@@ -49,6 +49,14 @@ MIN_STEP = 1e-12
 #: of two solutions, each rounded to float64) cannot reach the tolerance.
 MIN_RTOL = 1e-13
 
+#: ``rtol`` must be at least this times ``tol``: the nonlinear iterations leave errors of
+#: about ``tol`` in each step, which the local error estimate sees (at ``rtol = tol`` a 1D
+#: problem took 100,000 steps to reach 0.3 % of its interval; at 10 tol, 365 steps).
+TOLERANCE_MARGIN = 10.0
+
+#: Most adaptive steps (accepted and rejected) before tolerances are called too tight.
+MAX_ADAPTIVE_STEPS = 100_000
+
 
 class NonlinearConvergenceError(RuntimeError):
     """The nonlinear iterations of a step did not converge (``on_failure="raise"``).
@@ -261,6 +269,11 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
             raise ValueError(f"rtol={rtol!r} cannot be met in float64 (the error estimate "
                              f"carries rounding errors of about 1e-16 relative); use at least "
                              f"{MIN_RTOL:g}")
+        if rtol < TOLERANCE_MARGIN * positive_scalar("tol", tol):
+            raise ValueError(f"rtol={rtol!r} is below {TOLERANCE_MARGIN:g} tol = "
+                             f"{TOLERANCE_MARGIN * tol:g} (tol: each step's nonlinear "
+                             f"iterations): the local error estimate cannot resolve it (the "
+                             f"steps would shrink without end); raise rtol or lower tol")
         dt = positive_scalar("dt0", dt0) if dt0 is not None else \
             span / steps if steps is not None else 1e-3 * span
     elif steps is None:
@@ -282,6 +295,10 @@ def integrate(system: HeatSystem, initial, *, end: float, start: float = 0.0,
     report = TransientReport(scheme, nonlinear, bool(adaptive), operators=system.operators_used)
     its, residuals, t, n = [], [], start, 0
     while t < end and (adaptive or n < steps):
+        if adaptive and n + report.rejected >= MAX_ADAPTIVE_STEPS:
+            raise ValueError(f"adaptive steps: {n} steps and {report.rejected} rejections reached "
+                             f"only t = {t:.6g} of {end:.6g} (at most {MAX_ADAPTIVE_STEPS}): "
+                             f"rtol={rtol:g}, atol={atol:g} are too tight for this problem")
         if adaptive:
             dt = min(dt, end - t)
             if end - (t + dt) < 0.1 * dt:
