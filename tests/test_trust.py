@@ -1,4 +1,4 @@
-"""What is read and written can be trusted (issue 15).
+"""What is read and written can be trusted (issues 15 and 24).
 
 Saved operators are validated in full before use; scene paths stay inside the scene's
 directory; every file is written atomically and an interrupted writer leaves the previous
@@ -31,7 +31,7 @@ from sparse_meshfree.cli import main
 from sparse_meshfree.memory import MemoryBudgetError
 from sparse_meshfree.scenes import output as scene_output
 from sparse_meshfree.scenes import storage
-from sparse_meshfree.scenes.runner import run_scene
+from sparse_meshfree.scenes.runner import run_scene, scene_memory
 from sparse_meshfree.scenes.schema import SceneError, load_scene, parse_scene
 from sparse_meshfree.scenes.storage import SavedOperatorError
 from sparse_meshfree.solvers import ConvergenceError, ConvergenceWarning, direct_solve
@@ -648,3 +648,329 @@ def test_memory_command_states_what_is_available(capsys, small_machine):
     assert re.search(r"available: 95\.37 MiB \(MemAvailable of .*\): the estimate does NOT fit",
                      capsys.readouterr().out)
 
+
+
+# -- issue 24: no foreign file deleted ---------------------------------------------------
+def _tree(root):
+    """Every file under ``root`` with its bytes (symlinks as their target)."""
+    return {str(p.relative_to(root)): (p.read_bytes() if not p.is_symlink() else
+                                       os.readlink(p))
+            for p in Path(root).rglob("*") if p.is_file() or p.is_symlink()}
+
+
+@pytest.mark.parametrize("written", [None, "forged"])
+def test_a_foreign_file_is_never_deleted(tmp_path, capsys, written):
+    """``run --out DIR`` where DIR holds someone else's summary.json listing their files
+    (``thesis.tex``, ``../data.csv``) deleted them. Now: a foreign manifest is refused
+    before anything is written; a forged one of this library's form (digests of those
+    very files) still removes nothing, as only names a run writes can be removed."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "thesis.tex").write_text("\\chapter{One}")
+    (out / "data.csv").write_text("3,4")
+    (tmp_path / "data.csv").write_text("1,2")
+    listed = ["thesis.tex", "../data.csv", "data.csv"]
+    manifest = {"scene": "theirs", "files": listed}
+    if written:
+        manifest.update(writer="sparse_meshfree", written={
+            n: files.file_digest(out / n) for n in listed})
+    (out / "summary.json").write_text(json.dumps(manifest))
+    scene = _scene_file(tmp_path)
+    before = {k: v for k, v in _tree(tmp_path).items() if k != "out/summary.json"}
+    t0 = time.perf_counter()
+    code = main(["run", str(scene), "--out", str(out), "--no-plots"])
+    seconds = time.perf_counter() - t0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    after = _tree(tmp_path)
+    err = [line for line in err if not line.startswith("  level")]  # progress
+    assert all(after[k] == v for k, v in before.items()), "a file was changed or deleted"
+    if written is None:
+        assert code == 2 and len(err) == 1 and seconds < 1.0
+        assert re.search(r"holds 'summary\.json', which is not the result of a scene run "
+                         r"\(no summary\.json of a scene run lists it\)", err[0]), err
+        assert set(after) == set(before) | {"out/summary.json"}
+    else:  # a manifest of this library's form: the run goes ahead and removes nothing
+        assert code == 0, err
+        assert {"out/results.npz", "out/summary.json"} <= set(after)
+
+
+def test_files_changed_since_a_run_are_left_alone(tmp_path):
+    """Only files whose content is what the manifest says the library wrote are replaced
+    or removed: an edited plot of the previous run stays, a results.npz edited by hand
+    is not overwritten."""
+    out = tmp_path / "out"
+    first = _scene_file(tmp_path, BASE.replace('exact = "2"', 'exact = "2"\nname = "lap"'),
+                        "a.toml")
+    second = _scene_file(tmp_path, BASE.replace('name = "base"', 'name = "other"'), "b.toml")
+    run_scene(load_scene(first), out_dir=out)
+    (out / "lap.png").write_bytes(b"my annotated copy")
+    run_scene(load_scene(second), out_dir=out)
+    assert (out / "lap.png").read_bytes() == b"my annotated copy"  # kept: not as written
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["writer"] == "sparse_meshfree"
+    assert summary["written"]["results.npz"] == files.file_digest(out / "results.npz")
+    (out / "results.npz").write_bytes(b"edited")
+    with pytest.raises(SceneError, match=r"holds 'results\.npz', which is not the result of a "
+                                         r"scene run \(its content is not what summary\.json "
+                                         r"says this library wrote\)"):
+        run_scene(load_scene(second), out_dir=out)
+    assert (out / "results.npz").read_bytes() == b"edited"
+
+
+def test_a_foreign_cache_file_is_not_overwritten(tmp_path):
+    (tmp_path / "thesis.npz").write_text("not a saved-operator file")
+    path = _scene_file(tmp_path, BASE + '\n[cache]\nfile = "thesis.npz"\n')
+    with pytest.warns(UserWarning, match=r"cache\.file: .*thesis\.npz: not a readable "
+                                         r"saved-operator file .*leaving the file as it is"):
+        result = run_scene(load_scene(path), out_dir=False)
+    assert result.assembled == ("laplacian",)
+    assert (tmp_path / "thesis.npz").read_text() == "not a saved-operator file"
+
+
+# -- issue 24: impossible sizes refused before allocating -------------------------------
+@pytest.fixture
+def this_machine(tmp_path, monkeypatch):
+    """24 GB, 22.8 GiB available (the figures of the machine the issue was found on)."""
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal: 24683768 kB\nMemAvailable: 23907000 kB\n")
+    monkeypatch.setattr(memory, "MEMINFO", meminfo)
+    monkeypatch.setattr(memory, "CGROUP_FILES", ())
+
+
+def test_impossible_lattice_is_refused_at_once(this_machine):
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"h=1e-09 with ghost_layers=0 gives a lattice of "
+                                         r"1e\+09 particles .*about 33\.5 GiB to build; .*"
+                                         r"22\.8 GiB available \(MemAvailable of "):
+        sm.lattice([0], [1], h=1e-9)  # was 76 s and an OOM kill at 23 GB
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_memory_command_of_an_impossible_lattice(this_machine, capsys):
+    t0 = time.perf_counter()
+    assert main(["memory", "--dim", "1", "--h", "1e-9"]) == 2  # was OOM-killed
+    assert time.perf_counter() - t0 < 1.0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and re.search(r"sparse-meshfree memory: error: h=1e-09 .*GiB "
+                                       r"available", err[0]), err
+
+
+@pytest.mark.parametrize("dim, h", [(1, 1e-5), (2, 2e-3), (3, 2.5e-2)])
+def test_lattice_bytes_bound_the_measured_peak(dim, h):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        n = sm.lattice([0.0] * dim, [1.0] * dim, h, ghost_layers=3).n
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    bound = sm.particles.lattice_bytes(dim, n)
+    assert peak <= bound <= 1.6 * peak, (peak / n, bound / n)
+
+
+def test_45000_points_at_delta_3000_are_refused_fast(this_machine):
+    """2e9 pairs (22.7 GiB) against 22.8 GiB available used to pass the check, run past
+    60 s and fail; the pairs are now counted from cell occupancies and 90 % of what is
+    available is the most a step plans for."""
+    pts = np.random.default_rng(0).uniform(0, 1, (45000, 2))
+    ops = sm.Operators(pts, 1 / 45000, h=1 / 212, delta=3000)
+    t0 = time.perf_counter()
+    with pytest.raises(MemoryBudgetError, match=r"assembling laplacian would need about "
+                                                r"22\.[0-9]+ GiB, but the machine has "
+                                                r"22\.80 GiB available \(.*at most 90% of it"):
+        ops.laplacian()
+    assert time.perf_counter() - t0 < 10.0
+    assert ops.estimate_memory().n_pairs == 45000**2
+
+
+@pytest.mark.parametrize("dim, n, radius", [(1, 20000, 0.05), (2, 45000, 0.05),
+                                            (3, 30000, 0.25), (2, 45000, 30.0)])
+def test_pair_count_from_cells_is_close_to_the_exact_count(dim, n, radius):
+    from scipy.spatial import cKDTree
+
+    from sparse_meshfree.neighbours import estimate_pair_count
+
+    pts = np.random.default_rng(dim).uniform(0, 1, (n, dim))
+    targets = np.arange(n)
+    t0 = time.perf_counter()
+    got, exact = estimate_pair_count(pts, targets, radius)
+    assert time.perf_counter() - t0 < 1.0 and not exact
+    want = cKDTree(pts).query_ball_point(pts, radius, return_length=True).sum()
+    assert abs(got / want - 1) < 0.05, got / want
+
+
+# -- issue 24: a scene's estimate covers the whole run ----------------------------------
+POISSON_SCENE = ROOT / "examples" / "scenes" / "poisson_2d.toml"
+
+
+@pytest.mark.slow
+def test_scene_estimate_covers_the_measured_peak(tmp_path):
+    """One level of examples/scenes/poisson_2d.toml in a fresh process: the estimate of
+    the whole run is within [1, 1.3] of the peak resident memory (all cases:
+    benchmarks/bench_scene_memory.py)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from bench_scene_memory import measure
+    finally:
+        sys.path.pop(0)
+    got = measure(str(POISSON_SCENE.relative_to(ROOT)), 1 / 512)
+    assert 1.0 <= got["estimate"] / got["peak"] <= 1.3, got
+
+
+def test_large_scene_is_refused_with_its_whole_run(this_machine, capsys):
+    """h = 0.0002 (2.5e7 particles): the pattern and Laplacian alone are 10.6 GiB and used
+    to 'fit'; with the solve's matrices and hierarchy it does not."""
+    est = scene_memory(load_scene(POISSON_SCENE), 0.0002)
+    assert est["problem"] > est["operators"] > 4 * 2**30 and est["total"] > 30 * 2**30
+    t0 = time.perf_counter()
+    assert main(["run", str(POISSON_SCENE), "--h", "0.0002", "--no-plots", "--out",
+                 str(ROOT / "never-written")]) == 2
+    assert time.perf_counter() - t0 < 1.0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and re.search(r"discretisation\.h: the level h = 0\.0002 would need "
+                                       r"about [0-9.]+ GiB .*the largest part: problem .*22\.80 "
+                                       r"GiB available", err[0]), err
+    assert not (ROOT / "never-written").exists()
+
+
+# -- issue 24: transient scenes fail fast with a clear error ----------------------------
+HEAT = """
+name = "t"
+[domain]
+lower = [0.0]
+upper = [1.0]
+[discretisation]
+h = 0.05
+delta = 1.0
+[problem]
+type = "transient_heat"
+conductivity = "1 + u**2"
+exact = "sin(pi*x)*exp(-t)"
+heat_source = "0"
+[problem.time]
+end = 0.1
+steps = 4
+"""
+
+TRANSIENT_CASES = {
+    "steps = 0": (("steps = 4", "steps = 0"), r"problem\.time\.steps: must be >= 1, got 0$"),
+    "steps = 1e9 (a float)": (("steps = 4", "steps = 1e9\noutput_every = 1"),
+                              r"problem\.time\.steps: must be an integer, got the float "
+                              r"1000000000\.0 \(write 1000000000, not 1000000000\.0\)"),
+    "1e9 records": (("steps = 4", "steps = 1000000000\noutput_every = 1"),
+                    r"discretisation\.h: the level h = 0\.05 would need about [0-9.]+ GiB .*"
+                    r"the largest part: records .*keep fewer records"),
+    "rtol = atol = 1e-300": (("steps = 4", "adaptive = true\nrtol = 1e-300\natol = 1e-300"),
+                             r"problem\.time\.rtol: = 1e-300 cannot be met in float64"),
+    "rtol = tol": (("steps = 4", "adaptive = true\nrtol = 1e-8"),
+                   r"problem\.time\.rtol: = 1e-08 is below 10 times problem\.time\.tol"),
+    "-1 - u**2": (('"1 + u**2"', '"-1 - u**2"'),
+                  r"problem: conductivity: lambda = -1\.[0-9]+ at particle 3 \(x = \(0\.025\)\) "
+                  r"at t = [0-9.]+: it must be > 0 in the domain \(20 of 20 unknowns"),
+    "0*u": (('"1 + u**2"', '"0*u"'), r"conductivity: lambda = -?0\.0 at particle 3 "),
+    "-1": (('"1 + u**2"', '"-1"'), r"problem: conductivity: lambda = -1\.0 must be > 0$"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TRANSIENT_CASES))
+def test_transient_scenes_fail_fast(tmp_path, capsys, this_machine, case):
+    edit, match = TRANSIENT_CASES[case]
+    scene = _scene_file(tmp_path, HEAT.replace(*edit))
+    t0 = time.perf_counter()
+    assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
+    seconds = time.perf_counter() - t0
+    err = [line for line in capsys.readouterr().err.splitlines()
+           if line.strip() and not line.startswith("  level")]  # progress lines
+    assert len(err) == 1 and re.search(match, err[0]), err
+    assert "is missing" not in err[0] and seconds < 10.0
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("nonlinear, hint", [("newton", False), ("picard", True)])
+def test_nonlinear_failure_hint_names_only_what_is_not_in_use(tmp_path, nonlinear, hint):
+    text = HEAT.replace("steps = 4", f"steps = 1\nnonlinear = '{nonlinear}'\n"
+                                     f"max_iterations = 1\ntol = 1e-14")
+    with pytest.raises(SceneError, match=r"problem\.time: step to t = 0\.1 .*; try ") as err:
+        run_scene(load_scene(_scene_file(tmp_path, text)), out_dir=False)
+    assert ("nonlinear = 'newton'" in str(err.value)) == hint, str(err.value)
+
+
+def test_adaptive_steps_that_cannot_meet_their_tolerances_stop():
+    """A last resort besides the tolerance checks: 100,000 steps."""
+    from sparse_meshfree.solvers import BoundaryConditions, HeatSystem, integrate, transient
+
+    p = sm.lattice([0.0], [1.0], 1 / 16, ghost_layers=2)
+    system = HeatSystem(sm.Operators.from_particles(p, delta=1.0),
+                        BoundaryConditions(p).dirichlet(0.0), 1.0)
+    with pytest.raises(ValueError, match=r"rtol=1e-08 is below 10 tol = 1e-07"):
+        integrate(system, lambda x: np.sin(np.pi * x[:, 0]), end=0.1, adaptive=True,
+                  rtol=1e-8)
+    old = transient.MAX_ADAPTIVE_STEPS
+    transient.MAX_ADAPTIVE_STEPS = 20
+    try:
+        with pytest.raises(ValueError, match=r"adaptive steps: \d+ steps and \d+ rejections "
+                                             r"reached only t = .* \(at most 20\): rtol=1e-12"):
+            integrate(system, lambda x: np.sin(np.pi * x[:, 0]), end=0.1, adaptive=True,
+                      rtol=1e-12, tol=1e-14)
+    finally:
+        transient.MAX_ADAPTIVE_STEPS = old
+
+
+# -- issue 24: a negative lambda is an error ----------------------------------------------
+@pytest.mark.parametrize("lam, k", [(-1.0, 0), ("one", 7), ("nan", None)])
+def test_negative_lambda_is_an_error(lam, k):
+    _, ops = _ops()
+    values = np.ones(ops.n_particles)
+    if lam == "one":
+        values[k] = -1e-3
+    elif lam == "nan":
+        values[4] = np.nan
+    else:
+        values = lam
+    if lam == "nan":
+        with pytest.raises(ValueError, match=r"lam must be finite"):
+            ops.dissipation(values)
+        return
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=rf"lam\[{k}\] = -[0-9.e-]+ is negative \(particle "
+                                         rf"{k}; .*pass allow_negative=True"):
+        ops.dissipation(values)
+    assert time.perf_counter() - t0 < 1.0
+    d = ops.dissipation(values, allow_negative=True)  # meant: Eq. 9 as written
+    np.testing.assert_allclose(d @ np.ones(ops.n_particles), 0.0, atol=1e-9)
+
+
+def test_negative_lambda_in_a_steady_heat_scene(tmp_path):
+    text = POISSON.replace('type = "poisson"', 'type = "heat"\nconductivity = "x - 0.5"')\
+        .replace("source", "heat_source").replace("SOURCE", "1")
+    with pytest.raises(SceneError, match=r"problem\.conductivity: lam\[\d+\] = -[0-9.]+ is "
+                                         r"negative"):
+        run_scene(load_scene(_scene_file(tmp_path, text)), out_dir=False)
+
+
+# -- issue 24: translation -------------------------------------------------------------------
+@pytest.mark.parametrize("offset, refused", [(0.0, False), (1e6, False), (1e11, False),
+                                             (1e13, True), (1e15, True)])
+def test_far_translation_is_refused_not_wrong(offset, refused):
+    """A cloud offset by 1e15 gave the Laplacian of x^2 + y^2 as 0 (exact 4) with exit 0."""
+    h = 1 / 30
+    p = sm.jittered_lattice([0, 0], [1, 1], h, 0.2, seed=1, ghost_layers=3)
+    pts = np.array(p.points) + offset
+    if refused:
+        with pytest.raises(ValueError, match=r"points: coordinates up to [0-9.e+]+ are rounded "
+                                             r"to [0-9.e-]+ in float64 .* times the spacing "
+                                             r"h = 0\.0333 \(at most 0\.01 of it\)"):
+            sm.Operators(pts, h * h, h=h, delta=1.5, targets=p.interior, correction=1)
+        return
+    ops = sm.Operators(pts, h * h, h=h, delta=1.5, targets=p.interior, correction=1)
+    x = pts - offset  # the rounded cloud, seen from its own origin
+    np.testing.assert_allclose(ops.laplacian() @ (x**2).sum(axis=1), 4.0, atol=1e-9)
+
+
+def test_far_translation_in_a_scene_is_one_line(tmp_path, capsys):
+    text = BASE.replace("lower = [0.0]", "lower = [1e15]")\
+        .replace("upper = [1.0]", "upper = [1000000000000001.0]")
+    assert main(["run", str(_scene_file(tmp_path, text)), "--out", str(tmp_path / "o")]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "points: coordinates up to 1e+15 are rounded" in err[0], err

@@ -26,7 +26,7 @@ from ..plotting import figure, save
 from .schema import SceneError
 from .series import plot_history, series_arrays, write_series_index
 
-__all__ = ["MANIFEST", "write_results", "write_vtk"]
+__all__ = ["MANIFEST", "WRITER", "check_directory", "write_results", "write_vtk"]
 
 #: The manifest of a results directory (written last).
 MANIFEST = "summary.json"
@@ -244,6 +244,20 @@ def _previous(directory: Path, names: list[str]):
                          f"result of a scene run ({why}); choose a new or empty directory "
                          f"(--out) or remove the file")
     return scene, owned
+
+
+def check_directory(directory) -> None:
+    """Raise SceneError now if a run could not write its results into ``directory``.
+
+    The check :func:`write_results` makes (a foreign ``summary.json``, or a
+    ``results.npz`` this library did not write), made before a scene starts so that a
+    refused directory costs no assembly.
+
+    Parameters
+    ----------
+    directory : str or Path
+    """
+    _previous(Path(directory), ["results.npz", MANIFEST])
 
 
 def write_results(result, directory, *, plots=True, vtk=False, say=None) -> list[Path]:

@@ -545,6 +545,10 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     levels, assembled, loaded = [], set(), set()
     cache = scene.resolve(scene.cache) if scene.cache else None
     check_scene_memory(scene, levels_h)
+    if out_dir is not False:  # a directory it may not write into: refused before any work
+        from .output import check_directory
+
+        check_directory(out_dir or scene.output_directory or Path("results") / scene.name)
     for k, hk in enumerate(levels_h):
         particles = level_particles(scene, hk)
         ops = Operators.from_particles(particles, h=hk, delta=scene.delta, kernel=scene.kernel,
