@@ -747,6 +747,8 @@ def test_impossible_lattice_is_refused_at_once(this_machine):
 
 
 def test_memory_command_of_an_impossible_lattice(this_machine, capsys):
+    assert main(["memory", "--dim", "1", "--h", "0.5"]) == 0  # the CLI's imports, untimed
+    capsys.readouterr()
     t0 = time.perf_counter()
     assert main(["memory", "--dim", "1", "--h", "1e-9"]) == 2  # was OOM-killed
     assert time.perf_counter() - t0 < 1.0

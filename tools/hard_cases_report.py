@@ -7,6 +7,8 @@ behaviour before issue 8), by setting the module constant to a value that disabl
 
 Run:  python tools/hard_cases_report.py     (about 10 s, 0.2 GB; the axis cases are those of
       tests/test_hard_cases.py, from sparse_meshfree.paper.analytic)
+      python tools/hard_cases_report.py --refusals   (issue 24: what each refusal costs and
+      what checking a saved-operator file costs against assembling it; about 30 s, 0.6 GB)
 """
 
 from __future__ import annotations
@@ -162,7 +164,156 @@ def indefinite():
               f"{np.linalg.norm(x - xd) / np.linalg.norm(xd):.1e} |")
 
 
+def _timed(fn):
+    """``(seconds, the one-line error or None)`` of ``fn()``, stderr captured."""
+    import io
+    import time
+
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    try:
+        with contextlib.redirect_stderr(err), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fn()
+        message = None
+    except (ValueError, MemoryError) as exc:
+        message = str(exc)
+    seconds = time.perf_counter() - t0
+    lines = [ln for ln in err.getvalue().splitlines() if "error:" in ln]
+    return seconds, message or (lines[-1] if lines else None)
+
+
+def saved_file_checks():
+    """What checking a saved file against the particles costs, beside assembling it."""
+    import functools
+    import itertools
+    import json
+    import tempfile
+    import time
+
+    from sparse_meshfree.neighbours import find_neighbours
+    from sparse_meshfree.scenes import storage
+
+    print("\n## Loading saved operators: checks against the particles (2D, delta = 1.5, "
+          "Laplacian + gradient)\n")
+    print("| cloud | correction | N | pairs | assemble | search anew | check each pair's "
+          "distance instead | load with every check | tampered file refused |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    clouds = (("lattice", sm.lattice([0, 0], [1, 1], 1 / 400, ghost_layers=4)),
+              ("30 % jittered", sm.jittered_lattice([0, 0], [1, 1], 1 / 400, 0.3, seed=0,
+                                                    ghost_layers=4)))
+    for (name, p), corr in itertools.product(clouds, (0, 3)):
+        delta = 1.5 if corr == 0 else 1.75
+        sm.Operators.from_particles(p, delta=delta, correction=corr).assemble(
+            "laplacian", "gradient")  # compile / warm
+        ops = sm.Operators.from_particles(p, delta=delta, correction=corr)
+        t0 = time.perf_counter()
+        mats = ops.assemble("laplacian", "gradient")
+        t_asm = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        find_neighbours(p.points, ops.targets, ops.support_radius, spacing=ops.h)
+        t_search = time.perf_counter() - t0
+        lap = mats["laplacian"]
+        t0 = time.perf_counter()  # the alternative: every stored pair within the support
+        rows = np.repeat(np.arange(ops.n_targets), np.diff(lap.indptr))
+        d2 = ((p.points[lap.indices] - p.points[ops.targets[rows]]) ** 2).sum(axis=1)
+        assert (d2 < ops.support_radius**2).all()
+        t_pairs = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as tmp:
+            path = storage.save_operators(ops, f"{tmp}/o.npz", names=["laplacian", "gradient"])
+            fresh = sm.Operators.from_particles(p, delta=delta, correction=corr)
+            t0 = time.perf_counter()
+            storage.load_operators(fresh, path)
+            t_load = time.perf_counter() - t0
+            with np.load(path) as z:
+                arrays = {k: z[k] for k in z.files}
+            arrays["laplacian.data"] = 2 * arrays["laplacian.data"]
+            meta = json.loads(str(arrays["fingerprint"]))
+            meta["matrices"]["laplacian"] = storage.matrix_digest(
+                *(arrays[f"laplacian.{k}"] for k in ("data", "indices", "indptr", "shape")))
+            arrays["fingerprint"] = np.array(json.dumps(meta))
+            np.savez(path, **arrays)
+            other = sm.Operators.from_particles(p, delta=delta, correction=corr)
+            t_bad, _ = _timed(functools.partial(storage.load_operators, other, path))
+        print(f"| {name} | {corr} | {p.n} | {ops.pattern.nnz} | {t_asm:.2f} s | "
+              f"{t_search:.2f} s | {t_pairs:.2f} s (and no count of missing pairs) | "
+              f"{t_load:.2f} s | {t_bad:.2f} s |")
+
+
+def refusals():
+    """Each impossible or hostile request of issue 24, and how long its refusal takes."""
+    import pathlib
+    import tempfile
+
+    from sparse_meshfree import memory
+    from sparse_meshfree.cli import main as cli
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    tmp = pathlib.Path(tempfile.mkdtemp())
+    meminfo = tmp / "meminfo"  # the machine of the issue: 24 GB, 22.8 GiB available
+    meminfo.write_text("MemTotal: 24683768 kB\nMemAvailable: 23907000 kB\n")
+    memory.MEMINFO, memory.CGROUP_FILES = meminfo, ()
+    heat = (root / "tests" / "test_trust.py").read_text().split('HEAT = """')[1].split('"""')[0]
+
+    def scene(text, name):
+        path = tmp / f"{name}.toml"
+        path.write_text(text)
+        return str(path)
+
+    def run(text, name, *extra):
+        code = cli(["run", scene(text, name), "--out", str(tmp / f"out-{name}"), "--no-plots",
+                    *extra])
+        assert code == 2, code
+
+    foreign = tmp / "foreign"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("keep")
+    (foreign / "summary.json").write_text('{"scene": "x", "files": ["thesis.tex", "../d.csv"]}')
+    pts = np.random.default_rng(0).uniform(0, 1, (45000, 2))
+    p = sm.lattice([0.0], [1.0], 0.02, ghost_layers=3)
+    lam = np.ones(p.n)
+    lam[7] = -1e-3
+    cloud = sm.jittered_lattice([0, 0], [1, 1], 1 / 30, 0.2, seed=1, ghost_layers=3)
+    cases = [
+        ("`lattice([0], [1], h=1e-9)`", lambda: sm.lattice([0], [1], h=1e-9)),
+        ("`memory --dim 1 --h 1e-9`", lambda: cli(["memory", "--dim", "1", "--h", "1e-9"])),
+        ("45,000 points at delta = 3000 (2e9 pairs), no budget",
+         lambda: sm.Operators(pts, 1 / 45000, h=1 / 212, delta=3000).laplacian()),
+        ("poisson_2d scene at --h 0.0002", lambda: run(
+            (root / "examples/scenes/poisson_2d.toml").read_text(), "big", "--h", "0.0002")),
+        ("`run --out DIR`, DIR holding a foreign summary.json", lambda: cli(
+            ["run", scene(heat, "heat"), "--out", str(foreign), "--no-plots"])),
+        ("transient: steps = 1000000000, output_every = 1", lambda: run(
+            heat.replace("steps = 4", "steps = 1000000000\noutput_every = 1"), "records")),
+        ("transient: adaptive, rtol = atol = 1e-300", lambda: run(
+            heat.replace("steps = 4", "adaptive = true\nrtol = 1e-300\natol = 1e-300"), "tol")),
+        ("transient: conductivity -1 - u**2", lambda: run(
+            heat.replace('"1 + u**2"', '"-1 - u**2"'), "neg")),
+        ("transient: conductivity 0*u", lambda: run(heat.replace('"1 + u**2"', '"0*u"'),
+                                                     "zero")),
+        ("transient: steps = 0", lambda: run(heat.replace("steps = 4", "steps = 0"), "steps")),
+        ("`dissipation(lam)`, one lam < 0",
+         lambda: sm.Operators.from_particles(p, delta=1.0).dissipation(lam)),
+        ("a cloud offset by 1e15", lambda: sm.Operators(
+            np.array(cloud.points) + 1e15, 1 / 900, h=1 / 30, delta=1.5,
+            targets=cloud.interior)),
+    ]
+    print("\n## Refusals (issue 24; available memory as on the machine of the issue, "
+          "22.8 GiB)\n")
+    print("| request | seconds | the one line |")
+    print("|---|---|---|")
+    for label, fn in cases:
+        seconds, message = _timed(fn)
+        text = (message or "").replace("|", "\\|")
+        print(f"| {label} | {seconds:.2f} | {text[:160]}{'...' if len(text) > 160 else ''} |")
+    assert (foreign / "thesis.tex").read_text() == "keep"
+
+
 if __name__ == "__main__":
+    if "--refusals" in sys.argv:
+        refusals()
+        saved_file_checks()
+        raise SystemExit(0)
     near_coincident()
     axis()
     scale()

@@ -357,6 +357,20 @@ def _first_difference(want: sparse.csr_array, got: sparse.csr_array) -> int:
     return int(np.searchsorted(want.indptr, k, side="right") - 1)
 
 
+def _rows_of(pattern, rows: np.ndarray):
+    """The pattern of a few rows (a Python loop over at most ``SAMPLED_ROWS + 2`` rows)."""
+    from ..neighbours import NeighbourPattern
+
+    ip = pattern.indptr
+    pieces = [pattern.indices[ip[r]:ip[r + 1]] for r in rows]
+    counts = np.array([len(c) for c in pieces], dtype=ip.dtype)
+    indptr = np.r_[ip.dtype.type(0), np.cumsum(counts, dtype=ip.dtype)]
+    selfp = (pattern.self_positions[rows] - ip[rows] + indptr[:-1]).astype(
+        pattern.self_positions.dtype)
+    return NeighbourPattern(indptr, np.concatenate(pieces), pattern.targets[rows], selfp,
+                            pattern.n_columns, pattern.radius, pattern.method)
+
+
 def _check_against_geometry(ops, loaded: dict, path) -> dict:
     """Check the loaded matrices against what the particles give, before any is used.
 
@@ -408,7 +422,8 @@ def _check_against_geometry(ops, loaded: dict, path) -> dict:
     rows = np.unique(np.r_[0, m - 1, rng.integers(0, m, min(SAMPLED_ROWS, m))])
     sub = Operators(ops.particles.points, ops.particles.volumes, h=ops.h, delta=ops.delta,
                     coords=ops.coords.name, kernel=ops.kernel.name, correction=ops.correction,
-                    targets=ops.targets[rows], dtype=ops.dtype)
+                    targets=ops.targets[rows], dtype=ops.dtype,
+                    pattern=_rows_of(pattern, rows))  # no second search
     fresh = sub.assemble(*out)
     for name, mat in out.items():
         blocks = mat.shape[0] // m
