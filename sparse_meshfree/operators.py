@@ -670,13 +670,13 @@ class Operators:
         >>> D2 is D, bool(np.allclose(D.toarray(), 2.0 * ops.laplacian().toarray()))
         (True, True)
         """
-        lap = self.assemble("dissipation")["dissipation"]
         lam = self._per_particle("lam", lam)
-        if not allow_negative and lam.size and float(lam.min()) < 0.0:
+        if not allow_negative and lam.size and float(lam.min()) < 0.0:  # before assembling
             k = int(np.argmax(lam < 0))
             raise ValueError(f"lam[{k}] = {float(lam[k])!r} is negative (particle {k}; "
                              f"{int((lam < 0).sum())} of {lam.size} entries): a conductivity "
                              f"is >= 0; pass allow_negative=True to mean it")
+        lap = self.assemble("dissipation")["dissipation"]
         pat = self._pattern_of(lap)
         data = self._entries_for(out, lap, pat, "dissipation")
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
