@@ -976,3 +976,15 @@ def test_far_translation_in_a_scene_is_one_line(tmp_path, capsys):
     assert main(["run", str(_scene_file(tmp_path, text)), "--out", str(tmp_path / "o")]) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and "points: coordinates up to 1e+15 are rounded" in err[0], err
+
+
+def test_memory_command_of_a_scene_counts_the_whole_run(this_machine, capsys):
+    """The issue's ``memory`` said a 10.6 GiB lattice estimate fitted; ``--scene`` prints
+    the whole run's items, the figure ``run`` checks."""
+    assert main(["memory", "--scene", str(POISSON_SCENE), "--h", "0.0002"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"0\.0002 +12,575,100 .* GiB +[0-9.]+ GiB", out), out
+    assert "the estimate does NOT fit (at most 90% of it is used)" in out
+    assert main(["memory", "--scene", str(POISSON_SCENE)]) == 0  # its own three levels
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 5 and lines[-1].endswith("the estimate fits (at most 90% of it is used)")
