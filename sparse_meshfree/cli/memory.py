@@ -37,7 +37,7 @@ def register(sub) -> None:
                    help=f"any of {', '.join(OPERATOR_NAMES)} (default: laplacian)")
     p.add_argument("--scene", type=Path, default=None, metavar="FILE",
                    help="estimate the whole run of this scene (every level, or those of "
-                        "--h) instead of a unit lattice")
+                        "--h) instead of a unit lattice (default: none, the lattice)")
     p.set_defaults(func=run, h=None)  # None: 0.01 for the lattice, the scene's own levels
 
 
