@@ -9,7 +9,12 @@ the fingerprint matches (a changed parameter invalidates the saved copy: the
 mismatch is logged and nothing is loaded), and only after validating every array
 in full: shapes against the particles, ``indptr`` monotone from 0 to nnz, column
 indices in range and strictly increasing within each row (canonical CSR), finite
-entries of the stored dtype, and the digest. A file that fails any check raises
+entries of the stored dtype, and the digest. The digest catches accidents, not edits, so
+the matrices are then checked against the particles themselves: the neighbour pattern is
+searched anew (cheaper than checking the stored pairs, ``tools/hard_cases_report.py
+--refusals``) and each matrix must hold exactly its operator's blocks on it (every target
+row has its diagonal, no pair missing or added), the Laplacian's rows must sum to 0, and a
+random sample of rows is assembled anew and compared. A file that fails any check raises
 :class:`SavedOperatorError`, one line naming the file and what is wrong; nothing
 is loaded from it (a scene's ``[cache]`` turns that into a warning and assembles
 anew). Files are written through :func:`~sparse_meshfree.files.atomic_write`.
@@ -207,8 +212,10 @@ def load_operators(ops, path) -> tuple[str, ...]:
     SavedOperatorError
         The file is unreadable or not a saved-operator file, or an array fails
         validation (missing, wrong dtype or shape, indices out of range or not
-        canonical, non-finite entries, a digest that does not match): one line naming
-        the file and the array. Nothing is loaded.
+        canonical, non-finite entries, a digest that does not match, a pattern that is
+        not the particles', Laplacian rows that do not sum to 0, sampled rows that differ
+        from a fresh assembly): one line naming the file and the array or row. Nothing is
+        loaded; ``foreign`` is True when it is not a saved-operator file at all.
     """
     path = Path(path)
     if not path.exists():
