@@ -35,7 +35,7 @@ from .neighbours import (
 )
 from .particles import Particles
 from .registry import OPERATOR_NAMES, get_operator
-from .validation import as_float_array, index_array, positive_scalar
+from .validation import as_float_array, check_spacing, index_array, positive_scalar
 from .volumes import VOLUME_METHODS, estimate_volumes
 
 __all__ = ["Operators"]
@@ -225,7 +225,6 @@ class Operators:
         do not depend on it (``docs/hard-cases.md``).
         """
         d = self.dim
-        h_lo = float(np.min(self.h))
         for l in (float(np.min(self.smoothing_length)), float(np.max(self.smoothing_length))):
             exponent = (d + 2) * math.log10(l)
             if not -_MAX_EXPONENT < exponent < _MAX_EXPONENT:
@@ -238,11 +237,7 @@ class Operators:
         if extent > _MAX_COORDINATE:
             raise ValueError(f"points: coordinates up to {extent:.3g} overflow the squared "
                              f"distances (at most {_MAX_COORDINATE:.0e}); rescale them")
-        if extent * np.finfo(float).eps > 1e-6 * h_lo:
-            log.warning("points: coordinates up to %.3g are %.3g times h=%g, so their "
-                        "separations carry relative rounding errors of %.1e; translate the "
-                        "points towards the origin", extent, extent / h_lo, h_lo,
-                        extent * np.finfo(float).eps / h_lo)
+        check_spacing(self.particles.points, self.h)
         ratio = np.log10(self.particles.volumes) - d * np.log10(self.h)
         worst = int(np.argmax(np.abs(ratio)))
         if abs(ratio[worst]) > _MAX_VOLUME_RATIO:
@@ -683,7 +678,7 @@ class Operators:
         """
         return self.assemble("laplacian")["laplacian"]
 
-    def dissipation(self, lam, *, out=None) -> sparse.csr_array:
+    def dissipation(self, lam, *, out=None, allow_negative=False) -> sparse.csr_array:
         """Dissipation term ``div(lambda grad phi)``, Eq. 9, for one ``lambda``.
 
         ``<div(lam grad phi)>_i = sum_j b_j (lam_i + lam_j)(phi_i - phi_j) K'_ij``
@@ -705,6 +700,10 @@ class Operators:
             its entries are overwritten in place and it is returned. This skips
             allocating fresh memory for the entries, which on many machines costs
             more than computing them (see ``docs/performance.md``).
+        allow_negative : bool, optional
+            Accept negative entries of ``lam`` (an anti-diffusion, whose implicit
+            solves are unstable). By default a negative entry is a ``ValueError``
+            naming the first one.
 
         Returns
         -------
@@ -722,8 +721,13 @@ class Operators:
         >>> D2 is D, bool(np.allclose(D.toarray(), 2.0 * ops.laplacian().toarray()))
         (True, True)
         """
-        lap = self.assemble("dissipation")["dissipation"]
         lam = self._per_particle("lam", lam)
+        if not allow_negative and lam.size and float(lam.min()) < 0.0:  # before assembling
+            k = int(np.argmax(lam < 0))
+            raise ValueError(f"lam[{k}] = {float(lam[k])!r} is negative (particle {k}; "
+                             f"{int((lam < 0).sum())} of {lam.size} entries): a conductivity "
+                             f"is >= 0; pass allow_negative=True to mean it")
+        lap = self.assemble("dissipation")["dissipation"]
         pat = self._pattern_of(lap)
         data = self._entries_for(out, lap, pat, "dissipation")
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
@@ -835,6 +839,11 @@ class Operators:
         if self._adopted_pattern is None:  # matrices adopted (e.g. loaded): no search needed
             rows = np.repeat(np.arange(self.n_targets), np.diff(mat.indptr))
             selfp = np.flatnonzero(mat.indices == self.targets[rows]).astype(mat.indices.dtype)
+            if selfp.size != self.n_targets:  # the compiled passes read one per row
+                k = int(np.argmax(np.bincount(rows[selfp], minlength=self.n_targets) != 1))
+                raise ValueError(f"the Laplacian's row {k} (target {int(self.targets[k])}) has "
+                                 f"no diagonal entry: adopted matrices must hold every pair of "
+                                 f"the neighbour pattern")
             tg = np.asarray(self.targets, dtype=mat.indices.dtype)
             for a in (selfp, tg):
                 a.flags.writeable = False

@@ -80,7 +80,7 @@ def _ours(p, cells, delta, kernel, correction, budget):
                 piece = o.assemble(spec.piece)[spec.piece]
                 t_piece_here = time.perf_counter() - t
                 t = time.perf_counter()
-                mat = getattr(o, name)(fl[spec.parameter])  # Operators.dissipation(lam)
+                mat = getattr(o, name)(fl[spec.parameter], allow_negative=True)  # Eq. 44's sin
                 t_asm = t_piece.get(spec.piece, t_piece_here) + time.perf_counter() - t
                 nbytes = mat.data.nbytes + piece.data.nbytes
             else:

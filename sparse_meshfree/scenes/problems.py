@@ -188,8 +188,11 @@ def solve_problem(scene, ops, particles, fields, namespace) -> dict:
     """
     name, lam, (rhs_text, rhs_where) = problem_terms(scene, fields, namespace)
     spec = get_operator(name)
-    matrix = -(ops.assemble(name)[name] if spec.parameter is None else
-               getattr(ops, name)(lam))  # Operators.dissipation(lam)
+    try:  # a negative conductivity (lam) is an error naming its first particle
+        matrix = -(ops.assemble(name)[name] if spec.parameter is None else
+                   getattr(ops, name)(lam))  # Operators.dissipation(lam)
+    except ValueError as exc:
+        raise SceneError(f"problem.conductivity: {exc}") from None
     inner = np.asarray(particles.points)[ops.targets]
     rhs = Namespace(scene, inner).evaluate(rhs_text, rhs_where)
     bc = boundary_rules(scene, particles, lambda points: Namespace(scene, points))

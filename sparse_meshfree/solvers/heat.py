@@ -172,6 +172,8 @@ class HeatSystem:
             raise ValueError(f"capacity (rho c) must be > 0 everywhere, got minimum "
                              f"{float(np.min(cap))!r}")
         self.capacity = cap
+        if self.conductivity.kind == "constant":
+            self._check_conductivity(self.conductivity.value, None)
         self.linear = not (self.conductivity.uses_u or self.heat_source.uses_u)
         constant = self.conductivity.kind == "constant"
         self.operators_used = ("laplacian",) if constant else ("dissipation",)
@@ -257,11 +259,15 @@ class HeatSystem:
             flux = lam * (self._spliced() @ u_all)
         else:
             lam = self.conductivity(u_all, self.points_all, t)
+            self._check_conductivity(lam, t)
             stale = self._matrix is None or kind == "solution" or \
                 (kind == "time" and self._filled_at != t)
             if stale:
                 t0 = time.perf_counter()
-                self._matrix = self.operators.dissipation(lam, out=self._matrix)
+                # lam > 0 was checked at the unknowns; the ghosts' values extend it
+                # beyond the domain and may change sign (e.g. the exact solution's)
+                self._matrix = self.operators.dissipation(lam, out=self._matrix,
+                                                          allow_negative=True)
                 self.seconds["dissipation"] += time.perf_counter() - t0
                 self.refills["dissipation"] += 1
                 self._version += 1
@@ -285,6 +291,28 @@ class HeatSystem:
             self._splice.refill(self._matrix)
             self._spliced_version = self._version
         return self._splice.matrix
+
+    def _check_conductivity(self, lam, t) -> None:
+        """``ValueError`` naming the first unknown where ``lam <= 0`` (one vectorised min).
+
+        A conductivity that is zero or negative in the domain makes ``-D(lam)`` singular
+        or indefinite: the implicit solve would converge to a meaningless answer, or not
+        at all. Ghost particles are not checked (their values extend the field beyond
+        the domain).
+        """
+        if np.ndim(lam) == 0:
+            if not lam > 0:
+                raise ValueError(f"conductivity: lambda = {float(lam)!r} must be > 0")
+            return
+        inside = lam[self.operators.targets]
+        if inside.size and float(inside.min()) > 0:
+            return
+        k = int(self.operators.targets[np.argmax(inside <= 0)])
+        at = "" if t is None else f" at t = {t:g}"
+        where = ", ".join(f"{c:.6g}" for c in self.points_all[k])
+        raise ValueError(f"conductivity: lambda = {float(lam[k])!r} at particle {k} (x = "
+                         f"({where})){at}: it must be > 0 in the domain "
+                         f"({int((inside <= 0).sum())} of {inside.size} unknowns are not)")
 
     def residual(self, state: HeatState, diagonal, beta: float, rhs) -> np.ndarray:
         """``G(u) = diag(a) u - beta F(u, t) - r``, the equation of an implicit stage.
