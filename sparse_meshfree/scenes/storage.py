@@ -414,7 +414,7 @@ def _check_against_geometry(ops, loaded: dict, path) -> dict:
             mat.has_canonical_format = True
         out[name] = mat
     for name, mat in out.items():
-        if (get_operator(name).piece or name) != "laplacian":
+        if get_operator(name).order != 2:  # second derivatives: difference form by construction
             continue
         sums = np.abs(mat.sum(axis=1))
         scale = abs(mat).sum(axis=1)
