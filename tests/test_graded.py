@@ -130,3 +130,18 @@ def test_from_particles_takes_the_array():
     assert ops.smoothing_length.shape == (len(pts),)
     assert isinstance(ops.laplacian(), sparse.csr_array)
     assert "values from" in repr(ops)
+
+
+def test_graded_study_beats_rbf_fd():
+    """issue 22's graded checks at a small size: full degree inside, few neighbours, and
+    the errors of treverhines-rbf's phs3 + quartic with as many neighbours (its package
+    from the bench extra)."""
+    pytest.importorskip("rbf.pde.fd")
+    from sparse_meshfree.bench.graded import study
+
+    r = study(1 / 48, repeat=1)
+    assert r["deep rows at full degree"] == 1.0, r
+    assert r["nnz median"] <= 60 and r["nnz max"] <= 3 * r["nnz median"], r
+    assert r["laplacian error ours"] <= 0.5 * r["laplacian error rbf-fd"], r
+    assert r["poisson max error ours"] <= r["poisson max error rbf-fd"], r
+    assert r["default solve converged"], r

@@ -1,0 +1,174 @@
+"""A graded cloud with a per-particle smoothing length, beside treverhines-rbf's RBF-FD.
+
+The cloud: the unit square with a spacing that grows 4x along x, ``s(x) = h0 (1 + 3 x)``
+(columns at the local spacing, each column's points evenly spread over ``[0, 1]``, the
+inner ones jittered by ``jitter s``), particles on the four sides kept on them (the
+Dirichlet rows of the Poisson problem, no ghosts). ``Operators(h=s)`` gives each row its
+own support (``l_i = delta s_i``, the gather support); the peer is
+``rbf.pde.fd.weight_matrix`` (treverhines-rbf, ``phs3`` + degree 4) with ``k`` = our
+median nonzeros a row, on the same points.
+
+Measured (:func:`study`): the neighbours a row (median, maximum); the rows at least three
+spacings from the boundary that reach full degree; the mean Laplacian error of the
+manufactured field of :mod:`~sparse_meshfree.bench.irregular_solves` at the interior
+rows, ours against RBF-FD's; the max error of the Dirichlet Poisson problem (direct
+solves for both, so the figures are the discretisations'; the default ``solve``'s
+iterations beside); and the assembly's seconds per nonzero on this cloud against a
+uniform jittered cloud of the same size (medians of ``repeat`` runs, side by side).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+from scipy.sparse.linalg import spsolve
+
+from ..clouds import jittered_lattice
+from ..operators import Operators
+from ..particles import Particles
+from ..solvers.base import make_solver
+from .irregular_solves import exact, field, source
+
+__all__ = ["graded_square", "rbf_laplacian", "study"]
+
+
+def graded_square(h0: float, *, grading: float = 4.0, jitter: float = 0.15, seed: int = 0):
+    """Points of the unit square at the spacing ``s(x) = h0 (1 + (grading - 1) x)``.
+
+    Parameters
+    ----------
+    h0 : float
+        The finest spacing (at ``x = 0``).
+    grading : float, optional
+        Coarsest over finest spacing.
+    jitter : float, optional
+        Random displacement of the inner points, in units of their spacing.
+    seed : int, optional
+
+    Returns
+    -------
+    points : (N, 2) float array
+    spacing : (N,) float array
+    boundary : (N,) bool array
+        On a side of the square.
+    """
+    rng = np.random.default_rng(seed)
+    rate = grading - 1.0
+    xs = [0.0]
+    while xs[-1] < 1.0:
+        xs.append(xs[-1] + h0 * (1.0 + rate * xs[-1]))
+    xs = np.array(xs) / xs[-1]  # the last column on x = 1
+    cols = []
+    for x in xs:
+        s = h0 * (1.0 + rate * x)
+        y = np.linspace(0.0, 1.0, max(2, round(1.0 / s)) + 1)
+        cols.append(np.column_stack([np.full(len(y), x), y, np.full(len(y), s)]))
+    a = np.vstack(cols)
+    pts, s = a[:, :2].copy(), a[:, 2].copy()
+    boundary = (pts[:, 0] == 0.0) | (pts[:, 0] == 1.0) | (pts[:, 1] == 0.0) | \
+        (pts[:, 1] == 1.0)
+    pts[~boundary] += rng.uniform(-jitter, jitter, (int((~boundary).sum()), 2)) * \
+        s[~boundary, None]
+    return pts, s, boundary
+
+
+def rbf_laplacian(points, targets, k: int, degree: int = 4):
+    """treverhines-rbf's RBF-FD Laplacian (``phs3`` + ``degree``, ``k`` nearest), ``(M, N)``.
+
+    Parameters
+    ----------
+    points : (N, 2) float array
+    targets : (M,) int array
+    k : int
+    degree : int, optional
+
+    Returns
+    -------
+    (M, N) csr_array
+    """
+    from rbf.pde.fd import weight_matrix
+    from scipy import sparse
+
+    w = weight_matrix(points[targets], points, k, [(2, 0), (0, 2)], phi="phs3", order=degree)
+    return sparse.csr_array(w)
+
+
+def _timed(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
+          repeat: int = 3, seed: int = 0) -> dict:
+    """The graded-cloud figures (see the module docstring).
+
+    Parameters
+    ----------
+    h0 : float, optional
+    correction : int, optional
+    delta : float, optional
+    repeat : int, optional
+        Assembly timings (medians).
+    seed : int, optional
+
+    Returns
+    -------
+    dict
+    """
+    pts, s, boundary = graded_square(h0, seed=seed)
+    n = len(pts)
+    inner = np.flatnonzero(~boundary)
+    p = Particles(pts, s**2, interior=~boundary)
+    ops = Operators.from_particles(p, delta=delta, h=s, correction=correction)
+    lap = ops.laplacian()
+    counts = np.diff(lap.indptr)
+    k = int(np.median(counts))
+    degree = ops.diagnostics().degree["laplacian"]
+    dist = np.minimum.reduce([pts[inner, 0], 1 - pts[inner, 0], pts[inner, 1],
+                              1 - pts[inner, 1]]) / s[inner]
+    deep = dist >= 3.0
+    f, _, lap_f = field(pts)
+    ours = np.abs(lap @ f - lap_f[inner])
+    rbf = rbf_laplacian(pts, inner, k)
+    theirs = np.abs(rbf @ f - lap_f[inner])
+    u_bc = exact(pts[boundary])
+
+    def poisson(matrix):
+        a = -matrix[:, inner]
+        b = source(pts[inner]) + matrix[:, np.flatnonzero(boundary)] @ u_bc
+        return a.tocsr(), b
+
+    a, b = poisson(lap)
+    u = spsolve(a.tocsc(), b)
+    _, report = make_solver(a).solve(b, tol=1e-10, maxiter=500, on_failure="ignore")
+    ar, br = poisson(rbf)
+    ur = spsolve(ar.tocsc(), br)
+    truth = exact(pts[inner])
+    # seconds per nonzero: this cloud against a uniform jittered cloud of the same size
+    uniform = jittered_lattice([0.0, 0.0], [1.0, 1.0], 1.0 / round(np.sqrt(n)), 0.15,
+                               seed=seed)
+    hu = float(uniform.h)
+    t_graded, nnz_g = _timed(lambda: Operators(pts, s**2, h=s, delta=delta,
+                                               correction=correction).laplacian().nnz, repeat)
+    t_uniform, nnz_u = _timed(lambda: Operators(uniform.points, hu**2, h=hu, delta=delta,
+                                                correction=correction).laplacian().nnz,
+                              repeat)
+    return {"N": n, "h0": h0, "correction": correction, "delta": delta,
+            "nnz median": float(np.median(counts)), "nnz max": int(counts.max()),
+            "deep rows": int(deep.sum()),
+            "deep rows at full degree": float((degree[deep] >= ops.correction.laplacian_degree)
+                                              .mean()),
+            "laplacian error ours": float(ours.mean()),
+            "laplacian error rbf-fd": float(theirs.mean()), "rbf-fd k": k,
+            "poisson max error ours": float(np.abs(u - truth).max()),
+            "poisson max error rbf-fd": float(np.abs(ur - truth).max()),
+            "default solve iterations": int(report.iterations),
+            "default solve converged": bool(report.converged),
+            "ns per nonzero graded": 1e9 * t_graded / nnz_g,
+            "ns per nonzero uniform": 1e9 * t_uniform / nnz_u, "uniform N": len(uniform.points)}
