@@ -14,7 +14,8 @@ manufactured field of :mod:`~sparse_meshfree.bench.irregular_solves` at the inte
 rows, ours against RBF-FD's; the max error of the Dirichlet Poisson problem (direct
 solves for both, so the figures are the discretisations'; the default ``solve``'s
 iterations beside); and the assembly's seconds per nonzero on this cloud against a
-uniform jittered cloud of the same size (medians of ``repeat`` runs, side by side).
+uniform jittered cloud of the same size (medians of ``repeat`` runs, side by side);
+and, for comparison, one ``h`` for every row (the largest spacing, the smallest).
 """
 
 from __future__ import annotations
@@ -150,6 +151,16 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
     ar, br = poisson(rbf)
     ur = spsolve(ar.tocsc(), br)
     truth = exact(pts[inner])
+    # one h for every row: the largest spacing (full degree, many neighbours), the smallest
+    one = {}
+    for label, h in (("largest", float(s.max())), ("smallest", float(s.min()))):
+        o = Operators.from_particles(p, delta=delta, h=h, correction=correction)
+        lo = o.laplacian()
+        c = np.diff(lo.indptr)
+        one[label] = {"nnz median": float(np.median(c)), "nnz max": int(c.max()),
+                      "laplacian error": float(np.abs(lo @ f - lap_f[inner]).mean()),
+                      "rows below degree": int((o.diagnostics().degree["laplacian"]
+                                                < o.correction.laplacian_degree).sum())}
     # seconds per nonzero: this cloud against a uniform jittered cloud of the same size
     uniform = jittered_lattice([0.0, 0.0], [1.0, 1.0], 1.0 / round(np.sqrt(n)), 0.15,
                                seed=seed)
@@ -171,4 +182,5 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
             "default solve iterations": int(report.iterations),
             "default solve converged": bool(report.converged),
             "ns per nonzero graded": 1e9 * t_graded / nnz_g,
-            "ns per nonzero uniform": 1e9 * t_uniform / nnz_u, "uniform N": len(uniform.points)}
+            "ns per nonzero uniform": 1e9 * t_uniform / nnz_u, "uniform N": len(uniform.points),
+            "one h": one}
