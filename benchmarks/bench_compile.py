@@ -50,6 +50,7 @@ corr = int(sys.argv[1])
 t0 = time.perf_counter()
 import numpy as np
 import sparse_meshfree as sm
+from sparse_meshfree.jit import compile_seconds
 t1 = time.perf_counter()
 rng = np.random.default_rng(0)
 x = rng.uniform(0.0, 1.0, (400, 2))
@@ -59,7 +60,7 @@ ops.laplacian()
 t2 = time.perf_counter()
 top = sorted(rec.seconds.items(), key=lambda kv: -kv[1])[:8]
 print(json.dumps({"import": t1 - t0, "first laplacian": t2 - t1, "total": t2 - t0,
-                  "compile seconds": sm.jit.compile_seconds(), "top": top}))
+                  "compile seconds": compile_seconds(), "top": top}))
 '''
 
 
