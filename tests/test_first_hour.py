@@ -283,3 +283,40 @@ def test_large_outputs_are_announced_before_they_are_written(tmp_path, monkeypat
     assert (tmp_path / "ops.npz").exists()
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["scene"] == load_scene(SCENES / "interpolation_only.toml").name
+
+
+# -- the commands of issue 25 --------------------------------------------------------------
+def test_version(capsys):
+    import sparse_meshfree
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"sparse-meshfree {sparse_meshfree.__version__}"
+
+
+def test_problem_line_is_readable_text():
+    import numpy as np
+
+    from sparse_meshfree.cli.run import problem_text
+
+    text = problem_text({"solution": np.zeros(3), "exact": None, "error": 1.5e-4,
+                         "converged": True, "method": "cg", "time_steps": 8,
+                         "step_size": {"min": 0.01, "max": 0.02}, "solver_setups": 2,
+                         "solver": {"solves": 19, "setups": 2, "setup_seconds": 0.25},
+                         "seconds": {"fold": 0.5}, "operators": ["dissipation"]})
+    flat = " ".join(text.split())
+    assert flat == ("problem: error 0.00015; converged yes; method cg; time steps 8; step size "
+                    "0.01 to 0.02; solver (solves 19, setups 2, setup seconds 0.25 s); seconds "
+                    "(fold 0.5 s); operators dissipation"), flat
+    assert "{" not in text and "'" not in text and "_" not in text
+
+
+@pytest.mark.parametrize("command", ["memory", "info"])
+@pytest.mark.parametrize("correction, delta", [("none", 1.5), ("0", 1.5), ("1", 1.5),
+                                               ("2", 1.5), ("3", 1.75), ("4", 1.75)])
+def test_memory_and_info_take_every_correction(command, correction, delta, capsys):
+    """The higher orders default to their recommended delta (more neighbours a row)."""
+    assert main([command, "--dim", "2", "--h", "0.05", "--correction", correction]
+                + (["--delta", "1.5"] if command == "info" and correction in "none01" else [])) == 0
+    out = capsys.readouterr().out
+    want = {"none": "None"}.get(correction, correction)
+    assert f"correction={want}," in out and f"delta={delta:g})" in out, out

@@ -15,6 +15,7 @@ import pkgutil
 import sys
 import warnings
 
+from .. import __version__
 from ..memory import MemoryBudgetError
 from ..solvers.base import ConvergenceError
 
@@ -36,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="log progress (-v: info, -vv: debug)")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if info.name.startswith("_"):

@@ -24,13 +24,34 @@ from ..files import atomic_write
 from ..paper.correction_study import EXACTNESS_CLOUDS, SETUPS, exactness, run_many
 from ._progress import ProgressBar
 
-#: The schemes compared: label -> correction.
+#: The schemes compared: name (as typed after ``--schemes``) -> correction.
 SCHEMES = {
     "raw": None,
-    "0 (paper)": 0,
+    "0": 0,
     "1": 1,
-    "1 (F&M)": FirstOrder(laplacian="renormalised"),
+    "1-fm": FirstOrder(laplacian="renormalised"),
+    "2": 2,
+    "3": 3,
+    "4": 4,
 }
+
+#: What each scheme is (the help text and the tables' legend).
+SCHEME_HELP = {
+    "raw": "the raw kernel, no correction",
+    "0": "zero-order RKPM (Shepard), the paper's scheme",
+    "1": "first order (Bonet-Lok gradients, least-squares Laplacian)",
+    "1-fm": "first order with Fatehi-Manzari's renormalised Laplacian",
+    "2": "polynomial reproduction of degree 2",
+    "3": "polynomial reproduction of degree 3",
+    "4": "polynomial reproduction of degree 4",
+}
+
+#: Other names accepted for a scheme.
+ALIASES = {"paper": "0", "none": "raw"}
+
+#: The schemes of the default run (the published tables of docs/corrections.md); ``all``
+#: runs every scheme of :data:`SCHEMES`.
+DEFAULT_SCHEMES = ("raw", "0", "1", "1-fm")
 
 #: Cases of the default comparison, in order.
 CASES = ("lattice", "lattice-cyl", "jittered", "jittered-max", "axis", "axis-no-ghosts",
@@ -47,8 +68,10 @@ def register(sub) -> None:
     p.add_argument("--cases", default=",".join(CASES),
                    help=f"comma-separated cases, from: exactness, {', '.join(SETUPS)}, volumes "
                         f"(default: exactness,{','.join(CASES)},volumes)")
-    p.add_argument("--schemes", default=",".join(SCHEMES),
-                   help=f"comma-separated schemes, from: {', '.join(SCHEMES)} (default: all)")
+    p.add_argument("--schemes", default=",".join(DEFAULT_SCHEMES),
+                   help="comma-separated schemes, or all: "
+                        + "; ".join(f"{k}: {v}" for k, v in SCHEME_HELP.items())
+                        + f" ('paper' names 0) (default: {','.join(DEFAULT_SCHEMES)})")
     p.add_argument("--markdown", action="store_true", help="markdown tables")
     p.add_argument("--output", type=Path, help="write there (between the compare markers if "
                                                "the file has them) instead of printing "
@@ -58,8 +81,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _parse(text, known, what):
+def _parse(text, known, what, aliases=None):
     items = [t.strip() for t in text.split(",") if t.strip()]
+    if aliases is not None:
+        items = list(known) if items == ["all"] else [aliases.get(t, t) for t in items]
     bad = [t for t in items if t not in known]
     if bad or not items:
         raise ValueError(f"--{what}: unknown {bad or text!r}; choose from {list(known)}")
@@ -138,7 +163,7 @@ def _case_report(setup, hs, errors, seconds, pairs, markdown):
             rows.append([op, s, *(f"{v:.3e}" for v in e),
                          f"{_rate(observed_orders, hs, e, -1):.2f}",
                          f"{_rate(convergence_slope, hs, e):.2f}"])
-    base = "0 (paper)" if "0 (paper)" in seconds else next(iter(seconds))
+    base = "0" if "0" in seconds else next(iter(seconds))
     cost_headers = ["cost", "scheme", *(f"h = {h:.4g}" for h in hs), f"finest / {base}"]
     cost_rows = [["pairs", "", *(str(int(p)) for p in pairs), ""]]
     for s, t in seconds.items():
@@ -162,10 +187,10 @@ def _volume_report(quick, markdown):
     results = {}
     for vols in ("nominal", "voronoi", "number_density"):
         setup = dataclasses.replace(base, volumes=vols)
-        errors, _, _ = study(setup, hs, ["0 (paper)", "1"])
+        errors, _, _ = study(setup, hs, ["0", "1"])
         results[vols] = errors
     for op in base.operators:
-        for s in ("0 (paper)", "1"):
+        for s in ("0", "1"):
             for vols, errors in results.items():
                 e = errors[s][op]
                 rows.append([op, s, vols, *(f"{v:.3e}" for v in e),
@@ -195,6 +220,12 @@ def _exactness_report(schemes, markdown):
     return "\n\n".join([head, _table(headers, rows, markdown)])
 
 
+def _legend(scheme: str) -> str:
+    """A scheme's name in the figure's legend."""
+    return {"raw": "raw kernel", "0": "correction 0 (the paper's)",
+            "1-fm": "correction 1, F&M Laplacian"}.get(scheme, f"correction {scheme}")
+
+
 def _plot(path, collected):
     """Error against h: one row per case (every case run), one column per operator."""
     from matplotlib.ticker import NullFormatter
@@ -211,7 +242,7 @@ def _plot(path, collected):
         for ax, op in zip(row, ops, strict=True):
             for s, per_op in errors.items():
                 ax.loglog(hs, per_op[op], "o-", ms=3,
-                          label="raw kernel" if s == "raw" else f"correction {s}")
+                          label=_legend(s))
             ref = np.asarray(per_op[op])[-1] * (np.asarray(hs) / hs[-1]) ** 2
             ax.loglog(hs, ref, "k:", lw=0.8, label="reference: slope 2")
             ax.set_title(f"{name}: {op}", fontsize=8)
@@ -233,7 +264,7 @@ def _plot(path, collected):
 def run(args) -> int:
     """Run the comparison and print (or write) the tables."""
     cases = _parse(args.cases, [*SETUPS, "exactness", "volumes"], "cases")
-    schemes = _parse(args.schemes, SCHEMES, "schemes")
+    schemes = _parse(args.schemes, SCHEMES, "schemes", ALIASES)
     if args.cases == ",".join(CASES):
         cases = ["exactness", *cases, "volumes"]
     t0 = time.perf_counter()
@@ -274,7 +305,7 @@ def _run_cases(args, cases, schemes):
 def _finish(args, parts, collected, t0) -> int:
     command = "sparse-meshfree compare" + (" --quick" if args.quick else "") + \
         ("" if args.cases == ",".join(CASES) else f" --cases {args.cases}") + \
-        ("" if args.schemes == ",".join(SCHEMES) else f" --schemes {args.schemes}")
+        ("" if args.schemes == ",".join(DEFAULT_SCHEMES) else f" --schemes {args.schemes}")
     footer = (f"Generated by `{command}` in {time.perf_counter() - t0:.0f} s (single runs on a "
               f"shared machine: compare the cost columns side by side, not across runs).")
     text = "\n\n".join([*parts, footer]) + "\n"

@@ -8,7 +8,7 @@ from .. import Operators, lattice
 from ..kernels import get_kernel
 from ..memory import available_memory, format_bytes
 from ..registry import OPERATOR_NAMES
-from ._lattice import add_lattice_options
+from ._lattice import add_lattice_options, resolve_lattice_options
 
 
 def register(sub) -> None:
@@ -18,8 +18,9 @@ def register(sub) -> None:
         description="Nonzeros and bytes of the neighbour pattern and of each operator of the "
                     "unit lattice [0, 1]^d with full-support ghost layers, counted before "
                     "anything is assembled, beside the memory the machine has available. "
-                    "Its defaults (3D, h = 0.01, delta = 1.5) are a large 3D case; `info` "
-                    "defaults to a small 1D one.")
+                    "Its defaults (3D, h = 0.01, delta = 1.5, correction 0) are a large 3D "
+                    "case; `info` defaults to a small 1D one. The higher corrections (2-4) "
+                    "default to their recommended delta and need more workspace a row.")
     add_lattice_options(p, dim=3, h=0.01, delta=1.5, coords=False)
     p.add_argument("--dtype", default="float64", choices=["float64", "float32"],
                    help="matrix entries (default: float64)")
@@ -33,10 +34,11 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Print the estimate table of a unit lattice with full-support ghost layers."""
-    ghosts = int(np.ceil(get_kernel(args.kernel).radius * args.delta))
+    correction, delta = resolve_lattice_options(args)
+    ghosts = int(np.ceil(get_kernel(args.kernel).radius * delta))
     p = lattice([0.0] * args.dim, [1.0] * args.dim, args.h, ghost_layers=ghosts)
-    ops = Operators.from_particles(p, delta=args.delta, kernel=args.kernel,
-                                   dtype=np.dtype(args.dtype))
+    ops = Operators.from_particles(p, delta=delta, kernel=args.kernel,
+                                   dtype=np.dtype(args.dtype), correction=correction)
     print(ops)
     est = ops.estimate_memory(*(args.operators or ["laplacian"]))
     print(est)

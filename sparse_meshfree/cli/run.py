@@ -65,6 +65,51 @@ def _mib(nbytes):
     return nbytes / 2**20
 
 
+def _value(v, seconds: bool = False) -> str:
+    """One value of a problem's record as text: numbers, flags, names, nested records."""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}" + (" s" if seconds else "")
+    if isinstance(v, dict):
+        if set(v) == {"min", "max"}:
+            return f"{_value(v['min'])} to {_value(v['max'])}"
+        inner = [f"{k.replace('_', ' ')} {_value(x, seconds or k.endswith('seconds'))}"
+                 for k, x in v.items() if x is not None and not hasattr(x, "shape")]
+        return "(" + ", ".join(inner) + ")" if inner else "(none)"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_value(x) for x in v) or "(none)"
+    return str(v)
+
+
+def problem_text(problem: dict, width: int = 100) -> str:
+    """The ``problem:`` lines of ``run``: the solve's record as readable text.
+
+    Parameters
+    ----------
+    problem : dict
+        A level's ``problem`` record (:func:`~sparse_meshfree.scenes.problems.problem_result`
+        or the transient one); arrays and empty entries are left out.
+    width : int
+        Lines are wrapped to this many characters.
+
+    Returns
+    -------
+    str
+        E.g. ``  problem: method cg; iterations 12; converged yes; relative residual
+        3.1e-09; ...``, nested records in parentheses (``solver (solves 19, setups 1,
+        reuses 18)``).
+    """
+    import textwrap
+
+    repeated = {"solver_setups", "solver_reuses"} if "solver" in problem else set()
+    items = [f"{k.replace('_', ' ')} {_value(v, k.endswith('seconds'))}"
+             for k, v in problem.items() if v is not None and not hasattr(v, "shape")
+             and k not in ("exact", "series", *repeated)]
+    return textwrap.fill("; ".join(items), width=width, initial_indent="  problem: ",
+                         subsequent_indent="           ", break_long_words=False)
+
+
 def run(args) -> int:
     """Run the scene and print what was assembled and skipped."""
     scene = load_scene(args.scene, allow_outside=args.allow_outside_paths)
@@ -123,9 +168,7 @@ def run(args) -> int:
                 print(f"  {name:24s} error {out['error']:.4e}"
                       + (f"  relative {100 * rel:.3f} %" if rel is not None else ""))
         if lv.problem:
-            info = {k: v for k, v in lv.problem.items() if not hasattr(v, "shape")}
-            print("  problem: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else
-                                            f"{k}={v}" for k, v in info.items()))
+            print(problem_text(lv.problem))
     for name, orders in result.orders.items():
         shown = [str(o) for o in (orders["p_hat"], orders["slope"]) if o is not None]
         if shown:
