@@ -112,8 +112,14 @@ def test_reproduce_prints_tables_then_a_summary(capsys, tmp_path):
                      r"\(within 0\.0\d+ %\)", summary), summary
     assert re.search(r"Table 4 \(2D, cartesian\)\n    near:        f \(within 1\.\d %\)\n"
                      r"    not matched: Δf \(paper/ours [0-9.]+ to 16\.5\d+\)", summary), summary
-    assert f"why: {tmp_path / 'o' / 'verification.md'}, section 2 (the 2D derivative rows: " \
-        "not explained; the evidence)" in summary
+    section = "2. The 2D derivative rows: the lattice moment 1.0033 at δ = 1.5"
+    under = "Where our figures differ from the paper's, and why"
+    assert f'why: {tmp_path / "o" / "verification.md"}, section "{section}" (under "{under}")' \
+        in summary
+    report = (tmp_path / "o" / "verification.md").read_text().splitlines()
+    assert f"### {section}" in report and f"## {under}" in report  # the headings it names
+    assert report.index(f"## {under}") < report.index(f"### {section}")
+    assert "not explained" not in summary
     assert "ours only:   [∇f]_i (the paper prints no such row)" in summary
     assert "(no printed row in Table 4)" in out
     assert "Checks: 3 passed, 0 failed, 1 not run" in summary
@@ -254,6 +260,15 @@ def test_every_command_and_option_has_help_with_defaults_and_choices(name):
         if action.choices is not None and action.metavar is not None:
             missing = [c for c in action.choices if str(c) not in action.help]
             assert not missing or ("1-4" in action.help), f"{what}: choices {missing} unlisted"
+
+
+def test_reproduce_help_says_what_the_default_runs(capsys):
+    """The default runs Table 6 at h = 0.02 at both deltas (the plan, and the help)."""
+    runs = [r for r in plan() if r.dim == 3 and r.main]
+    assert sorted({r.delta for r in runs}) == [2.0, 2.5] and {r.hs for r in runs} == {(0.02,)}
+    assert main(["reproduce", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "both of the paper's deltas (2 and 2.5)" in text and "2.0 only" not in text, text
 
 
 def test_help_renders(capsys):

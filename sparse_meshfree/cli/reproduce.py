@@ -8,7 +8,7 @@ from pathlib import Path
 from ..paper.comparison import compare, text_table
 from ..paper.evidence import REPRODUCED, table_verdicts
 from ..paper.report import checks, write_report
-from ..paper.reproduction import DEFAULT_3D_LEVEL_COUNT, reproduce
+from ..paper.reproduction import DEFAULT_3D_DELTAS, DEFAULT_3D_LEVEL_COUNT, reproduce
 from ..paper.tables import TABLES
 from ._progress import ProgressBar
 
@@ -29,9 +29,11 @@ def register(sub) -> None:
                     "print each table beside the printed values as soon as it is computed, "
                     "then one summary (what matched, what did not, where the report explains "
                     "it), and write the report (verification.md and figures/) into --out. "
-                    "The default runs Table 6 at its coarsest level (h = 0.02) and delta = 2.0 "
-                    "only, to keep the run within two minutes on a loaded 2-core machine; "
-                    "--3d-levels N runs N levels at both deltas (1: h = 0.02, 2: and 0.0125), "
+                    "The default runs Table 6 at its coarsest level (h = 0.02) at both of the "
+                    f"paper's deltas ({' and '.join(f'{d:g}' for d in DEFAULT_3D_DELTAS)}), "
+                    "to keep the run within two minutes on a loaded 2-core machine; "
+                    "--3d-levels N runs N levels at both deltas (1: h = 0.02, as the default; "
+                    "2: and 0.0125), "
                     "--full runs every level (h = "
                     "0.008 at delta = 2.5 is about 1e9 pairs; the memory stays bounded by "
                     "--max-pairs). Nothing in the repository is written unless --docs is "
@@ -41,7 +43,8 @@ def register(sub) -> None:
     p.add_argument("--3d-levels", dest="levels_3d", type=int, default=None,
                    choices=[1, 2, 3, 4], metavar="N",
                    help="Table 6 levels to run at both deltas, coarse first: 1-4 (default: "
-                        f"{DEFAULT_3D_LEVEL_COUNT} level at delta = 2.0 only; --full is 4)")
+                        f"{DEFAULT_3D_LEVEL_COUNT}, h = 0.02 at delta = "
+                        f"{' and '.join(f'{d:g}' for d in DEFAULT_3D_DELTAS)}; --full is 4)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help=f"directory of verification.md and figures/ (default: "

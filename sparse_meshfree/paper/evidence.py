@@ -31,8 +31,11 @@ from .reproduction import CHECKED_3D_LEVELS, SCAN_DELTAS, Reproduction
 from .tables import TABLES
 
 __all__ = [
+    "DIFFERENCES",
+    "EXPLANATIONS",
     "NEAR",
     "REPRODUCED",
+    "SECTION_TITLES",
     "Check",
     "GhostRule",
     "LambdaRow",
@@ -57,13 +60,22 @@ REPRODUCED = 0.01
 #: A row is "near" the print when every level run is within this (but not within 1 %).
 NEAR = 0.03
 
-#: Where the report explains the rows of each table that do not match (section headings of
-#: ``verification.md``; the 2D section says that it is evidence, not an explanation).
-EXPLANATIONS = {
-    1: "verification.md, section 1 (the ghost values beyond x = 0)",
-    2: "verification.md, section 2 (the 2D derivative rows: not explained; the evidence)",
-    3: "verification.md, section 3 (the curl at delta = 2.5 and the finest columns)",
+#: The report's section on the differences from the print (a ``##`` heading).
+DIFFERENCES = "Where our figures differ from the paper's, and why"
+
+#: Its subsections (``###`` headings), one per table: what explains the rows that differ.
+SECTION_TITLES = {
+    1: "1. The 1D Laplacian rows: the ghost values beyond x = 0",
+    2: "2. The 2D derivative rows: the lattice moment "
+       f"{lattice_moments(2, TABLES[2].deltas[0])['gradient']:.4f} at δ = "
+       f"{TABLES[2].deltas[0]:g}",
+    3: "3. Table 6: the curl at δ = 2.5 and the finest columns",
 }
+
+#: Where the report explains the rows of each table that do not match (by heading, as the
+#: summary of ``reproduce`` names them).
+EXPLANATIONS = {d: f'verification.md, section "{title}" (under "{DIFFERENCES}")'
+                for d, title in SECTION_TITLES.items()}
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,9 @@ import numpy as np
 from ..files import StagedFiles
 from .comparison import NAMES, compare, markdown_table
 from .evidence import (
+    DIFFERENCES,
     REPRODUCED,
+    SECTION_TITLES,
     Check,
     checks,
     deviation,
@@ -214,7 +216,7 @@ def _lambda_verdict(groups):
 
 
 def _gap_1d(rep, lines):
-    lines += ["### 1. The 1D Laplacian rows: the ghost values beyond x = 0", ""]
+    lines += [f"### {SECTION_TITLES[1]}", ""]
     ev = ghost_rule(rep)
     if ev is None:
         lines += ["(Variants not run: `reproduce --no-variants`.)", ""]
@@ -280,7 +282,7 @@ def _gap_2d(rep, lines):
     if ev is None:
         return
     rows, m, cross, m3 = ev.rows, ev.moment, ev.crossing, ev.moment_3d
-    lines += ["### 2. The 2D derivative rows (not explained; the evidence)", "",
+    lines += [f"### {SECTION_TITLES[2]}", "",
               "Printed/ours (Cartesian, paper's set-up), per level h = 0.02, 0.01, 1/150, 0.005:",
               ""]
     lines += [f"* {NAMES[o]}: {_ratios(list(rows.values()), o)}" for o in rows
@@ -372,7 +374,7 @@ def _gap_2d(rep, lines):
 def _gap_3d(rep, lines):
     t = TABLES[3]
     ev = table6_evidence(rep)
-    lines += ["### 3. Table 6: the curl at δ = 2.5 and the finest columns", "",
+    lines += [f"### {SECTION_TITLES[3]}", "",
               "The divergence and curl of the 3D test field (plane waves along face diagonals, "
               "Eqs. 51-53) share one lattice symbol, so on a ghosted lattice "
               "‖ε_div‖ / ‖ε_curl‖ is a constant of the lattice for any kernel, δ or correction "
@@ -511,7 +513,7 @@ def _markdown(rep: Reproduction, command: str, full_link: bool) -> str:
     for d in present:
         sections[d][0](rep, lines)
     _section_levels(rep, lines)
-    lines += ["## Where our figures differ from the paper's, and why", ""]
+    lines += [f"## {DIFFERENCES}", ""]
     for d in present:
         sections[d][1](rep, lines)
     return "\n".join(lines) + "\n"
