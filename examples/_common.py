@@ -18,8 +18,8 @@ from sparse_meshfree.convergence import finest_order, fitted_order
 from sparse_meshfree.moments import lattice_moments, moment_crossing
 from sparse_meshfree.solvers.boundary import BoundaryConditions
 
-__all__ = ["Level", "Problem", "exact_moment_delta", "lattice_moment", "observed_orders",
-           "plot_levels", "print_levels", "run"]
+__all__ = ["OUTPUT", "Level", "Problem", "exact_moment_delta", "lattice_moment",
+           "observed_orders", "output_path", "plot_levels", "print_levels", "run"]
 
 
 def lattice_moment(dim: int, delta: float, kernel: str = "cubic_spline") -> float:
@@ -149,28 +149,50 @@ def print_levels(title: str, levels: list[Level]) -> None:
 OUTPUT = "sparse-meshfree-output/examples"
 
 
-def plot_levels(cases: dict[str, list[Level]], path: str, title: str) -> None:
-    """Error against h (with slope 2) and the residual histories, saved to ``OUTPUT/path``."""
+def output_path(name: str) -> str:
+    """``OUTPUT/name``, its directory made (the examples' figures go there)."""
     import os
 
+    os.makedirs(OUTPUT, exist_ok=True)
+    return os.path.join(OUTPUT, name)
+
+
+def plot_levels(cases: dict[str, list[Level]], path: str, title: str, *,
+                tol: float = 1e-8) -> None:
+    """Error against h with a reference slope per case, and the residual histories, saved to
+    ``OUTPUT/path``.
+
+    Each case's reference line has the slope of its fitted order rounded to an integer (2
+    for the second-order schemes, 4 for ``correction=3``'s solution); ``tol`` is the solves'
+    relative-residual tolerance (the horizontal line of the right panel).
+    """
     from sparse_meshfree.plotting import figure, save
 
-    path = os.path.join(OUTPUT, path)
-
-    fig = figure(10, 4)
+    path = output_path(path)
+    fig = figure(11, 4.2)
     ax1, ax2 = fig.subplots(1, 2)
     for name, levels in cases.items():
         h = np.array([lv.h for lv in levels])
         e = np.array([lv.error for lv in levels])
-        (line,) = ax1.loglog(h, e, "o-", label=name)
-        ax1.loglog(h, e[-1] * (h / h[-1]) ** 2, ":", color=line.get_color())
-        for lv, alpha in zip(levels, np.linspace(0.35, 1.0, len(levels)), strict=True):
-            ax2.semilogy(lv.residuals, color=line.get_color(), alpha=alpha)
-    ax1.set(xlabel="h", ylabel="mean |u_h - u| (Eq. 36)", title="error (dotted: slope 2)")
-    ax2.axhline(1e-8, color="k", lw=0.5)
+        fit = fitted_order(h, e).value
+        slope = max(1, round(float(fit)))
+        (line,) = ax1.loglog(h, e, "o-", label=f"{name} (fitted order {fit:.2f})")
+        ax1.loglog(h, e[-1] * (h / h[-1]) ** slope, ":", color=line.get_color(),
+                   label=f"reference: slope {slope}")
+        for k, (lv, alpha) in enumerate(zip(levels, np.linspace(0.35, 1.0, len(levels)),
+                                            strict=True)):
+            ax2.semilogy(lv.residuals, color=line.get_color(), alpha=alpha,
+                         label=f"{name} (lighter: coarser)" if k == len(levels) - 1 else None)
+    hs = [lv.h for lv in next(iter(cases.values()))]
+    ax1.set_xticks(hs, [f"1/{round(1 / x)}" for x in hs], minor=False)
+    ax1.set_xticks([], minor=True)
+    ax1.set(xlabel="h", ylabel="mean |u_h - u| (Eq. 36)", title="error against h")
+    ax1.grid(True, which="both", lw=0.3)
+    ax2.axhline(tol, color="k", lw=0.6, ls="--", label=f"tolerance {tol:.0e}".replace("e-0", "e-"))
     ax2.set(xlabel="iteration", ylabel="||b - A x|| / ||b||",
-            title="AMG-Krylov residuals (darker: finer)")
-    ax1.legend()
+            title="Krylov residuals, one line per level")
+    ax1.legend(fontsize=8)
+    ax2.legend(fontsize=8)
     fig.suptitle(title)
     save(fig, path, dpi=120)
     print(f"wrote {path}")

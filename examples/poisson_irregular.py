@@ -35,6 +35,9 @@ def source(x):
         - np.exp(x[:, 0]) * x[:, 1]
 
 
+#: The solves' relative-residual tolerance.
+TOL = 1e-10
+
 #: The two schemes compared: label -> (correction, delta).
 SCHEMES = {"correction=1": (1, 1.5), "correction=3": (3, ThirdOrder.recommended_delta(2))}
 
@@ -48,7 +51,7 @@ def level(n: int, correction: int, delta: float, *, seed: int = 0) -> Level:
     inner = p.points[p.interior]
     a, b = cmap.reduce(-ops.laplacian(), source(inner))
     t1 = time.perf_counter()
-    u, report = sm.make_solver(a, "gmres").solve(b, tol=1e-10, maxiter=200)
+    u, report = sm.make_solver(a, "gmres").solve(b, tol=TOL, maxiter=200)
     err = np.abs(u - exact(inner))
     worst = tuple(float(c) for c in inner[int(np.argmax(err))])
     return Level(1.0 / n, a.shape[0], float(err.mean()), float(err.max()), report.iterations,
@@ -77,4 +80,4 @@ def main(size: int = 128, levels: int = 4, verbose: bool = True) -> dict:
 if __name__ == "__main__":
     results = main(int(sys.argv[1]) if len(sys.argv) > 1 else 128)
     plot_levels(results, "poisson_irregular.png",
-                "Poisson on a jittered cloud without ghosts (AMG + GMRES)")
+                "Poisson on a jittered cloud without ghosts (AMG + GMRES)", tol=TOL)

@@ -11,7 +11,8 @@
 3. AMG-Krylov iterations to a relative residual of 1e-8 over the levels for
    the pyamg settings considered.
 
-Run: ``python examples/solver_matrices.py [finest cells per unit length, default 256]``
+Run: ``python examples/solver_matrices.py [finest cells per unit length, default 256
+[plateau's finest, default 1024 [plateau's levels, default 7]]]``
 (prints markdown tables).
 """
 
@@ -259,4 +260,5 @@ def _print(table, roots, weights, flat, props, amg, n_props):
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 256)
+    sizes = [int(a) for a in sys.argv[1:4]]  # size, plateau size, plateau levels
+    main(*sizes[:1], **dict(zip(("plateau_size", "plateau_levels"), sizes[1:], strict=False)))

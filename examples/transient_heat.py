@@ -29,7 +29,7 @@ one AMG hierarchy kept across iterations and steps. Two cases:
 docs/solvers.md).
 
 Run: ``python examples/transient_heat.py [cells per unit length, default 64]``
-(writes ``transient_heat.png``).
+(writes ``sparse-meshfree-output/examples/transient_heat.png``).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import sys
 import time
 
 import numpy as np
-from _common import exact_moment_delta
+from _common import exact_moment_delta, output_path
 from scipy import sparse
 from scipy.integrate import solve_ivp
 
@@ -255,6 +255,7 @@ def plot(out, path: str) -> None:
     """Profiles over time against the reference, and the error against the step size."""
     from sparse_meshfree.plotting import figure, save
 
+    path = output_path(path)
     fig = figure(12.5, 4.3)
     ax1, ax2 = fig.subplots(1, 2)
     cy = out["cylinder"]

@@ -114,3 +114,59 @@ def test_transient_heat_example_at_64():
         assert abs(out["axis"][scheme]["order"] - order) < 0.35, out["axis"][scheme]
     cy = out["cylinder"]
     assert cy["steady_error"] < 3e-4 and max(r["max_difference"] for r in cy["rows"]) < 1.5e-3
+
+
+#: Every script of examples/ with its smallest arguments (as typed after the script's name),
+#: and the figure it writes under ./sparse-meshfree-output/examples/ (None: none).
+SCRIPTS = {"poisson_2d.py": (["32"], "poisson_2d.png"),
+           "poisson_radial.py": (["32"], "poisson_radial.png"),
+           "heat_steady.py": (["32"], "heat_steady.png"),
+           "poisson_irregular.py": (["32"], "poisson_irregular.png"),
+           "solver_matrices.py": (["32", "64", "3"], None),
+           "transient_heat.py": (["16"], "transient_heat.png"),
+           "transient_orders.py": (["32"], None)}  # 16: one spatial level, no order
+
+
+def test_every_script_is_listed():
+    assert sorted(SCRIPTS) == sorted(p.name for p in EXAMPLES.glob("[!_]*.py"))
+
+
+@pytest.fixture(scope="module")
+def example_copy(tmp_path_factory):
+    """A git repository holding a copy of examples/ and the .gitignore, nothing changed."""
+    import shutil
+    import subprocess
+
+    repo = tmp_path_factory.mktemp("examples-copy")
+    shutil.copytree(EXAMPLES, repo / "examples",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.png"))
+    shutil.copy2(EXAMPLES.parent / ".gitignore", repo / ".gitignore")
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false"]
+    for args in (["init", "-q"], ["add", "-A"], ["commit", "-q", "-m", "copy"]):
+        subprocess.run(git + args, cwd=repo, check=True, capture_output=True)
+    return repo
+
+
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
+def test_script_writes_only_under_the_output_directory(script, example_copy, monkeypatch,
+                                                       capsys):
+    """The script run as ``python examples/SCRIPT ARGS`` from the root of a checkout (its
+    copy): afterwards ``git status`` shows no change, and what it wrote is under the
+    gitignored ./sparse-meshfree-output/."""
+    import runpy
+    import subprocess
+
+    args, figure = SCRIPTS[script]
+    monkeypatch.chdir(example_copy)
+    monkeypatch.setattr(sys, "argv", [f"examples/{script}", *args])
+    runpy.run_path(str(example_copy / "examples" / script), run_name="__main__")
+    capsys.readouterr()
+    status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"],
+                            cwd=example_copy, capture_output=True, text=True, check=True).stdout
+    assert status == "", status
+    ignored = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=example_copy,
+                             capture_output=True, text=True, check=True).stdout.split("\n")
+    assert set(filter(None, ignored)) <= {"!! sparse-meshfree-output/",
+                                          "!! examples/__pycache__/"}, ignored
+    if figure is not None:
+        assert (example_copy / "sparse-meshfree-output" / "examples" / figure).stat().st_size

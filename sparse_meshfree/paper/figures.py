@@ -49,6 +49,7 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="", fil
     n = len(studies)
     fig = figure(4.2 * n, 3.8)
     axes = fig.subplots(1, n, squeeze=False)[0]
+    drawn = {"paper": False, "guide": False}  # what the legend's style entries stand for
     for k, (ax, st) in enumerate(zip(axes, studies, strict=True)):
         h = np.array(st.h)
         for op in st.operators:
@@ -58,9 +59,11 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="", fil
             if row is not None:
                 ax.loglog(table.h, row.errors, marker=MARKERS.get(op, "o"), ls="none",
                           mfc="none", ms=9, color=line.get_color())
+                drawn["paper"] = True
             if len(h) > 1:  # slope-2 guide through the coarsest point, shifted down
                 ax.loglog(h, 0.5 * e[0] * (h / h[0]) ** 2, ls=":", lw=0.8,
                           color=line.get_color())
+                drawn["guide"] = True
         ticks = sorted(set(h.tolist()) | (set(table.h) if table is not None else set()))
         ax.set_xticks(ticks, [f"{x:.4g}" for x in ticks], minor=False)
         ax.set_xticks([], minor=True)
@@ -70,8 +73,16 @@ def plot_convergence(studies, path, *, table=None, titles=None, suptitle="", fil
         ax.set_title(titles[k] if titles else f"{st.coords}, δ = {st.delta:g}")
         ax.grid(True, which="both", lw=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside right center", fontsize=8,
-               title="filled: ours\nopen: paper\ndotted: slope 2", title_fontsize=8)
+    # the style entries, each only where its lines are drawn (one level: no slope guide)
+    styles = [("ours (filled markers)", {"marker": "o", "ls": "-"}, True),
+              ("paper (open markers)", {"marker": "o", "ls": "none", "mfc": "none", "ms": 9},
+               drawn["paper"]),
+              ("slope 2 (dotted guides)", {"ls": ":", "lw": 0.8}, drawn["guide"])]
+    for name, style, shown in styles:
+        if shown:
+            handles.append(axes[0].plot([], [], color="0.35", **style)[0])
+            labels.append(name)
+    fig.legend(handles, labels, loc="outside right center", fontsize=8)
     if suptitle:
         fig.suptitle(suptitle)
     return save(fig, path, file=file)
@@ -166,11 +177,16 @@ def plot_contours(study, path, *, level=0, problem=None, file=None) -> Path:
         num, exact = lv.samples[op]
         ex = exact.reshape(shape)
         levels = np.linspace(ex.min(), ex.max(), 11)[1:-1]
-        ax.contour(X, Y, ex, levels=levels, colors="k", linewidths=0.8)
+        # one colour a field: matplotlib would dash the negative contours of both
+        ax.contour(X, Y, ex, levels=levels, colors="k", linewidths=0.8, linestyles="solid")
         ax.contour(X, Y, num.reshape(shape), levels=levels, colors="tab:red",
-                   linewidths=0.8, linestyles="--")
-        ax.set_title(TITLES.get(op, op) + "  (solid exact, dashed numerical)", fontsize=8)
+                   linewidths=0.8, linestyles="dashed")
+        ax.set_title(TITLES.get(op, op), fontsize=9)
         k += 1
+    proxies = [axes[0].plot([], [], color="k", lw=0.8, ls="solid")[0],
+               axes[0].plot([], [], color="tab:red", lw=0.8, ls="dashed")[0]]
+    fig.legend(proxies, ["exact (black, solid)", "numerical (red, dashed)"],
+               loc="outside lower center", ncols=2, fontsize=8)
     for ax in axes[:k]:
         ax.set_aspect("equal")
         ax.set_xlabel(r"$\xi_1$")
