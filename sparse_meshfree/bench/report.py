@@ -20,6 +20,8 @@ from ._util import environment, markdown_table
 
 __all__ = ["PRESETS", "SECTIONS", "run_all"]
 
+#: The benchmark presets: "small" (a quick run, what ``sparse-meshfree bench`` does by default)
+#: and "full" (the sizes of docs/performance.md).
 PRESETS = ("small", "full")
 SECTIONS = ("compiled", "target", "scaling", "spmv", "dissipation", "evaluation", "accuracy",
             "irregular")
