@@ -160,7 +160,7 @@ def plot_contours(study, path, *, level=0, problem=None, file=None) -> Path:
     panels = len(ops) + (problem is not None)
     cols = 3
     rows = math.ceil(panels / cols)
-    fig = figure(4.3 * cols, 2.6 * rows)
+    fig = figure(4.3 * cols, 3.1 * rows + 0.4)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     k = 0
     if problem is not None:
