@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -35,19 +34,27 @@ SCENES = ROOT / "examples" / "scenes"
 
 
 # -- the main job --------------------------------------------------------------------------
+sys.path.insert(0, str(ROOT / "benchmarks"))
+try:
+    import bench_first_run  # the README's main job, and a fresh environment to run it in
+finally:
+    sys.path.pop(0)
+
+
 def _readme_main_job() -> str:
     """The README's main-job command line (the first of its two commands)."""
-    text = (ROOT / "README.md").read_text()
-    block = text.split("```bash", 1)[1].split("```", 1)[0]
-    line = next(x for x in block.splitlines() if "reproduce" in x and not x.startswith("#"))
-    return line.strip()
+    return bench_first_run.readme_main_job(ROOT / "README.md")
 
 
 @pytest.mark.main_job
 def test_main_job_leaves_the_checkout_clean(tmp_path):
     """The README's main job, run as a new user would (an editable install into a fresh
     environment, then ``sparse-meshfree reproduce``) in a copy of this checkout made into
-    its own git repository: afterwards ``git status --porcelain`` is empty."""
+    its own git repository: afterwards ``git status --porcelain`` is empty.
+
+    The environment sees the packages of the interpreter running the tests, also when that
+    is a virtual environment's (``bench_first_run.make_environment``; a venv made with
+    ``--system-site-packages`` from ``sys.executable`` would see the base interpreter's)."""
     command = _readme_main_job()
     assert command == "python3 -m pip install -q -e . && sparse-meshfree reproduce", command
     repo = tmp_path / "repo"
@@ -63,14 +70,15 @@ def test_main_job_leaves_the_checkout_clean(tmp_path):
         subprocess.run(git + args, cwd=repo, check=True, capture_output=True)
     # a fresh environment that sees the installed dependencies (--no-deps: nothing is
     # downloaded but the build backend) and leaves the machine's own packages alone
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages",
-                    str(venv)], check=True)
-    py = venv / "bin" / "python3"
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env['PATH']}"
+    env = bench_first_run.make_environment(tmp_path / "venv")
+    py = tmp_path / "venv" / "bin" / "python3"
     subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "-e", "."], cwd=repo,
                    env=env, check=True, capture_output=True)
+    where = subprocess.run([str(py), "-c", "import numba, sparse_meshfree; "
+                            "print(sparse_meshfree.__file__)"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True)
+    assert where.returncode == 0, where.stderr[-2000:]
+    assert Path(where.stdout.strip()).is_relative_to(repo), where.stdout  # the copy's package
     t0 = time.perf_counter()
     done = subprocess.run(["sparse-meshfree", "reproduce"], cwd=repo, env=env,
                           capture_output=True, text=True, timeout=1200)
