@@ -11,7 +11,9 @@ the package index instead, as a machine without them would), runs the install ha
 README's main-job line, then its ``sparse-meshfree reproduce`` half ``--runs`` times with
 ``XDG_CACHE_HOME`` pointing at an empty directory (numba's cache lives under it) while
 ``--busy`` CPU-bound processes run beside it, and prints each wall time with the load
-average. The README states both figures (first run, later runs); this script prints them
+average and the CPU time the run used (a load beyond one busy core, e.g. other jobs on a
+shared machine, shows as a wall time well above the CPU time over the cores). The README
+states both figures (first run, later runs); this script prints them
 beside the README's and checks that each run is within 1.25x of what is stated and the first
 within two minutes (exit status 1 if not).
 
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -162,16 +165,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"install ({install}): {time.perf_counter() - t0:.1f} s wall")
         times = []
         for k in range(a.runs):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             done = subprocess.run(job, shell=True, cwd=clone, env=env, capture_output=True,
                                   text=True)
             times.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
             if done.returncode != 0:
                 print(done.stderr[-3000:], file=sys.stderr)
                 return 2
             what = "empty cache" if k == 0 else "compiled cache"
             print(f"run {k + 1} ({what}, {a.busy} core(s) busy, load average "
-                  f"{os.getloadavg()[0]:.1f}): {times[-1]:.1f} s wall")
+                  f"{os.getloadavg()[0]:.1f}): {times[-1]:.1f} s wall, {cpu:.1f} s CPU "
+                  f"(user + system, every thread)")
     finally:
         for p in busy:
             p.kill()
