@@ -43,7 +43,8 @@ class MovedModule(types.ModuleType):
     """Stand-in for a moved module: forwards every name, with a ``DeprecationWarning``."""
 
     def __init__(self, package: str, old: str, targets: tuple[str, ...]):
-        super().__init__(f"{package}.{old}", f"Moved to {', '.join(targets)} (see the README).")
+        super().__init__(f"{package}.{old}",
+                         f"Moved to {', '.join(targets)} (see docs/architecture.md).")
         self._package = package
         self._targets = targets
 

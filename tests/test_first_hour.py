@@ -95,6 +95,24 @@ def test_main_job_leaves_the_checkout_clean(tmp_path):
     print(f"main job: {seconds:.0f} s wall")
 
 
+def test_readme_is_a_front_door():
+    """At most 200 lines, the first shell block (the two commands) within the first 40, the
+    main job's time on a fresh machine and on later runs stated, and a changelog."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 200, f"README.md has {len(lines)} lines"
+    first = next(k for k, line in enumerate(lines, 1) if line.strip() == "```bash")
+    assert first <= 40, f"the first ```bash block opens at line {first}"
+    block = lines[first:lines.index("```", first)]
+    assert any("reproduce" in x and "pip install" in x for x in block), block
+    assert any("pytest" in x and "pip install" in x for x in block), block
+    assert bench_first_run.stated_times(ROOT / "README.md") is not None
+    text = " ".join(lines)
+    for needed in ("sparse-meshfree-output", "bash tools/mpi.sh setup && bash tools/mpi.sh test",
+                   "-m slow", "CHANGELOG.md", "docs/api.rst"):
+        assert needed in text, needed
+    assert (ROOT / "CHANGELOG.md").exists()
+
+
 def test_readme_and_gitignore_cover_the_outputs():
     ignored = (ROOT / ".gitignore").read_text().splitlines()
     assert "/sparse-meshfree-output/" in ignored

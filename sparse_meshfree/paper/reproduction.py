@@ -41,7 +41,7 @@ DEFAULT_3D_LEVEL_COUNT = 1
 DEFAULT_3D_LEVELS = TABLES[3].h[:DEFAULT_3D_LEVEL_COUNT]
 
 #: Table 6 deltas of the default run: both of the paper's (with the compiled assembly the
-#: default run takes 46 s on this 2-core machine with one core busy; measured in the README).
+#: default run's time is in the README, measured by benchmarks/bench_first_run.py).
 DEFAULT_3D_DELTAS = tuple(TABLES[3].deltas)
 
 #: Table 6 levels that the "3D, delta = 2.0, every row" check compares (where the paper's

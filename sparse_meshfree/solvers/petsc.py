@@ -40,7 +40,7 @@ from .properties import as_square_csr, check_solvable, matrix_properties
 __all__ = ["HOW_TO_INSTALL", "PRECONDITIONERS", "PETScSolver", "missing", "mpi_module",
            "petsc_module", "to_petsc"]
 
-#: Where the MPI/PETSc environment comes from (README, ``docs/scale-out.md``).
+#: Where the MPI/PETSc environment comes from (``tools/mpi.sh``, ``docs/scale-out.md``).
 HOW_TO_INSTALL = ("Debian's python3-petsc4py and python3-mpi4py for /usr/bin/python3: run "
                   "'bash tools/mpi.sh setup' and use .venv-mpi/ (docs/scale-out.md)")
 
