@@ -269,7 +269,8 @@ def plot(out, path: str) -> None:
     for s, values, colour in zip(TIMES, ref, colours, strict=True):
         ax1.plot(r_ref, values, "-", color=colour, lw=1.0)
         ax1.plot(x[mid, 0][order], cy["profiles"][s][mid][order], "o", ms=3, color=colour,
-                 label=f"t = {s:g}")
+                 label=f"r-z particles, t = {s:g}")
+    ax1.plot([], [], "-", color="0.4", lw=1.0, label="1D radial reference")
     ax1.plot(r_ref, kirchhoff_steady(r_ref), "k--", lw=1.0, label="steady (Kirchhoff)")
     ax1.set(xlabel="r", ylabel="T (at z = 0.25)", ylim=(0, None),
             title="heated cylinder: r-z particles (dots), 1D reference (lines)")
