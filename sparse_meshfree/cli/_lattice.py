@@ -10,6 +10,9 @@ from ..kernels import KERNELS
 #: as typed, ``none`` for the raw kernel.
 CORRECTION_CHOICES = {"none": None, **{str(k): k for k in CORRECTIONS if k is not None}}
 
+#: The orders whose delta defaults to their recommended one.
+HIGH = tuple(k for k in CORRECTIONS if k is not None and issubclass(CORRECTIONS[k], HighOrder))
+
 
 def add_lattice_options(p, *, dim: int, h: float, delta: float, coords: bool) -> None:
     """``--dim``, (``--coords``), ``--h``, ``--delta``, ``--kernel``, ``--correction``.
@@ -28,7 +31,9 @@ def add_lattice_options(p, *, dim: int, h: float, delta: float, coords: bool) ->
     p.add_argument("--delta", type=float, default=None,
                    help=f"support scale factor, l = delta h (default: {delta:g} for "
                         "corrections none, 0 and 1; for 2, 3 and 4 the order's recommended "
-                        "delta, HighOrder.recommended_delta: 1.5, 1.75, 1.75)")
+                        "delta, HighOrder.recommended_delta: "
+                        + ", ".join(f"{CORRECTIONS[k].recommended_delta(2):g}" for k in HIGH)
+                        + " in 2D)")
     p.add_argument("--kernel", default="cubic_spline", choices=list(KERNELS),
                    help="smoothing kernel (default: cubic_spline)")
     p.add_argument("--correction", default="0", choices=list(CORRECTION_CHOICES),
