@@ -179,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"run {k + 1} ({what}, {a.busy} core(s) busy, load average "
                   f"{os.getloadavg()[0]:.1f}): {times[-1]:.1f} s wall, {cpu:.1f} s CPU "
                   f"(user + system, every thread)")
+            for line in done.stderr.splitlines():  # what the run announced about compiling
+                if "compil" in line.lower():
+                    print(f"    stderr: {line.strip()[-200:]}")
     finally:
         for p in busy:
             p.kill()
