@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 from ..files import atomic_write
@@ -100,8 +101,6 @@ def problem_text(problem: dict, width: int = 100) -> str:
         3.1e-09; ...``, nested records in parentheses (``solver (solves 19, setups 1,
         reuses 18)``).
     """
-    import textwrap
-
     repeated = {"solver_setups", "solver_reuses"} if "solver" in problem else set()
     items = [f"{k.replace('_', ' ')} {_value(v, k.endswith('seconds'))}"
              for k, v in problem.items() if v is not None and not hasattr(v, "shape")
