@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -35,19 +34,27 @@ SCENES = ROOT / "examples" / "scenes"
 
 
 # -- the main job --------------------------------------------------------------------------
+sys.path.insert(0, str(ROOT / "benchmarks"))
+try:
+    import bench_first_run  # the README's main job, and a fresh environment to run it in
+finally:
+    sys.path.pop(0)
+
+
 def _readme_main_job() -> str:
     """The README's main-job command line (the first of its two commands)."""
-    text = (ROOT / "README.md").read_text()
-    block = text.split("```bash", 1)[1].split("```", 1)[0]
-    line = next(x for x in block.splitlines() if "reproduce" in x and not x.startswith("#"))
-    return line.strip()
+    return bench_first_run.readme_main_job(ROOT / "README.md")
 
 
 @pytest.mark.main_job
 def test_main_job_leaves_the_checkout_clean(tmp_path):
     """The README's main job, run as a new user would (an editable install into a fresh
     environment, then ``sparse-meshfree reproduce``) in a copy of this checkout made into
-    its own git repository: afterwards ``git status --porcelain`` is empty."""
+    its own git repository: afterwards ``git status --porcelain`` is empty.
+
+    The environment sees the packages of the interpreter running the tests, also when that
+    is a virtual environment's (``bench_first_run.make_environment``; a venv made with
+    ``--system-site-packages`` from ``sys.executable`` would see the base interpreter's)."""
     command = _readme_main_job()
     assert command == "python3 -m pip install -q -e . && sparse-meshfree reproduce", command
     repo = tmp_path / "repo"
@@ -63,14 +70,15 @@ def test_main_job_leaves_the_checkout_clean(tmp_path):
         subprocess.run(git + args, cwd=repo, check=True, capture_output=True)
     # a fresh environment that sees the installed dependencies (--no-deps: nothing is
     # downloaded but the build backend) and leaves the machine's own packages alone
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages",
-                    str(venv)], check=True)
-    py = venv / "bin" / "python3"
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env['PATH']}"
+    env = bench_first_run.make_environment(tmp_path / "venv")
+    py = tmp_path / "venv" / "bin" / "python3"
     subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "-e", "."], cwd=repo,
                    env=env, check=True, capture_output=True)
+    where = subprocess.run([str(py), "-c", "import numba, sparse_meshfree; "
+                            "print(sparse_meshfree.__file__)"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True)
+    assert where.returncode == 0, where.stderr[-2000:]
+    assert Path(where.stdout.strip()).is_relative_to(repo), where.stdout  # the copy's package
     t0 = time.perf_counter()
     done = subprocess.run(["sparse-meshfree", "reproduce"], cwd=repo, env=env,
                           capture_output=True, text=True, timeout=1200)
@@ -85,6 +93,24 @@ def test_main_job_leaves_the_checkout_clean(tmp_path):
         done.stdout, done.stdout[-3000:]
     assert done.stdout.index("Table 2 (1D, cartesian)") < done.stdout.index("Summary")
     print(f"main job: {seconds:.0f} s wall")
+
+
+def test_readme_is_a_front_door():
+    """At most 200 lines, the first shell block (the two commands) within the first 40, the
+    main job's time on a fresh machine and on later runs stated, and a changelog."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 200, f"README.md has {len(lines)} lines"
+    first = next(k for k, line in enumerate(lines, 1) if line.strip() == "```bash")
+    assert first <= 40, f"the first ```bash block opens at line {first}"
+    block = lines[first:lines.index("```", first)]
+    assert any("reproduce" in x and "pip install" in x for x in block), block
+    assert any("pytest" in x and "pip install" in x for x in block), block
+    assert bench_first_run.stated_times(ROOT / "README.md") is not None
+    text = " ".join(lines)
+    for needed in ("sparse-meshfree-output", "bash tools/mpi.sh setup && bash tools/mpi.sh test",
+                   "-m slow", "CHANGELOG.md", "docs/api.rst"):
+        assert needed in text, needed
+    assert (ROOT / "CHANGELOG.md").exists()
 
 
 def test_readme_and_gitignore_cover_the_outputs():
@@ -112,8 +138,14 @@ def test_reproduce_prints_tables_then_a_summary(capsys, tmp_path):
                      r"\(within 0\.0\d+ %\)", summary), summary
     assert re.search(r"Table 4 \(2D, cartesian\)\n    near:        f \(within 1\.\d %\)\n"
                      r"    not matched: Δf \(paper/ours [0-9.]+ to 16\.5\d+\)", summary), summary
-    assert f"why: {tmp_path / 'o' / 'verification.md'}, section 2 (the 2D derivative rows: " \
-        "not explained; the evidence)" in summary
+    section = "2. The 2D derivative rows: the lattice moment 1.0033 at δ = 1.5"
+    under = "Where our figures differ from the paper's, and why"
+    assert f'why: {tmp_path / "o" / "verification.md"}, section "{section}" (under "{under}")' \
+        in summary
+    report = (tmp_path / "o" / "verification.md").read_text().splitlines()
+    assert f"### {section}" in report and f"## {under}" in report  # the headings it names
+    assert report.index(f"## {under}") < report.index(f"### {section}")
+    assert "not explained" not in summary
     assert "ours only:   [∇f]_i (the paper prints no such row)" in summary
     assert "(no printed row in Table 4)" in out
     assert "Checks: 3 passed, 0 failed, 1 not run" in summary
@@ -256,6 +288,15 @@ def test_every_command_and_option_has_help_with_defaults_and_choices(name):
             assert not missing or ("1-4" in action.help), f"{what}: choices {missing} unlisted"
 
 
+def test_reproduce_help_says_what_the_default_runs(capsys):
+    """The default runs Table 6 at h = 0.02 at both deltas (the plan, and the help)."""
+    runs = [r for r in plan() if r.dim == 3 and r.main]
+    assert sorted({r.delta for r in runs}) == [2.0, 2.5] and {r.hs for r in runs} == {(0.02,)}
+    assert main(["reproduce", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "both of the paper's deltas (2 and 2.5)" in text and "2.0 only" not in text, text
+
+
 def test_help_renders(capsys):
     for name in sub_commands(build_parser()):
         assert main([name, "--help"]) == 0
@@ -283,3 +324,40 @@ def test_large_outputs_are_announced_before_they_are_written(tmp_path, monkeypat
     assert (tmp_path / "ops.npz").exists()
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["scene"] == load_scene(SCENES / "interpolation_only.toml").name
+
+
+# -- the commands of issue 25 --------------------------------------------------------------
+def test_version(capsys):
+    import sparse_meshfree
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"sparse-meshfree {sparse_meshfree.__version__}"
+
+
+def test_problem_line_is_readable_text():
+    import numpy as np
+
+    from sparse_meshfree.cli.run import problem_text
+
+    text = problem_text({"solution": np.zeros(3), "exact": None, "error": 1.5e-4,
+                         "converged": True, "method": "cg", "time_steps": 8,
+                         "step_size": {"min": 0.01, "max": 0.02}, "solver_setups": 2,
+                         "solver": {"solves": 19, "setups": 2, "setup_seconds": 0.25},
+                         "seconds": {"fold": 0.5}, "operators": ["dissipation"]})
+    flat = " ".join(text.split())
+    assert flat == ("problem: error 0.00015; converged yes; method cg; time steps 8; step size "
+                    "0.01 to 0.02; solver (solves 19, setups 2, setup seconds 0.25 s); seconds "
+                    "(fold 0.5 s); operators dissipation"), flat
+    assert "{" not in text and "'" not in text and "_" not in text
+
+
+@pytest.mark.parametrize("command", ["memory", "info"])
+@pytest.mark.parametrize("correction, delta", [("none", 1.5), ("0", 1.5), ("1", 1.5),
+                                               ("2", 1.5), ("3", 1.75), ("4", 1.75)])
+def test_memory_and_info_take_every_correction(command, correction, delta, capsys):
+    """The higher orders default to their recommended delta (more neighbours a row)."""
+    assert main([command, "--dim", "2", "--h", "0.05", "--correction", correction]
+                + (["--delta", "1.5"] if command == "info" and correction in "none01" else [])) == 0
+    out = capsys.readouterr().out
+    want = {"none": "None"}.get(correction, correction)
+    assert f"correction={want}," in out and f"delta={delta:g})" in out, out
