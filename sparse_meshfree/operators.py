@@ -62,7 +62,11 @@ def _same_buffer(a: np.ndarray, b: np.ndarray) -> bool:
 def _spacing(h, n: int):
     """``h`` as a float, or as a read-only ``(N,)`` array of per-particle spacings (a
     constant array becomes its float)."""
-    if np.ndim(h) == 0:
+    try:
+        scalar = np.ndim(h) == 0
+    except ValueError:  # ragged lists: as_float_array names h
+        scalar = False
+    if scalar:
         return positive_scalar("h", h)
     arr = as_float_array("h", h, ndim=1, shape=(n,))
     bad = ~(arr > 0)
