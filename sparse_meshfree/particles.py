@@ -1,4 +1,5 @@
-"""Particle sets: points, volumes, a coordinate system and an in-domain mask."""
+"""Particle sets: points, volumes, a coordinate system, an in-domain mask and, from
+:func:`~sparse_meshfree.fill`, per-particle spacings, boundary flags and normals."""
 
 from __future__ import annotations
 
@@ -30,8 +31,16 @@ class Particles:
         ``"spherical"`` (d = 1: r).
     interior : (N,) bool array, optional
         True for in-domain particles, False for ghosts. Default: all True.
-    h : float, optional
-        Nominal particle spacing (set by :func:`lattice`).
+    h : float or (N,) float array, optional
+        Nominal particle spacing: one number (set by :func:`lattice`), or each
+        particle's local spacing (set by :func:`~sparse_meshfree.fill`).
+    boundary : (N,) bool array, optional
+        True for particles on the domain's boundary. Default: all False.
+    normals : (N, d) float array, optional
+        Outward unit normals of the boundary particles, zero elsewhere. Default: zero.
+    axis : (N,) bool array, optional
+        Cylindrical/spherical systems only: True for particles on the axis ``r = 0``
+        (a part of the boundary that needs no condition). Default: all False.
 
     Examples
     --------
@@ -44,7 +53,10 @@ class Particles:
     volumes: np.ndarray
     coords: CoordinateSystem = field(default="cartesian")
     interior: np.ndarray | None = None
-    h: float | None = None
+    h: float | np.ndarray | None = None
+    boundary: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    axis: np.ndarray | None = None
 
     def __post_init__(self):
         pts = as_float_array("points", self.points, ndim=2)
@@ -68,15 +80,28 @@ class Particles:
         if (vol <= 0).any():
             k = int(np.flatnonzero(vol <= 0)[0])
             raise ValueError(f"volumes must be > 0, got volumes[{k}] = {float(vol[k])!r}")
-        if self.interior is None:
-            inside = np.ones(n, dtype=bool)
+        inside = _flags("interior", self.interior, n, True)
+        boundary = _flags("boundary", self.boundary, n, False)
+        axis = _flags("axis", self.axis, n, False)
+        if axis.any() and not cs.is_radial:
+            raise ValueError(f"axis marks {int(axis.sum())} particles, but coords={cs.name!r} "
+                             f"has no axis (cylindrical and spherical systems do)")
+        if self.normals is None:
+            normals = np.zeros((n, d))
         else:
-            inside = np.asarray(self.interior)
-            if inside.dtype != bool or inside.shape != (n,):
-                raise ValueError(f"interior must be a boolean array of shape ({n},), "
-                                 f"got dtype {inside.dtype} shape {inside.shape}")
-        h = None if self.h is None else positive_scalar("h", self.h)
-        for name, value in (("points", pts), ("volumes", vol), ("interior", inside)):
+            normals = as_float_array("normals", self.normals, ndim=2, shape=(n, d)).copy()
+        h = self.h
+        if h is not None:
+            if np.ndim(h) == 0:
+                h = positive_scalar("h", h)
+            else:
+                h = as_float_array("h", h, ndim=1, shape=(n,)).copy()
+                if (h <= 0).any():
+                    k = int(np.flatnonzero(h <= 0)[0])
+                    raise ValueError(f"h must be > 0, got h[{k}] = {float(h[k])!r}")
+                h.flags.writeable = False
+        for name, value in (("points", pts), ("volumes", vol), ("interior", inside),
+                            ("boundary", boundary), ("normals", normals), ("axis", axis)):
             value.flags.writeable = False
             object.__setattr__(self, name, value)
         object.__setattr__(self, "coords", cs)
@@ -96,6 +121,17 @@ class Particles:
     def ghost(self) -> np.ndarray:
         """(N,) bool array: True for particles outside the domain."""
         return ~self.interior
+
+
+def _flags(name: str, value, n: int, default: bool) -> np.ndarray:
+    """A boolean (N,) array argument of :class:`Particles` (a fresh copy)."""
+    if value is None:
+        return np.full(n, default)
+    a = np.array(value)
+    if a.dtype != bool or a.shape != (n,):
+        raise ValueError(f"{name} must be a boolean array of shape ({n},), "
+                         f"got dtype {a.dtype} shape {a.shape}")
+    return a
 
 
 #: Most particles :func:`lattice` builds (beyond it the points alone take 16 GiB per axis);

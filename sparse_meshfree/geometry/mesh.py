@@ -1,0 +1,1 @@
+"""Domains from meshes (placeholder until the mesh reader lands)."""
