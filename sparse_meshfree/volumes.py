@@ -12,6 +12,14 @@ as the paper's ``b_j = h^d``):
   near a boundary without ghosts the truncated sum overestimates the volume
   (by about 2 at a face).
 
+* ``"voronoi"`` with ``domain=`` (a :mod:`~sparse_meshfree.geometry` domain): the cells
+  clipped to the domain instead of a box. A particle farther than
+  :data:`CLIPPED_REACH` spacings from the boundary keeps its exact cell; the cells of the
+  others are measured on a lattice of probes (:data:`CLIPPED_PROBES` a side) over the
+  box of half-side ``CLIPPED_REACH h_i`` about them, each probe inside the domain counted
+  for its nearest particle. On a maximal sampling (every point within a spacing of a
+  particle, as :func:`~sparse_meshfree.fill` makes) a cell lies within that box.
+
 ``Operators(points, None, ...)`` uses ``"voronoi"`` in the box of the particles
 padded by ``h / 2`` (the cell-centred convention of :func:`~sparse_meshfree.lattice`);
 ``docs/corrections.md`` measures the effect of each estimator on the operators.
@@ -28,9 +36,13 @@ from .kernels import get_kernel
 from .neighbours import find_neighbours
 from .validation import as_float_array, positive_scalar
 
-__all__ = ["VOLUME_METHODS", "estimate_volumes", "nominal_spacing"]
+__all__ = ["CLIPPED_PROBES", "CLIPPED_REACH", "VOLUME_METHODS", "estimate_volumes",
+           "nominal_spacing"]
 
 VOLUME_METHODS = ("voronoi", "number_density")
+#: Domain-clipped Voronoi cells: the reach of the probes (in spacings) and their count a side.
+CLIPPED_REACH = 1.25
+CLIPPED_PROBES = {2: 40, 3: 14}
 
 
 def nominal_spacing(points) -> float:
@@ -179,8 +191,36 @@ def _number_density(points, h, kernel, delta):
     return 1.0 / np.add.reduceat(w, pat.indptr[:-1])
 
 
+def _clipped(points, domain, h):
+    """Voronoi cells clipped to ``domain`` (see the module docstring); h is (N,)."""
+    n, d = points.shape
+    lower, upper = domain.bounds
+    pad = 2.0 * float(h.max())
+    vol = _voronoi(points, lower - pad, upper + pad, float(np.median(h)))
+    near = np.flatnonzero(domain.distance(points) > -CLIPPED_REACH * h * 1.05)
+    if not len(near):
+        return vol
+    k = CLIPPED_PROBES[d]
+    unit = (np.arange(k) + 0.5) / k * 2.0 - 1.0
+    offsets = np.stack([g.ravel() for g in np.meshgrid(*[unit] * d, indexing="ij")], axis=1)
+    tree = cKDTree(points)
+    out = np.zeros(len(near))
+    block = max(1, (1 << 21) // len(offsets))
+    for s in range(0, len(near), block):
+        idx = near[s:s + block]
+        reach = CLIPPED_REACH * h[idx]
+        probes = (points[idx, None, :] + reach[:, None, None] * offsets[None]).reshape(-1, d)
+        owner = np.repeat(np.arange(len(idx)), len(offsets))
+        _, nearest = tree.query(probes)
+        hit = (nearest == idx[owner]) & domain.contains(probes)
+        weight = (2.0 * reach / k) ** d
+        out[s:s + block] = np.bincount(owner[hit], minlength=len(idx)) * weight
+    vol[near] = out
+    return vol
+
+
 def estimate_volumes(points, *, method: str = "voronoi", h=None, bounds=None,
-                     kernel="cubic_spline", delta: float = 1.5) -> np.ndarray:
+                     kernel="cubic_spline", delta: float = 1.5, domain=None) -> np.ndarray:
     """Estimate particle volumes ``b_j`` from the positions.
 
     Parameters
@@ -189,8 +229,10 @@ def estimate_volumes(points, *, method: str = "voronoi", h=None, bounds=None,
         All particles (ghosts included: they need volumes too).
     method : {"voronoi", "number_density"}, optional
         See the module docstring.
-    h : float, optional
-        Nominal spacing; default :func:`nominal_spacing` of the points.
+    h : float or (N,) float array, optional
+        Nominal spacing; default :func:`nominal_spacing` of the points. With
+        ``domain``, each particle's spacing may be given (as
+        :attr:`Particles.h <sparse_meshfree.Particles>` of a fill).
     bounds : (lower, upper) of (d,) float arrays, optional
         ``"voronoi"``: the box the cells are clipped to; default the box of the
         points padded by ``h / 2`` on every side.
@@ -198,6 +240,9 @@ def estimate_volumes(points, *, method: str = "voronoi", h=None, bounds=None,
         ``"number_density"``: the kernel.
     delta : float, optional
         ``"number_density"``: smoothing length ``l = delta * h``.
+    domain : Domain, optional
+        ``"voronoi"``: clip the cells to this domain (2D or 3D; it needs ``bounds``,
+        ``contains`` and ``distance``) instead of a box.
 
     Returns
     -------
@@ -216,6 +261,27 @@ def estimate_volumes(points, *, method: str = "voronoi", h=None, bounds=None,
     if method not in VOLUME_METHODS:
         raise ValueError(f"method={method!r} is not a volume estimator; choose from "
                          f"{list(VOLUME_METHODS)}")
+    if domain is not None:
+        if method != "voronoi" or bounds is not None:
+            raise ValueError(f"domain= clips the Voronoi cells: it takes method='voronoi' and "
+                             f"no bounds, got method={method!r}, bounds={bounds!r}")
+        if getattr(domain, "dim", None) != pts.shape[1] or pts.shape[1] == 1:
+            raise ValueError(f"domain must be a 2D or 3D domain of the points' dimension "
+                             f"{pts.shape[1]}, got {domain!r}")
+        if h is None:
+            hh = np.full(len(pts), nominal_spacing(pts))
+        elif np.ndim(h) == 0:
+            hh = np.full(len(pts), positive_scalar("h", h))
+        else:
+            hh = as_float_array("h", h, ndim=1, shape=(len(pts),))
+            if (hh <= 0).any():
+                raise ValueError(f"h must be > 0, got min(h) = {float(hh.min())!r}")
+        vol = _clipped(pts, domain, hh)
+        if (vol <= 0).any():
+            k = int(np.flatnonzero(vol <= 0)[0])
+            raise ValueError(f"points[{k}] = {pts[k].tolist()!r} got no clipped Voronoi volume "
+                             f"(outside the domain, or h too small?)")
+        return vol
     h = nominal_spacing(pts) if h is None else positive_scalar("h", h)
     if len(pts) < 2:
         raise ValueError(f"need at least 2 particles to estimate volumes, got {len(pts)}")

@@ -18,6 +18,7 @@ from .fill import fill, spacing_function
 
 # from .mesh import TriangleMesh, from_mesh
 from .polygon import Polygon
+from .quality import FillQuality, fill_quality
 from .setops import Difference, Intersection, Union
 
 __all__ = [
@@ -25,11 +26,13 @@ __all__ = [
     "Box",
     "Difference",
     "Domain",
+    "FillQuality",
     "Intersection",
     "Polygon",
     "TriangleMesh",
     "Union",
     "fill",
+    "fill_quality",
     "from_mesh",
     "spacing_function",
 ]

@@ -5,14 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..validation import as_float_array
+from . import _polygon
 from .base import Domain
 from .pieces import Curve
 
 __all__ = ["Polygon", "segment"]
-
-#: Points per block of the vectorised point-edge computations (bounds the memory).
-BLOCK = 1 << 20
-
 
 def segment(start, stop) -> Curve:
     """The segment ``start -> stop`` (2D) with the normal on its right (outward when the
@@ -85,36 +82,21 @@ class Polygon(Domain):
     def _nearest(self, x):
         """Distance to the boundary (P,), nearest edge (P,) and nearest point (P, 2)."""
         dist = np.empty(len(x))
-        edge = np.empty(len(x), dtype=np.int64)
-        near = np.empty_like(x)
-        step = max(1, BLOCK // len(self.vertices))
-        a, e = self.vertices, self._edge
-        ee = np.einsum("ea,ea->e", e, e)
-        for s in range(0, len(x), step):
-            p = x[s:s + step, None, :] - a[None]
-            u = np.clip(np.einsum("pea,ea->pe", p, e) / ee, 0.0, 1.0)
-            r = p - u[..., None] * e
-            d2 = np.einsum("pea,pea->pe", r, r)
-            k = np.argmin(d2, axis=1)
-            rows = np.arange(len(k))
-            dist[s:s + step] = np.sqrt(d2[rows, k])
-            edge[s:s + step] = k
-            near[s:s + step] = a[k] + u[rows, k, None] * e[k]
+        edge = np.zeros(len(x), dtype=np.int64)
+        u = np.empty(len(x))
+        _polygon.nearest_edges(np.ascontiguousarray(x), self.vertices, dist, edge, u)
+        near = self.vertices[edge] + u[:, None] * self._edge[edge]
         return dist, edge, near
 
     def _contains(self, x):
-        inside = np.zeros(len(x), dtype=bool)
-        step = max(1, BLOCK // len(self.vertices))
-        a = self.vertices
-        b = np.roll(a, -1, axis=0)
-        for s in range(0, len(x), step):
-            px, py = x[s:s + step, :1], x[s:s + step, 1:]
-            crosses = (a[:, 1] > py) != (b[:, 1] > py)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                xc = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-            inside[s:s + step] = (crosses & (px < xc)).sum(axis=1) % 2 == 1
-        dist, _, _ = self._nearest(x)
-        return inside | (dist <= 1e-12 * self._scale)
+        inside = np.empty(len(x), dtype=bool)
+        x = np.ascontiguousarray(x)
+        _polygon.parity(x, self.vertices, inside)
+        if not inside.all():  # the closed set: points on an edge belong to it
+            out = np.flatnonzero(~inside)
+            dist, _, _ = self._nearest(x[out])
+            inside[out] = dist <= 1e-12 * self._scale
+        return inside
 
     @property
     def _scale(self) -> float:
