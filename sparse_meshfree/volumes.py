@@ -193,7 +193,7 @@ def _number_density(points, h, kernel, delta):
 
 def _clipped(points, domain, h):
     """Voronoi cells clipped to ``domain`` (see the module docstring); h is (N,)."""
-    n, d = points.shape
+    d = points.shape[1]
     lower, upper = domain.bounds
     pad = 2.0 * float(h.max())
     vol = _voronoi(points, lower - pad, upper + pad, float(np.median(h)))

@@ -15,8 +15,7 @@ from .ball import Ball
 from .base import Domain
 from .box import Box
 from .fill import fill, spacing_function
-
-# from .mesh import TriangleMesh, from_mesh
+from .mesh import TriangleMesh, from_mesh
 from .polygon import Polygon
 from .quality import FillQuality, fill_quality
 from .setops import Difference, Intersection, Union

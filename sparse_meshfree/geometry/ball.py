@@ -32,7 +32,7 @@ class Ball(Domain):
     """
 
     def __init__(self, center, radius):
-        c = as_float_array("center", np.atleast_1d(center), ndim=1)
+        c = as_float_array("center", np.atleast_1d(center), ndim=1).copy()
         if c.size not in (1, 2, 3):
             raise ValueError(f"center must have 1, 2 or 3 entries, got {center!r}")
         self.center = c

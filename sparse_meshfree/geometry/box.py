@@ -31,8 +31,8 @@ class Box(Domain):
     """
 
     def __init__(self, lower, upper):
-        lo = np.atleast_1d(as_float_array("lower", np.atleast_1d(lower), ndim=1))
-        hi = np.atleast_1d(as_float_array("upper", np.atleast_1d(upper), ndim=1))
+        lo = as_float_array("lower", np.atleast_1d(lower), ndim=1).copy()
+        hi = as_float_array("upper", np.atleast_1d(upper), ndim=1).copy()
         if lo.shape != hi.shape or lo.size not in (1, 2, 3):
             raise ValueError(f"lower and upper must have 1, 2 or 3 entries each, got "
                              f"lower={lower!r}, upper={upper!r}")

@@ -49,7 +49,7 @@ class Polygon(Domain):
     dim = 2
 
     def __init__(self, vertices):
-        v = as_float_array("vertices", vertices, ndim=2, shape=(None, 2))
+        v = as_float_array("vertices", vertices, ndim=2, shape=(None, 2)).copy()
         if len(v) < 3:
             raise ValueError(f"vertices must hold at least 3 corners, got {len(v)}")
         area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
