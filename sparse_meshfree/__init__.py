@@ -9,9 +9,11 @@ into CSR so that evaluating one is a matrix-vector product.
 The package is layered; imports point one way only (core <- solvers <-
 paper, scenes <- cli, bench):
 
-* the core, the modules of this package: particles -> neighbours -> kernel
-  values per pair and their corrections -> operator matrices
-  (:class:`Operators`, each operator declared once in ``registry``);
+* the core, the modules of this package: particles (boxes: :func:`lattice`;
+  any domain at any spacing: :func:`fill` and the domains of
+  :mod:`sparse_meshfree.geometry`) -> neighbours -> kernel values per pair and
+  their corrections -> operator matrices (:class:`Operators`, each operator
+  declared once in ``registry``);
 * :mod:`sparse_meshfree.solvers`: boundary conditions on the assembled
   matrices and the solver seam (:func:`solve`, :func:`make_solver`; pyamg and
   SuperLU backends);
@@ -46,6 +48,7 @@ from .correction import (
 )
 from .diagnostics import Diagnostics
 from .fields import split_components, stack_components
+from .geometry import fill
 from .kernels import CubicSpline, Kernel, QuinticSpline, WendlandC2, get_kernel
 from .memory import MemoryBudgetError, MemoryEstimate
 from .moments import lattice_moments, moment_crossing
@@ -121,6 +124,7 @@ __all__ = [
     "direct_solve",
     "error_norm",
     "estimate_volumes",
+    "fill",
     "find_neighbours",
     "get_coordinate_system",
     "get_correction",

@@ -107,8 +107,8 @@ def test_3d(domain):
         assert q.normal_error <= 1e-3, q
     else:  # corners: (+-1, +-1, +-1) / sqrt(3)
         xb, nb = p.points[p.boundary], p.normals[p.boundary]
-        for corner in np.stack(np.meshgrid(*zip(domain.lower, domain.upper, strict=False), indexing="ij"),
-                               -1).reshape(-1, 3):
+        corners = np.meshgrid(*zip(domain.lower, domain.upper, strict=True), indexing="ij")
+        for corner in np.stack(corners, -1).reshape(-1, 3):
             k = np.flatnonzero(np.linalg.norm(xb - corner, axis=1) < 1e-12)
             assert len(k) == 1
             np.testing.assert_allclose(np.abs(nb[k[0]]), 1 / np.sqrt(3), atol=1e-12)

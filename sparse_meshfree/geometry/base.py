@@ -12,7 +12,7 @@ import numpy as np
 
 from ..validation import as_float_array
 
-__all__ = ["Domain", "check_points"]
+__all__ = ["SET_OPERATIONS", "Domain", "check_points"]
 
 
 def check_points(points, dim: int) -> np.ndarray:
@@ -118,16 +118,15 @@ class Domain:
 
     # -- set operations -----------------------------------------------------
     def __or__(self, other: Domain) -> Domain:
-        from .setops import Union
-
-        return Union(self, other)
+        return SET_OPERATIONS["|"](self, other)
 
     def __and__(self, other: Domain) -> Domain:
-        from .setops import Intersection
-
-        return Intersection(self, other)
+        return SET_OPERATIONS["&"](self, other)
 
     def __sub__(self, other: Domain) -> Domain:
-        from .setops import Difference
+        return SET_OPERATIONS["-"](self, other)
 
-        return Difference(self, other)
+
+#: ``"|"``, ``"&"``, ``"-"`` -> the class of the combined domain (filled in by
+#: :mod:`.setops`, which the package imports: the operations live there, beside each other).
+SET_OPERATIONS: dict = {}

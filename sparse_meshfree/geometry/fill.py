@@ -333,7 +333,11 @@ def fill(domain: Domain, spacing, *, coords: str = "cartesian", seed=None,
     Particles
         Boundary particles first, with ``h`` (N,) the local spacing, ``boundary`` (N,),
         ``normals`` (N, d) (outward unit vectors on the boundary, bisectors at corners
-        and edges, zero inside and on the axis) and ``axis`` (N,).
+        and edges, zero inside and on the axis) and ``axis`` (N,). As with
+        ``jittered_lattice(..., boundary=True)``, the boundary particles are not
+        ``interior``: they carry Dirichlet values (``BoundaryConditions(p).dirichlet``)
+        and ``Operators.from_particles`` gives rows to the others (``targets=None``: to
+        all). The axis particles are interior (they need no condition).
 
     Examples
     --------
@@ -424,5 +428,5 @@ def _particles(points, normals, boundary, axis, h, domain, cs, volumes) -> Parti
         from ..volumes import estimate_volumes
 
         b = estimate_volumes(points, domain=domain, h=h)
-    return Particles(points, b, coords=cs.name, h=h, boundary=boundary, normals=normals,
-                     axis=axis if cs.is_radial else None)
+    return Particles(points, b, coords=cs.name, interior=~boundary, h=h, boundary=boundary,
+                     normals=normals, axis=axis if cs.is_radial else None)

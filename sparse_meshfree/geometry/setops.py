@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Domain
+from .base import SET_OPERATIONS, Domain
 from .pieces import Curve, EndPoint, Surface
 
 __all__ = ["Difference", "Intersection", "Union"]
@@ -134,3 +134,6 @@ class Difference(_Binary):
         a, b = self.a, self.b
         return (_clip(a.boundary_pieces(), lambda x: -b._distance(x))
                 + _clip(b.boundary_pieces(), a._distance, flip=True))
+
+
+SET_OPERATIONS.update({"|": Union, "&": Intersection, "-": Difference})

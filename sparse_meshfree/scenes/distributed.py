@@ -30,6 +30,7 @@ from ..distributed import DistributedOperators
 from ..distributed.exchange import gather_records
 from ..particles import Particles
 from ..solvers.base import make_solver
+from .geometry import operator_h
 from .namespace import Namespace
 from .problems import boundary_rules, problem_result, problem_terms
 from .runner import (
@@ -120,8 +121,10 @@ def run_scene_distributed(scene: Scene, *, comm=None, h=None, out_dir=None, plot
     levels = []
     for k, hk in enumerate(levels_h):
         part = level_particles(scene, hk, part=(comm.rank, comm.size))
+        # a fill's spacing varies: every rank takes the largest (operator_h of the whole set)
+        hop = comm.allreduce(operator_h(part, hk), op=mpi_module().MAX)
         t0 = time.perf_counter()
-        ops = DistributedOperators(part.points, part.volumes, h=hk, delta=scene.delta,
+        ops = DistributedOperators(part.points, part.volumes, h=hop, delta=scene.delta,
                                    coords=scene.coords, kernel=scene.kernel,
                                    correction=scene.correction, targets=part.interior,
                                    comm=comm)

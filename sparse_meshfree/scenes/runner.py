@@ -34,6 +34,7 @@ from ..memory import (
 from ..operators import Operators
 from ..particles import Particles, lattice
 from ..registry import OPERATOR_NAMES, get_operator
+from .geometry import GeometryError, fill_scene, operator_h
 from .namespace import Namespace
 from .problems import solve_problem
 from .schema import Scene, SceneError
@@ -162,6 +163,18 @@ def level_particles(scene: Scene, h: float, part=None) -> Particles:
     Particles
     """
     src = scene.particles
+    if src["source"] == "fill":
+        try:
+            particles = fill_scene(scene, h)
+        except GeometryError as exc:
+            raise SceneError(str(exc)) from None
+        if part is None:
+            return particles
+        keep = np.array_split(np.arange(particles.n), part[1])[part[0]]
+        return Particles(particles.points[keep], particles.volumes[keep], coords=scene.coords,
+                         interior=particles.interior[keep], h=particles.h[keep],
+                         boundary=particles.boundary[keep], normals=particles.normals[keep],
+                         axis=particles.axis[keep] if particles.coords.is_radial else None)
     if src["source"] == "lattice":
         g = src.get("ghost_layers")
         if g is None:
@@ -479,7 +492,8 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
     check_scene_memory(scene, levels_h)
     for k, hk in enumerate(levels_h):
         particles = level_particles(scene, hk)
-        ops = Operators.from_particles(particles, h=hk, delta=scene.delta, kernel=scene.kernel,
+        ops = Operators.from_particles(particles, h=operator_h(particles, hk),
+                                       delta=scene.delta, kernel=scene.kernel,
                                        correction=scene.correction)
         lv = LevelResult(h=hk, particles=particles, targets=np.asarray(ops.targets))
         got = ()

@@ -44,6 +44,7 @@ from ..solvers.base import backend_names
 from ..solvers.nonlinear import METHODS as NONLINEAR_METHODS
 from ..solvers.schemes import SCHEMES
 from .expressions import Expression, ExpressionError
+from .geometry import SHAPE_KEYS, GeometryError, build_domain
 
 __all__ = ["OUTPUT_RANKS", "PROBLEM_TYPES", "RESERVED_OUTPUT_NAMES", "SCHEMA", "Output", "Scene",
            "SceneError", "contained_path", "load_scene", "parse_scene", "plain_name",
@@ -94,8 +95,16 @@ SCHEMA: dict[str, _Key] = {
     "description": _Key("str"),
     "domain": _t({
         "coords": _Key("choice", default="cartesian", choices=tuple(COORDINATE_SYSTEMS)),
-        "lower": _Key("vector", required=True),
-        "upper": _Key("vector", required=True),
+        "lower": _Key("vector"),
+        "upper": _Key("vector"),
+        # a geometry filled by sparse_meshfree.fill (scenes/geometry.py)
+        "geometry": _Key("str"),
+        "center": _Key("vector"),
+        "radius": _Key("positive"),
+        "vertices": _Key("matrix"),
+        "mesh": _Key("str"),
+        "spacing": _Key("str"),
+        "shapes": _Key("shapes"),
     }, required=True),
     "discretisation": _t({
         "h": _Key("h", required=True),
@@ -104,7 +113,7 @@ SCHEMA: dict[str, _Key] = {
         "correction": _Key("choice", default="0", choices=tuple(_CORRECTION_NAMES)),
     }, required=True),
     "particles": _t({
-        "source": _Key("choice", default="lattice", choices=("lattice", "npz")),
+        "source": _Key("choice", choices=("lattice", "npz", "fill")),
         "ghost_layers": _Key("int"),
         "file": _Key("str"),
     }),
@@ -204,6 +213,23 @@ def _check_value(path, spec: _Key, value):
                 for v in value):
             _fail(path, f"must be a list of numbers, got {value!r}")
         return [float(v) for v in value]
+    if kind == "matrix":
+        if not isinstance(value, list) or not value or not all(
+                isinstance(row, list) and len(row) == len(value[0]) for row in value):
+            _fail(path, f"must be a list of equally long lists of numbers, got {value!r}")
+        return [_check_value(f"{path}[{k}]", _Key("vector"), row) for k, row in enumerate(value)]
+    if kind == "shapes":
+        if not isinstance(value, dict) or not value:
+            _fail(path, "must be a table of name = {geometry = ..., ...} shapes")
+        keys = {k: _Key("str") if k in ("geometry", "mesh") else
+                _Key("positive") if k == "radius" else
+                _Key("matrix") if k == "vertices" else _Key("vector") for k in SHAPE_KEYS}
+        out = {}
+        for k, v in value.items():
+            if not k.isidentifier():
+                _fail(_join(path, k), "is not a valid shape name")
+            out[k] = _check_table(_join(path, k), keys, v)
+        return out
     if kind == "h":
         values = value if isinstance(value, list) else [value]
         if not values:
@@ -298,7 +324,7 @@ class Scene:
     kernel : str
     correction : int or None
     particles : dict
-        ``source`` ("lattice" or "npz"), ``ghost_layers``, ``file``.
+        ``source`` ("lattice", "npz" or "fill"), ``ghost_layers``, ``file``.
     parameters : dict of str to float
     fields : dict
         Field name to expression, list of expressions, or ``{file, key}``.
@@ -312,6 +338,12 @@ class Scene:
         Directory that relative paths are resolved against (the scene file's).
     allow_outside : bool
         Whether the scene's paths may lead outside ``base`` (``--allow-outside-paths``).
+    domain : Domain or None
+        The geometry of ``[domain]`` (:mod:`~sparse_meshfree.scenes.geometry`), filled by
+        :func:`~sparse_meshfree.fill`; None for the lattice of the box ``lower``-``upper``.
+    spacing : str or None
+        ``[domain] spacing``: the fill's spacing, an expression of the coordinates, the
+        parameters and ``h`` (the level's); None: ``h``.
     """
 
     name: str
@@ -332,6 +364,8 @@ class Scene:
     output: dict
     base: Path = field(default_factory=Path.cwd)
     allow_outside: bool = False
+    domain: object = None
+    spacing: str | None = None
 
     @property
     def dim(self) -> int:
@@ -460,6 +494,30 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene",
     """
     t = _check_table("", SCHEMA, data)
     dom, disc = t["domain"], t["discretisation"]
+    scene_base = base if base is not None else Path.cwd()
+    geometry = None
+    if dom["geometry"] is not None or dom["mesh"] is not None:
+        if dom["mesh"] is not None:
+            contained_path(scene_base, "domain.mesh", dom["mesh"], allow_outside)
+        for name, shape in (dom["shapes"] or {}).items():
+            if shape.get("mesh") is not None:
+                contained_path(scene_base, f"domain.shapes.{name}.mesh", shape["mesh"],
+                               allow_outside)
+        try:
+            geometry = build_domain(dom, lambda p: p if Path(p).is_absolute()
+                                    else scene_base / p)
+        except GeometryError as exc:
+            raise SceneError(str(exc)) from None
+        lower, upper = geometry.bounds
+        dom["lower"], dom["upper"] = [float(v) for v in lower], [float(v) for v in upper]
+    else:
+        for key in ("lower", "upper"):
+            if dom[key] is None:
+                _fail(f"domain.{key}", "is missing (or name a geometry: domain.geometry or "
+                                       "domain.mesh)")
+        for key in ("spacing", "shapes", "center", "radius", "vertices"):
+            if dom[key] is not None:
+                _fail(f"domain.{key}", "needs a geometry (domain.geometry or domain.mesh)")
     d = len(dom["lower"])
     if len(dom["upper"]) != d:
         _fail("domain.upper", f"has {len(dom['upper'])} entries but domain.lower has {d}")
@@ -475,13 +533,24 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene",
     if cs.is_radial and dom["lower"][0] < 0:
         _fail("domain.lower", f"the radius must start at >= 0 in {cs.name} coordinates, got "
                               f"{dom['lower'][0]}")
-    particles = t["particles"] or {"source": "lattice", "ghost_layers": None, "file": None}
+    particles = t["particles"] or {"source": None, "ghost_layers": None, "file": None}
+    if particles["source"] is None:
+        particles["source"] = "fill" if geometry is not None else "lattice"
+    if (particles["source"] == "fill") != (geometry is not None):
+        _fail("particles.source", f"{particles['source']!r} does not fit the domain: a "
+                                  f"geometry is filled (source = 'fill'), a box without one is "
+                                  f"a lattice or a file")
+    if particles["source"] == "fill" and particles["ghost_layers"]:
+        _fail("particles.ghost_layers", "fill places boundary particles, not ghosts; remove it")
     if particles["source"] == "npz" and not particles["file"]:
         _fail("particles.file", "is missing (required when particles.source = 'npz')")
     params = t["parameters"] or {}
     fields = t["fields"] or {}
-    scene_base = base if base is not None else Path.cwd()
     names = cs.axes[:d] + tuple(f"xi{a + 1}" for a in range(d)) + tuple(params)
+    if dom["spacing"] is not None:
+        if "h" in params:
+            _fail("parameters.h", "clashes with the level's h in domain.spacing; rename it")
+        _expr(dom["spacing"], (*names, "h"), "domain.spacing")
     clash = sorted(set(params) & {*names[:2 * d], "pi", "e"})
     if clash:
         _fail(f"parameters.{clash[0]}", f"clashes with a coordinate or constant name (the "
@@ -550,7 +619,8 @@ def parse_scene(data: dict, *, base: Path | None = None, source: str = "scene",
         correction=_CORRECTION_NAMES[disc["correction"]], particles=particles,
         parameters={k: float(v) for k, v in params.items()}, fields=fields, outputs=outputs,
         problem=t["problem"], cache=(t["cache"] or {}).get("file"), output=output,
-        base=scene_base, allow_outside=bool(allow_outside),
+        base=scene_base, allow_outside=bool(allow_outside), domain=geometry,
+        spacing=dom["spacing"],
     )
 
 
