@@ -137,3 +137,100 @@ def test_difference_normal_points_into_the_hole():
 def test_errors_name_the_argument(bad, match):
     with pytest.raises((ValueError, TypeError), match=match):
         bad()
+
+
+# -- meshes -------------------------------------------------------------------------
+def icosphere(subdivisions: int):
+    """Vertices (V, 3) on the unit sphere and outward triangles (T, 3)."""
+    t = (1 + 5**0.5) / 2
+    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+                  [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]])
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
+                  [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
+                  [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
+                  [8, 6, 7], [9, 8, 1]])
+    v = v / np.linalg.norm(v, axis=1)[:, None]
+    for _ in range(subdivisions):
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        uniq, inv = np.unique(edges, axis=0, return_inverse=True)
+        mid = v[uniq[:, 0]] + v[uniq[:, 1]]
+        mid /= np.linalg.norm(mid, axis=1)[:, None]
+        m = len(v) + inv.reshape(3, -1)  # midpoints of edges (0 1), (1 2), (2 0)
+        v = np.concatenate([v, mid])
+        f = np.concatenate([np.stack([f[:, 0], m[0], m[2]], 1), np.stack([f[:, 1], m[1], m[0]], 1),
+                            np.stack([f[:, 2], m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
+    return v, f
+
+
+@pytest.fixture(scope="module")
+def ico_file(tmp_path_factory):
+    meshio = pytest.importorskip("meshio")
+    v, f = icosphere(2)
+    path = tmp_path_factory.mktemp("mesh") / "icosphere.stl"
+    meshio.write(path, meshio.Mesh(v, [("triangle", f)]))
+    return path, v, f
+
+
+def test_from_mesh_icosphere_against_its_planes(ico_file):
+    from scipy.spatial import ConvexHull
+
+    from sparse_meshfree.geometry import TriangleMesh, from_mesh
+
+    path, v, f = ico_file
+    mesh = from_mesh(path)
+    assert isinstance(mesh, TriangleMesh) and mesh.dim == 3 and len(mesh.triangles) == 320
+    assert mesh.measure == pytest.approx(ConvexHull(v).volume, rel=1e-5)  # STL is float32
+    a = v[f[:, 0]]
+    n = np.cross(v[f[:, 1]] - a, v[f[:, 2]] - a)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    x = _points(mesh, 3000)
+    plane = np.einsum("pta,ta->pt", x[:, None] - a, n)  # signed distance to each face plane
+    inside = (plane <= 0).all(axis=1)
+    clear = np.abs(plane).min(axis=1) > 1e-5
+    assert (mesh.contains(x)[clear] == inside[clear]).all()
+    d = mesh.distance(x)
+    # inside a convex polyhedron the distance is the nearest face plane's
+    np.testing.assert_allclose(d[inside], plane[inside].max(axis=1), atol=1e-6)
+    assert (d[~inside & clear] >= plane[~inside & clear].max(axis=1) - 1e-6).all()
+    nearest = np.argmax(plane, axis=1)
+    gap = np.sort(plane, axis=1)
+    unique = inside & (gap[:, -1] - gap[:, -2] > 1e-4)
+    np.testing.assert_allclose(mesh.normal(x)[unique], n[nearest[unique]], atol=1e-5)
+
+
+def test_from_mesh_volume_and_line_meshes(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    from sparse_meshfree.geometry import Polygon, from_mesh
+
+    # the unit cube as 6 tetrahedra: its boundary is 12 triangles, the volume 1
+    cube = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                     [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=float)
+    tets = np.array([[0, 1, 2, 6], [0, 2, 3, 6], [0, 3, 7, 6], [0, 7, 4, 6], [0, 4, 5, 6],
+                     [0, 5, 1, 6]])
+    meshio.write(tmp_path / "cube.vtu", meshio.Mesh(cube, [("tetra", tets)]))
+    box = from_mesh(tmp_path / "cube.vtu")
+    assert len(box.triangles) == 12 and box.measure == pytest.approx(1.0)
+    assert box.contains([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5]]).tolist() == [True, False]
+    assert len(box.feature_edges()[0]) == 12
+    # a square with a square hole, as lines in the plane
+    outer = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float)
+    inner = np.array([[1, 1], [2, 1], [2, 2], [1, 2]], dtype=float)
+    pts = np.concatenate([outer, inner])
+    lines = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4]])
+    meshio.write(tmp_path / "plate.vtk", meshio.Mesh(np.c_[pts, np.zeros(8)], [("line", lines)]))
+    plate = from_mesh(tmp_path / "plate.vtk")
+    assert plate.dim == 2 and isinstance(plate.a, Polygon)
+    assert plate.contains([[0.5, 0.5], [1.5, 1.5], [3, 3]]).tolist() == [True, False, True]
+    with pytest.raises(FileNotFoundError, match="no mesh file"):
+        from_mesh(tmp_path / "missing.stl")
+
+
+def test_fill_a_mesh(ico_file):
+    from sparse_meshfree.geometry import fill, fill_quality, from_mesh
+
+    mesh = from_mesh(ico_file[0])
+    p = fill(mesh, 0.15, seed=0)
+    q = fill_quality(p, mesh, probes=50_000)
+    assert q.boundary_offset <= 1e-9 and q.normal_error <= 1e-9, q
+    assert q.nn_within >= 0.99 and q.coverage <= 1.05, q
+    assert p.volumes.sum() == pytest.approx(mesh.measure)
