@@ -114,3 +114,14 @@ def test_transient_heat_example_at_64():
         assert abs(out["axis"][scheme]["order"] - order) < 0.35, out["axis"][scheme]
     cy = out["cylinder"]
     assert cy["steady_error"] < 3e-4 and max(r["max_difference"] for r in cy["rows"]) < 1.5e-3
+
+
+def test_graded_disc(tmp_path, monkeypatch):
+    """examples/graded_disc.py at its smallest size: the fill's figures and the solve."""
+    monkeypatch.chdir(tmp_path)  # it writes under ./sparse-meshfree-output/
+    out = importlib.import_module("graded_disc").main(size=32, verbose=False)
+    q = out["quality"]
+    assert q.nn_within >= 0.99 and q.coverage <= 1.0, q
+    assert q.boundary_offset <= 1e-9 and q.normal_error <= 1e-3, q
+    assert out["error"] < 1e-3 and out["iterations"] < 50, out  # 6.6e-4 in 8 iterations
+    assert (tmp_path / "sparse-meshfree-output" / "examples" / "graded_disc.npz").exists()

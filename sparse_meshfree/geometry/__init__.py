@@ -16,6 +16,7 @@ from .base import Domain
 from .box import Box
 from .fill import fill, spacing_function
 from .mesh import TriangleMesh, from_mesh
+from .plot import plot_fill
 from .polygon import Polygon
 from .quality import FillQuality, fill_quality
 from .setops import Difference, Intersection, Union
@@ -33,5 +34,6 @@ __all__ = [
     "fill",
     "fill_quality",
     "from_mesh",
+    "plot_fill",
     "spacing_function",
 ]
