@@ -15,8 +15,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sparse_meshfree import fill  # noqa: E402
-from sparse_meshfree.geometry import Ball, Box, plot_fill  # noqa: E402
+from sparse_meshfree import fill
+from sparse_meshfree.geometry import Ball, Box, plot_fill
 
 
 def main(path: str = "docs/figures/graded-fill.png") -> None:
