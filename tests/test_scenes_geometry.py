@@ -97,5 +97,5 @@ def test_malformed_geometry_scenes(domain, extra, match, tmp_path):
 def test_a_spacing_that_is_not_positive_is_a_scene_error():
     domain = {"geometry": "ball", "center": [0, 0], "radius": 1, "spacing": "h * x"}
     scene = parse_scene(_scene(domain))
-    with pytest.raises(SceneError, match="domain.spacing: spacing must be finite and > 0"):
+    with pytest.raises(SceneError, match=r"domain\.spacing: spacing must be finite and > 0"):
         level_particles(scene, 0.1)
