@@ -104,7 +104,19 @@ class Domain:
 
     @property
     def measure(self) -> float:
-        """Length, area or volume of the domain (estimated on a grid where no formula is known)."""
+        """Length, area or volume of the domain.
+
+        Where no formula is known: in 1D and 2D from the boundary, ``(1/d) \\oint x . n``
+        (the divergence theorem; Gauss-Legendre on each curve, to round-off for smooth
+        pieces); in 3D the fraction of a 100^3 grid over the bounds inside the domain.
+        """
+        from .pieces import Curve, EndPoint
+
+        pieces = self.boundary_pieces() if self.dim < 3 else []
+        if pieces and all(isinstance(p, EndPoint) for p in pieces):
+            return float(sum(p.point[0] * p.normal[0] for p in pieces))
+        if pieces and all(isinstance(p, Curve) for p in pieces):
+            return 0.5 * sum(_flux(p) for p in pieces)
         lower, upper = self.bounds
         n = {1: 200_000, 2: 1_000, 3: 100}[self.dim]
         axes = [lower[a] + (np.arange(n) + 0.5) * (upper[a] - lower[a]) / n
@@ -125,6 +137,19 @@ class Domain:
 
     def __sub__(self, other: Domain) -> Domain:
         return SET_OPERATIONS["-"](self, other)
+
+
+def _flux(curve) -> float:
+    """``\\int x . n ds`` along a curve: Gauss-Legendre on 64 panels of 16 nodes."""
+    g, w = np.polynomial.legendre.leggauss(16)
+    edges = np.linspace(curve.t0, curve.t1, 65)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    t = ((edges[:-1] + edges[1:]) * 0.5)[:, None] + half[:, None] * g[None]
+    t = t.ravel()
+    step = 1e-6 * (curve.t1 - curve.t0)
+    speed = np.linalg.norm(curve.point(t + step) - curve.point(t - step), axis=1) / (2 * step)
+    x_dot_n = np.einsum("pa,pa->p", curve.point(t), curve.normal(t))
+    return float(np.sum(x_dot_n * speed * (half[:, None] * w[None]).ravel()))
 
 
 #: ``"|"``, ``"&"``, ``"-"`` -> the class of the combined domain (filled in by
