@@ -94,9 +94,13 @@ def ball_speed(spacing: float, seed: int = 0) -> None:
     t = time.perf_counter()
     p = fill(ball, spacing, seed=seed)
     elapsed = time.perf_counter() - t
+    q = fill_quality(p, ball, probes=1_000_000)
     print(f"3D unit ball, spacing {spacing:g}: {p.n} particles ({int(p.boundary.sum())} on "
           f"the sphere) in {elapsed:.1f} s ({elapsed / p.n * 1e6:.1f} us a particle, "
-          f"{sm.jit.threads()} numba thread(s), the fill itself is serial)")
+          f"serial)")
+    print(f"  nearest neighbour / s in [0.5, 1.5]: {100 * q.nn_within:.3f} % (min "
+          f"{q.nn_min:.3f}, max {q.nn_max:.3f}); coverage {q.coverage:.4f} (no gap pass in 3D); "
+          f"boundary offset {q.boundary_offset:.1e}, normal error {q.normal_error:.1e}")
 
 
 def volumes(h0: float, seed: int = 0) -> None:
