@@ -85,7 +85,13 @@ def side_by_side(h0: float, seed: int = 0) -> None:
     within = np.mean((ratio >= 0.5) & (ratio <= 1.5))
     print(f"  treverhines-rbf poisson_disc_nodes: {len(nodes)} nodes, {theirs * 1e6:.1f} us a "
           f"node, nn / s in [0.5, 1.5]: {100 * within:.2f} %")
-    print(f"  fill is {theirs / ours:.0f}x faster per particle")
+    disc = Ball([0.0, 0.0], 1.0)
+    t = time.perf_counter()
+    pd = fill(disc, s, seed=seed)
+    on_disc = (time.perf_counter() - t) / pd.n
+    print(f"  fill is {theirs / ours:.0f}x faster per particle on the polygon; on the disc "
+          f"as a Ball ({pd.n} particles, {on_disc * 1e6:.1f} us a particle) "
+          f"{theirs / on_disc:.0f}x")
 
 
 def ball_speed(spacing: float, seed: int = 0) -> None:

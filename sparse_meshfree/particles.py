@@ -80,14 +80,15 @@ class Particles:
         if (vol <= 0).any():
             k = int(np.flatnonzero(vol <= 0)[0])
             raise ValueError(f"volumes must be > 0, got volumes[{k}] = {float(vol[k])!r}")
-        inside = _flags("interior", self.interior, n, True)
+        inside = np.ones(n, dtype=bool) if self.interior is None else \
+            _flags("interior", self.interior, n, True)
         boundary = _flags("boundary", self.boundary, n, False)
         axis = _flags("axis", self.axis, n, False)
         if axis.any() and not cs.is_radial:
             raise ValueError(f"axis marks {int(axis.sum())} particles, but coords={cs.name!r} "
                              f"has no axis (cylindrical and spherical systems do)")
         if self.normals is None:
-            normals = np.zeros((n, d))
+            normals = np.broadcast_to(np.zeros(d), (n, d))
         else:
             normals = as_float_array("normals", self.normals, ndim=2, shape=(n, d)).copy()
         h = self.h
@@ -102,7 +103,8 @@ class Particles:
                 h.flags.writeable = False
         for name, value in (("points", pts), ("volumes", vol), ("interior", inside),
                             ("boundary", boundary), ("normals", normals), ("axis", axis)):
-            value.flags.writeable = False
+            if value.flags.writeable:  # a broadcast default is read-only already
+                value.flags.writeable = False
             object.__setattr__(self, name, value)
         object.__setattr__(self, "coords", cs)
         object.__setattr__(self, "h", h)
@@ -124,9 +126,10 @@ class Particles:
 
 
 def _flags(name: str, value, n: int, default: bool) -> np.ndarray:
-    """A boolean (N,) array argument of :class:`Particles` (a fresh copy)."""
+    """A boolean (N,) array argument of :class:`Particles` (a fresh copy; the default a
+    broadcast view, no memory per particle)."""
     if value is None:
-        return np.full(n, default)
+        return np.broadcast_to(np.bool_(default), (n,))
     a = np.array(value)
     if a.dtype != bool or a.shape != (n,):
         raise ValueError(f"{name} must be a boolean array of shape ({n},), "

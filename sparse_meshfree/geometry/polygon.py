@@ -67,6 +67,7 @@ class Polygon(Domain):
         self._edge = e
         self._edge_normal = np.stack([e[:, 1], -e[:, 0]], axis=1) / length[:, None]
         self._area = abs(area)
+        self._strips = None
 
     def __repr__(self) -> str:
         return f"Polygon({self.vertices.tolist()})"
@@ -89,13 +90,13 @@ class Polygon(Domain):
         return dist, edge, near
 
     def _contains(self, x):
+        """Ray parity, or within round-off of an edge (the closed set), with the edges
+        bucketed in horizontal strips (:func:`._polygon.strips`)."""
+        if self._strips is None:
+            self._strips = _polygon.strips(self.vertices, 1e-12 * self._scale)
         inside = np.empty(len(x), dtype=bool)
-        x = np.ascontiguousarray(x)
-        _polygon.parity(x, self.vertices, inside)
-        if not inside.all():  # the closed set: points on an edge belong to it
-            out = np.flatnonzero(~inside)
-            dist, _, _ = self._nearest(x[out])
-            inside[out] = dist <= 1e-12 * self._scale
+        _polygon.contains_in_strips(np.ascontiguousarray(x), self.vertices, *self._strips,
+                                    1e-12 * self._scale, inside)
         return inside
 
     @property
