@@ -187,3 +187,15 @@ def test_particles_fields_are_validated_and_read_only():
         sm.Particles(pts, 0.5, normals=np.zeros((3, 3)))
     with pytest.raises(ValueError, match="has no axis"):
         sm.Particles(pts, 0.5, axis=np.array([True, False, False]))
+
+
+def test_half_disc_on_the_axis_has_its_corners_once():
+    """The circle meets the axis where it is tangent to the box's top and bottom: one
+    particle at each corner, on r = 0, none a near-duplicate."""
+    half = Ball([0.0, 0.0], 1.0) & Box([0.0, -1.0], [1.0, 1.0])
+    p = fill(half, 0.05, coords="cylindrical", seed=0)
+    q = fill_quality(p, half, probes=100_000)
+    assert q.nn_min > 0.9 and q.boundary_offset <= 1e-9, q
+    corners = p.axis & p.boundary
+    np.testing.assert_array_equal(np.sort(p.points[corners], axis=0), [[0.0, -1.0], [0.0, 1.0]])
+    np.testing.assert_allclose(np.abs(p.normals[corners]), [[0.0, 1.0]] * 2, atol=1e-6)

@@ -54,6 +54,9 @@ PROBES = 4096
 #: spacing a particle placed there may come to another.
 GAP_ROUNDS = 8
 GAP_ZETA = 0.98
+#: Boundary particles of two pieces closer than this times the smallest spacing are one
+#: (a corner: the ends of two curves, found each on its own curve).
+MERGE = 1e-6
 #: Most particles :func:`fill` places (an estimate from the spacing, before it starts).
 MAX_PARTICLES = 200_000_000
 #: Where :func:`fill` takes the volumes from.
@@ -108,16 +111,16 @@ def _probe_spacing(domain: Domain, s) -> tuple[float, float]:
     return float(v.min()), float(np.sum(cell / v**d))
 
 
-def _merge(points, normals, axis):
-    """One particle for every group of coincident ones (the corners shared by two pieces).
+def _merge(points, normals, axis, tol):
+    """One particle for every group of ones closer than ``tol`` (the corners shared by two
+    pieces), the first of each group kept.
 
     The merged normal is the normalised sum of the group's non-axis normals (the bisector
     at a corner); a particle is on the axis if any of its group is, on the boundary if any
     of its group is not.
     """
     n = len(points)
-    scale = float(np.max(np.ptp(points, axis=0))) if n > 1 else 1.0
-    pairs = cKDTree(points).query_pairs(1e-9 * max(scale, 1e-300), output_type="ndarray")
+    pairs = cKDTree(points).query_pairs(tol, output_type="ndarray")
     graph = coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(graph, directed=False)
     first = np.full(label.max() + 1, n)
@@ -387,7 +390,7 @@ def fill(domain: Domain, spacing, *, coords: str = "cartesian", seed=None,
     store = Store(lower, upper, smallest)
     if pts:
         x, n, boundary, axis = _merge(np.concatenate(pts), np.concatenate(nrm),
-                                      np.concatenate(ax))
+                                      np.concatenate(ax), MERGE * smallest)
         if radial:  # corners on the axis: exactly r = 0
             x[axis, 0] = 0.0
         store.add(x, s(x))

@@ -83,13 +83,11 @@ class Curve:
             return []
         change = np.flatnonzero(keep[1:] != keep[:-1])
         lo, hi = t[change].copy(), t[change + 1].copy()
-        flo = f[change]
-        for _ in range(60):
+        klo = keep[change]
+        for _ in range(60):  # bisection on "kept" (robust where inside() is flat, = 0)
             mid = 0.5 * (lo + hi)
-            fm = inside(self.point(mid))
-            same = np.sign(fm) == np.sign(flo)
+            same = (inside(self.point(mid)) < 0.0) == klo
             lo = np.where(same, mid, lo)
-            flo = np.where(same, fm, flo)
             hi = np.where(same, hi, mid)
         roots = 0.5 * (lo + hi)
         edges = np.concatenate([[self.t0], roots, [self.t1]])
