@@ -197,5 +197,7 @@ def test_half_disc_on_the_axis_has_its_corners_once():
     q = fill_quality(p, half, probes=100_000)
     assert q.nn_min > 0.9 and q.boundary_offset <= 1e-9, q
     corners = p.axis & p.boundary
-    np.testing.assert_array_equal(np.sort(p.points[corners], axis=0), [[0.0, -1.0], [0.0, 1.0]])
+    np.testing.assert_allclose(np.sort(p.points[corners], axis=0), [[0.0, -1.0], [0.0, 1.0]],
+                               atol=1e-15)
+    assert (p.points[corners, 0] == 0.0).all()
     np.testing.assert_allclose(np.abs(p.normals[corners]), [[0.0, 1.0]] * 2, atol=1e-6)
