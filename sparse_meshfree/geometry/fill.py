@@ -12,9 +12,13 @@
    background grid), and a candidate with no particle closer than ``s(p)`` joins the
    particles and the next front.
 
-Particles are then at least ``s`` apart (the spacing of the one that proposed them) and,
-since a front particle proposes until its whole sphere is covered, every point of the
-domain is within about ``s`` of one.
+3. 2D: the gap pass (:func:`_close_gaps`): the front's discrete candidates can leave holes
+   a few per cent wider than the spacing; the crossings of two particles' circles that no
+   third covers are their corners, and each one inside the domain becomes a particle.
+
+Particles are then at least ``s`` apart (the spacing of the one that proposed them), and
+every point of a 2D domain is within the spacing of a particle (in 3D within about 1.05
+of it: there is no gap pass).
 """
 
 from __future__ import annotations
@@ -167,23 +171,24 @@ def _rotations(rng, count: int) -> np.ndarray:
     ], axis=1).reshape(count, 3, 3)
 
 
-def _circle(rng, front: int, m: int = CIRCLE_CANDIDATES) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin (F, m) of ``m`` equally spaced angles, turned at random per particle."""
+def _circle(rng, front: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin (F, m) of ``m = CIRCLE_CANDIDATES`` equally spaced angles, turned at
+    random per particle."""
+    m = CIRCLE_CANDIDATES
     phi = rng.uniform(0.0, 2.0 * math.pi, front)[:, None] + 2.0 * math.pi / m * np.arange(m)
     return np.cos(phi), np.sin(phi)
 
 
 def _volume_front(store: Store, front: np.ndarray, domain: Domain, s, rng, *,
-                  radial: bool, candidates: int = CIRCLE_CANDIDATES) -> None:
-    """Advance the front ``front`` (store indices) through the domain's interior
-    (``candidates`` on each circle in 2D)."""
+                  radial: bool) -> None:
+    """Advance the front ``front`` (store indices) through the domain's interior."""
     d = domain.dim
     directions = _sphere_directions(SPHERE_CANDIDATES) if d == 3 else None
     while front.size:
         p = store.points[front, :d]
         r = store.spacing[front]
         if d == 2:
-            c, sn = _circle(rng, len(front), candidates)
+            c, sn = _circle(rng, len(front))
             offsets = np.stack([c, sn], axis=2)
         else:
             offsets = np.matmul(_rotations(rng, len(front)), directions.T).transpose(0, 2, 1)
