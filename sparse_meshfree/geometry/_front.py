@@ -127,21 +127,35 @@ def nearest_gap(probes, radii, points, chain, head, lower, inv_cell, shape, out)
 
 
 @numba.njit(cache=True, nogil=True)
+def _covered_in_cell(z0, z1, p, q, points, spacing, chain, head, flat):
+    k = head[flat]
+    while k >= 0:
+        if k != p and k != q:
+            d0 = points[k, 0] - z0
+            d1 = points[k, 1] - z1
+            r = spacing[k]
+            if d0 * d0 + d1 * d1 < r * r:
+                return True
+        k = chain[k]
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
 def _covered(z0, z1, p, q, points, spacing, chain, head, lower, inv_cell, shape, reach):
-    """True when a particle other than ``p`` and ``q`` has ``(z0, z1)`` within its spacing."""
+    """True when a particle other than ``p`` and ``q`` has ``(z0, z1)`` within its spacing
+    (the cells in rings about the point's own, nearest first)."""
     ci = _index(z0, lower[0], inv_cell, shape[0])
     cj = _index(z1, lower[1], inv_cell, shape[1])
-    for i in range(max(ci - reach, 0), min(ci + reach, shape[0] - 1) + 1):
-        for j in range(max(cj - reach, 0), min(cj + reach, shape[1] - 1) + 1):
-            k = head[i * shape[1] + j]
-            while k >= 0:
-                if k != p and k != q:
-                    d0 = points[k, 0] - z0
-                    d1 = points[k, 1] - z1
-                    r = spacing[k]
-                    if d0 * d0 + d1 * d1 < r * r:
-                        return True
-                k = chain[k]
+    for ring in range(reach + 1):
+        for i in range(max(ci - ring, 0), min(ci + ring, shape[0] - 1) + 1):
+            edge = i == ci - ring or i == ci + ring
+            step = 1 if edge else 2 * ring
+            j = cj - ring
+            while j <= cj + ring:
+                if 0 <= j < shape[1] and _covered_in_cell(z0, z1, p, q, points, spacing, chain,
+                                                          head, i * shape[1] + j):
+                    return True
+                j += max(step, 1)
     return False
 
 
