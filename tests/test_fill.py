@@ -201,3 +201,16 @@ def test_half_disc_on_the_axis_has_its_corners_once():
                                atol=1e-15)
     assert (p.points[corners, 0] == 0.0).all()
     np.testing.assert_allclose(np.abs(p.normals[corners]), [[0.0, 1.0]] * 2, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_million_particles_in_a_ball_within_40_seconds():
+    """Issue 22's speed target (2-core machine; about 15-19 s measured, see docs/geometry.md)."""
+    import time
+
+    ball = Ball([0.0, 0.0, 0.0], 1.0)
+    fill(ball, 0.25, seed=0)  # compiled code loaded
+    t = time.perf_counter()
+    p = fill(ball, 0.015, seed=0)
+    elapsed = time.perf_counter() - t
+    assert p.n >= 1_000_000 and elapsed <= 40.0, (p.n, elapsed)
