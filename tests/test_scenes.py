@@ -39,6 +39,7 @@ EXPECTED = {
     "poisson_radial.toml": ([0.0625, 0.03125], {"laplacian"}),
     "heat_steady.toml": ([0.0625, 0.03125], {"dissipation"}),
     "transient_heat.toml": ([0.0625, 0.03125], {"dissipation"}),
+    "poisson_disc_hole.toml": ([0.1, 0.05], {"laplacian"}),
 }
 
 

@@ -99,3 +99,17 @@ def test_a_spacing_that_is_not_positive_is_a_scene_error():
     scene = parse_scene(_scene(domain))
     with pytest.raises(SceneError, match=r"domain\.spacing: spacing must be finite and > 0"):
         level_particles(scene, 0.1)
+
+
+def test_the_example_geometry_scene_converges():
+    """examples/scenes/poisson_disc_hole.toml: a graded fill of a disc with a hole, third
+    order or better (3.84 measured over h = 0.05 ... 0.0125)."""
+    from pathlib import Path
+
+    from sparse_meshfree.scenes.schema import load_scene
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "scenes" / "poisson_disc_hole.toml"
+    result = run_scene(load_scene(path), out_dir=False)
+    assert all(lv.problem["converged"] for lv in result.levels)
+    assert result.orders["solution"]["slope"].value >= 3.5, result.orders
+    assert result.levels[-1].problem["error"] < 1e-5, result.levels[-1].problem["error"]
