@@ -214,3 +214,18 @@ def test_a_million_particles_in_a_ball_within_40_seconds():
     p = fill(ball, 0.015, seed=0)
     elapsed = time.perf_counter() - t
     assert p.n >= 1_000_000 and elapsed <= 40.0, (p.n, elapsed)
+
+
+def test_the_benchmark_runs_at_a_small_size(capsys):
+    """benchmarks/bench_fill.py prints its figures (tiny sizes, without treverhines-rbf)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_fill.py"
+    spec = importlib.util.spec_from_file_location("bench_fill", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    bench.main(["--h0", "32", "--skip-rbf", "--ball-spacing", "0.2", "--volumes-h0", "32"])
+    out = capsys.readouterr().out
+    assert "nearest neighbour / s in [0.5, 1.5]: 100.000 %" in out
+    assert "3D unit ball, spacing 0.2" in out and "clipped Voronoi" in out
