@@ -234,3 +234,23 @@ def test_fill_a_mesh(ico_file):
     assert q.boundary_offset <= 1e-9 and q.normal_error <= 1e-9, q
     assert q.nn_within >= 0.99 and q.coverage <= 1.05, q
     assert p.volumes.sum() == pytest.approx(mesh.measure)
+
+
+def test_mesh_grids_answer_as_the_brute_force_loops():
+    """The bucketed queries (columns for the ray parity, nested grids for the nearest
+    triangle) against the loops over every triangle, near and far from the surface."""
+    from sparse_meshfree.geometry import TriangleMesh, _mesh
+    from sparse_meshfree.geometry.mesh import RAY
+
+    v, f = icosphere(3)
+    mesh = TriangleMesh(v * np.array([1.0, 0.7, 0.5]) + 0.1, f)
+    rng = np.random.default_rng(RNG_SEED)
+    x = np.concatenate([rng.uniform(-1.5, 1.5, (1500, 3)),
+                        mesh.vertices[:500] * (1 + rng.uniform(-0.02, 0.02, (500, 1)))])
+    _, _, dist = mesh._nearest(x)
+    n2, w2, d2 = np.empty_like(x), np.zeros(len(x), np.int64), np.empty(len(x))
+    _mesh.nearest_triangles(x, mesh.vertices, mesh.triangles, n2, w2, d2)
+    np.testing.assert_allclose(dist, d2, rtol=0, atol=1e-15)
+    count = np.zeros(len(x), np.int64)
+    _mesh.crossings(x, mesh.vertices, mesh.triangles, RAY, count)
+    assert (mesh.contains(x) == (count % 2 == 1)).all()

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["crossings", "nearest_triangles"]
+__all__ = ["buckets", "crossings", "crossings_in_columns", "nearest_in_grid",
+           "nearest_triangles"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -96,3 +97,109 @@ def crossings(points, vertices, triangles, direction, out):
             if (e2x * qx + e2y * qy + e2z * qz) * inv > 0.0:
                 count += 1
         out[p] = count
+
+
+def buckets(lo_cells: np.ndarray, hi_cells: np.ndarray, shape: np.ndarray):
+    """CSR lists ``(ptr, items)`` of the items overlapping each cell of a grid.
+
+    ``lo_cells``, ``hi_cells`` (T, k) int arrays: the first and last cell of each item
+    along each of the k axes (clipped to ``shape``); cells are numbered C-order.
+    """
+    span = hi_cells - lo_cells + 1
+    count = np.prod(span, axis=1)
+    item = np.repeat(np.arange(len(span)), count)
+    local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    flat = np.zeros(len(item), dtype=np.int64)
+    for a in range(span.shape[1]):
+        inner = np.prod(span[:, a + 1:], axis=1)
+        index = lo_cells[item, a] + (local // inner[item]) % span[item, a]
+        flat = flat * shape[a] + index
+    order = np.argsort(flat, kind="stable")
+    ptr = np.zeros(int(np.prod(shape)) + 1, dtype=np.int64)
+    np.add.at(ptr, flat + 1, 1)
+    return np.cumsum(ptr), item[order].astype(np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _crosses(ox, oy, oz, d, a, b, c):
+    """Moller-Trumbore: the ray ``o + t d``, ``t > 0``, crosses triangle (a, b, c)."""
+    e1x, e1y, e1z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    e2x, e2y, e2z = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    hx, hy, hz = d[1] * e2z - d[2] * e2y, d[2] * e2x - d[0] * e2z, d[0] * e2y - d[1] * e2x
+    det = e1x * hx + e1y * hy + e1z * hz
+    if det == 0.0:
+        return False
+    inv = 1.0 / det
+    sx, sy, sz = ox - a[0], oy - a[1], oz - a[2]
+    u = (sx * hx + sy * hy + sz * hz) * inv
+    if u < 0.0 or u > 1.0:
+        return False
+    qx, qy, qz = sy * e1z - sz * e1y, sz * e1x - sx * e1z, sx * e1y - sy * e1x
+    v = (d[0] * qx + d[1] * qy + d[2] * qz) * inv
+    if v < 0.0 or u + v > 1.0:
+        return False
+    return (e2x * qx + e2y * qy + e2z * qz) * inv > 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def crossings_in_columns(points, vertices, triangles, direction, basis, lower, inv_cell,
+                         shape, ptr, items, out):
+    """``out[p]``: how many triangles the ray from ``points[p]`` along ``direction`` crosses,
+    testing only the triangles whose projection across the ray (``basis`` (2, 3)) overlaps
+    the point's column of the grid."""
+    for p in range(points.shape[0]):
+        ox, oy, oz = points[p, 0], points[p, 1], points[p, 2]
+        u = ox * basis[0, 0] + oy * basis[0, 1] + oz * basis[0, 2]
+        w = ox * basis[1, 0] + oy * basis[1, 1] + oz * basis[1, 2]
+        i = int(np.floor((u - lower[0]) * inv_cell))
+        j = int(np.floor((w - lower[1]) * inv_cell))
+        count = 0
+        if 0 <= i < shape[0] and 0 <= j < shape[1]:
+            cell = i * shape[1] + j
+            for m in range(ptr[cell], ptr[cell + 1]):
+                t = items[m]
+                if _crosses(ox, oy, oz, direction, vertices[triangles[t, 0]],
+                            vertices[triangles[t, 1]], vertices[triangles[t, 2]]):
+                    count += 1
+        out[p] = count
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_in_grid(points, vertices, triangles, lower, inv_cell, shape, ptr, items, near,
+                    which, dist):
+    """The nearest point of the mesh to each point, searching the grid's cells in rings
+    about the point's own until no unseen triangle can be nearer."""
+    cell = 1.0 / inv_cell
+    for p in range(points.shape[0]):
+        px, py, pz = points[p, 0], points[p, 1], points[p, 2]
+        c0 = min(max(int(np.floor((px - lower[0]) * inv_cell)), 0), shape[0] - 1)
+        c1 = min(max(int(np.floor((py - lower[1]) * inv_cell)), 0), shape[1] - 1)
+        c2 = min(max(int(np.floor((pz - lower[2]) * inv_cell)), 0), shape[2] - 1)
+        best = np.inf
+        top = max(shape[0], max(shape[1], shape[2]))
+        for ring in range(top + 1):
+            # after ring r every unseen triangle is at least r cells away
+            for i in range(max(c0 - ring, 0), min(c0 + ring, shape[0] - 1) + 1):
+                for j in range(max(c1 - ring, 0), min(c1 + ring, shape[1] - 1) + 1):
+                    face = abs(i - c0) == ring or abs(j - c1) == ring
+                    # the shell only: inside it, just the two cells k = c2 -+ ring
+                    k = max(c2 - ring, 0)
+                    while k <= min(c2 + ring, shape[2] - 1):
+                        flat = (i * shape[1] + j) * shape[2] + k
+                        if face or k == c2 + ring:
+                            k += 1
+                        else:
+                            k = c2 + ring
+                        for m in range(ptr[flat], ptr[flat + 1]):
+                            t = items[m]
+                            qx, qy, qz = _closest(px, py, pz, vertices[triangles[t, 0]],
+                                                  vertices[triangles[t, 1]],
+                                                  vertices[triangles[t, 2]])
+                            d2 = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
+                            if d2 < best:
+                                best = d2
+                                near[p, 0], near[p, 1], near[p, 2] = qx, qy, qz
+                                which[p] = t
+            if best < np.inf and best <= (ring * cell) ** 2:
+                break
+        dist[p] = np.sqrt(best)

@@ -15,6 +15,7 @@ import os
 import warnings
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..validation import as_float_array
 from . import _mesh
@@ -80,6 +81,49 @@ class TriangleMesh(Domain):
         self._face_normal = n / area[:, None]
         for arr in (self.vertices, self.triangles):
             arr.flags.writeable = False
+        self._columns = self._column_grid()
+        self._cells = self._cell_grid()
+
+    def _column_grid(self):
+        """Triangles bucketed by their shadow across :data:`RAY` (for the parity test)."""
+        helper = np.array([1.0, 0.0, 0.0])
+        u = np.cross(RAY, helper)
+        u /= np.linalg.norm(u)
+        basis = np.stack([u, np.cross(RAY, u)])
+        uv = self.vertices @ basis.T
+        tri = uv[self.triangles]  # (T, 3, 2)
+        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        pad = 1e-9 * self._scale
+        lower = lo.min(axis=0) - pad
+        side = max(1, min(1024, int(2 * np.sqrt(len(self.triangles)))))
+        cell = float(np.max(hi.max(axis=0) + pad - lower)) / side
+        shape = np.full(2, side, dtype=np.int64)
+        first = np.clip(np.floor((lo - pad - lower) / cell).astype(np.int64), 0, side - 1)
+        last = np.clip(np.floor((hi + pad - lower) / cell).astype(np.int64), 0, side - 1)
+        ptr, items = _mesh.buckets(first, last, shape)
+        return basis, lower, 1.0 / cell, shape, ptr, items
+
+    def _cell_grid(self):
+        """Triangles bucketed by their bounding boxes in 3D grids of cells 4x larger each
+        (for the nearest point: a point searches the grid whose cells are about half its
+        distance to the nearest vertex, so a few rings of cells hold the answer)."""
+        tri = self.vertices[self.triangles]
+        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        lower, upper = self.bounds
+        extent = float(np.max(upper - lower))
+        cell = max(float(np.mean(np.max(hi - lo, axis=1))), extent / 128.0)
+        grids = []
+        while True:
+            shape = np.maximum(1, np.ceil((upper - lower) / cell).astype(np.int64))
+            first = np.clip(np.floor((lo - lower) / cell).astype(np.int64), 0, shape - 1)
+            last = np.clip(np.floor((hi - lower) / cell).astype(np.int64), 0, shape - 1)
+            ptr, items = _mesh.buckets(first, last, shape)
+            grids.append((cell, (lower, 1.0 / cell, shape, ptr, items)))
+            if shape.max() <= 2:
+                break
+            cell *= 4.0
+        self._vertex_tree = cKDTree(self.vertices)
+        return grids
 
     def __repr__(self) -> str:
         return f"TriangleMesh({len(self.vertices)} vertices, {len(self.triangles)} triangles)"
@@ -102,18 +146,32 @@ class TriangleMesh(Domain):
         near = np.empty_like(x)
         which = np.zeros(len(x), dtype=np.int64)
         dist = np.empty(len(x))
-        _mesh.nearest_triangles(x, self.vertices, self.triangles, near, which, dist)
+        reach, _ = self._vertex_tree.query(x)  # the nearest triangle is no farther
+        cells = np.array([c for c, _ in self._cells])
+        level = np.clip(np.searchsorted(cells, 0.5 * reach, side="right") - 1, 0, len(cells) - 1)
+        for k in np.unique(level):
+            idx = np.flatnonzero(level == k)
+            sub = np.ascontiguousarray(x[idx])
+            n_k, w_k, d_k = np.empty_like(sub), np.zeros(len(idx), np.int64), np.empty(len(idx))
+            _mesh.nearest_in_grid(sub, self.vertices, self.triangles, *self._cells[k][1], n_k,
+                                  w_k, d_k)
+            near[idx], which[idx], dist[idx] = n_k, w_k, d_k
         return near, which, dist
 
     def _contains(self, x):
         x = np.ascontiguousarray(x, dtype=float)
         count = np.zeros(len(x), dtype=np.int64)
-        _mesh.crossings(x, self.vertices, self.triangles, RAY, count)
+        basis, lower, inv, shape, ptr, items = self._columns
+        _mesh.crossings_in_columns(x, self.vertices, self.triangles, RAY, basis, lower, inv,
+                                   shape, ptr, items, count)
         inside = count % 2 == 1
-        if not inside.all():  # the closed set: points on the surface belong to it
-            out = np.flatnonzero(~inside)
+        tol = 1e-12 * self._scale
+        lo, hi = self.bounds
+        # the closed set: points on the surface belong to it (only those in the bounds can)
+        out = np.flatnonzero(~inside & ((x >= lo - tol) & (x <= hi + tol)).all(axis=1))
+        if len(out):
             _, _, dist = self._nearest(x[out])
-            inside[out] = dist <= 1e-12 * self._scale
+            inside[out] = dist <= tol
         return inside
 
     def _distance(self, x):
