@@ -137,7 +137,8 @@ SCRIPTS = {"poisson_2d.py": (["32"], "poisson_2d.png"),
            "solver_matrices.py": (["32", "64", "3"], None),
            "transient_heat.py": (["16"], "transient_heat.png"),
            "transient_orders.py": (["32"], None),  # 16: one spatial level, no order
-           "annulus_flux.py": (["32"], None)}
+           "annulus_flux.py": (["32"], None),
+           "graded_disc.py": (["32"], "graded_disc.png")}
 
 
 def test_every_script_is_listed():
@@ -183,3 +184,14 @@ def test_script_writes_only_under_the_output_directory(script, example_copy, mon
                                           "!! examples/__pycache__/"}, ignored
     if figure is not None:
         assert (example_copy / "sparse-meshfree-output" / "examples" / figure).stat().st_size
+
+
+def test_graded_disc(tmp_path, monkeypatch):
+    """examples/graded_disc.py at its smallest size: the fill's figures and the solve."""
+    monkeypatch.chdir(tmp_path)  # it writes under ./sparse-meshfree-output/
+    out = importlib.import_module("graded_disc").main(size=32, verbose=False)
+    q = out["quality"]
+    assert q.nn_within >= 0.99 and q.coverage <= 1.0, q
+    assert q.boundary_offset <= 1e-9 and q.normal_error <= 1e-3, q
+    assert out["error"] < 1e-3 and out["iterations"] < 50, out  # 6.6e-4 in 8 iterations
+    assert (tmp_path / "sparse-meshfree-output" / "examples" / "graded_disc.npz").exists()
