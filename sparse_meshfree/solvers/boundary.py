@@ -473,7 +473,11 @@ class BoundaryConditions:
             normals = getattr(particles, "normals", None)
         self._normals = None if normals is None else \
             as_float_array("normals", normals, ndim=2, shape=(n, d))
-        self._claimed = ~particles.ghost  # unknowns are never claimed by a ghost rule
+        # the unknowns: the in-domain particles, and the boundary particles (of a fill:
+        # not interior, they carry Dirichlet values by default) that a flux or Robin rule
+        # gives a row
+        self._unknown = np.array(particles.interior, dtype=bool)
+        self._claimed = self._unknown.copy()  # unknowns are never claimed by a ghost rule
         self._image = np.full(n, -1, dtype=np.int64)
         self._parity = np.zeros(n)
         self._offset = np.zeros(n)
@@ -502,7 +506,7 @@ class BoundaryConditions:
         The rows the operator must supply: ``Operators.from_particles(p, ...,
         targets=bc.operator_targets)`` assembles nothing at the boundary rows.
         """
-        return np.flatnonzero(self.particles.interior & ~self._row)
+        return np.flatnonzero(self._unknown & ~self._row)
 
     def dirichlet(self, values, where=None) -> BoundaryConditions:
         """Known values: ghosts carry them, in-domain particles get the row ``u_i = g_i``.
@@ -531,7 +535,7 @@ class BoundaryConditions:
             take, rows = self.unclaimed, np.zeros(p.n, dtype=bool)
         else:
             chosen = _select("where", where, p.points)
-            take, rows = self.unclaimed & chosen, chosen & p.interior & ~self._row
+            take, rows = self.unclaimed & chosen, chosen & self._unknown & ~self._row
         if take.any():
             self._offset[take] = self._values("values", values, take)
         self._claim(take, "dirichlet")
@@ -747,7 +751,7 @@ class BoundaryConditions:
                 f"neumann() or symmetry_axis() rule that claims it"
             )
         n = p.n
-        unknowns = np.flatnonzero(p.interior)
+        unknowns = np.flatnonzero(self._unknown)
         # One substitution step u <- T u + c: identity on unknowns, images on mirrors.
         mirror = self._image >= 0
         rows = np.concatenate([unknowns, np.flatnonzero(mirror)])
@@ -755,7 +759,7 @@ class BoundaryConditions:
         vals = np.concatenate([np.ones(len(unknowns)), self._parity[mirror]])
         step = sparse.csr_array((vals, (rows, cols)), shape=(n, n))
         full, offset = step, self._offset.copy()
-        ghost_cols = p.ghost
+        ghost_cols = ~self._unknown
         for _ in range(_MAX_CHAIN):
             if not ghost_cols[full.indices].any():
                 break
@@ -802,14 +806,20 @@ class BoundaryConditions:
             chosen = _mask("particles.boundary", np.asarray(mask), p.n)
         else:
             chosen = _select("where", where, p.points)
-        ghosts = chosen & p.ghost
+        on_boundary = getattr(p, "boundary", None)
+        on_boundary = np.zeros(p.n, dtype=bool) if on_boundary is None else \
+            np.asarray(on_boundary, dtype=bool)
+        ghosts = chosen & ~self._unknown & ~on_boundary
         if ghosts.any():
             k = int(np.flatnonzero(ghosts)[0])
             raise ValueError(f"{kind}: where selects {int(ghosts.sum())} ghost particles (the "
                              f"first is particle {k} at {p.points[k].tolist()}); flux and Robin "
                              f"rules hold at in-domain particles, ghosts take dirichlet() or "
                              f"mirror rules")
-        rows = chosen & ~self._row
+        promote = chosen & ~self._unknown & ~self._claimed  # a fill's boundary particles
+        self._unknown |= promote
+        self._claimed |= promote
+        rows = chosen & self._unknown & ~self._row
         if not rows.any():
             raise ValueError(f"{kind}: where selects no in-domain particle that is not claimed "
                              f"by an earlier rule ({int(chosen.sum())} selected)")
