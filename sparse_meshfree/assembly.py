@@ -30,7 +30,7 @@ from ._compiled.layout import block_index_arrays, row_chunks
 from ._compiled.pairs import pack
 from ._compiled.rows import SCRATCH_ROWS
 from ._compiled.search import SearchPlan, no_fill, read_only
-from ._compiled.structures import OPERATOR_SLOTS, Outputs, Pass, Pattern
+from ._compiled.structures import OPERATOR_SLOTS, SYSTEMS, Outputs, Pass, Pattern
 from .neighbours import index_dtype
 from .polynomials import basis_size
 from .registry import OPERATOR_NAMES, OPERATORS
@@ -47,8 +47,8 @@ DEFAULT_BLOCK_PAIRS = 1 << 16
 #: Pairs per parallel call (``progress`` is called after each).
 SLAB_PAIRS = 1 << 22
 
-#: The correction matrices of ``correction >= 1``, in the rows of ``RowSystems.condition``.
-SYSTEMS = ("interpolation", "gradient", "laplacian")
+#: The correction matrices of ``correction >= 1``, in the rows of ``RowSystems.condition``
+#: (:data:`~sparse_meshfree._compiled.structures.SYSTEMS`).
 
 #: How a system's rows are named in the fallback messages ("12 of 400 Laplacian rows").
 ROW_WORD = {"laplacian": "Laplacian "}
@@ -299,15 +299,12 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
                max_condition=float(getattr(correction, "max_condition", np.inf)), dim=dim,
                metric_exponent=coords.metric_exponent, exact=bool(exact),
                max_count=int(pattern.counts.max(initial=1)),
-               **{flag: system in want for flag, system in zip(
-                   ("values", "gradients", "laplacian"), SYSTEMS, strict=True)},
-               consistent=correction.scheme == "consistent",
-               laplacian_scheme=correction.laplacian_scheme_id)
+               consistent=correction.scheme == "consistent")
     blocks = {name: OPERATORS[name].present(dim) for name in names}
     outs = Outputs(*[np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
                      for s in OPERATOR_SLOTS])
     tables = correction.row_tables(dim, m if correction.systems else 0)
-    rows = correction.row_pass()
+    rows = correction.row_pass(want)
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
     per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))

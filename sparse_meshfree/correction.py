@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from ._compiled import high_order, steps
-from ._compiled.laplacians import LAPLACIAN_IDS, least_squares_tables
+from ._compiled.laplacians import least_squares_tables
 from ._compiled.rows import row_pass
 from .polynomials import basis_table, moment_index
 from .second_derivatives import LAPLACIAN_SCHEMES
@@ -62,15 +62,22 @@ class Correction:
     #: The systems of the correction (conditions and usable rows per row), if any.
     systems: tuple[str, ...] = ()
 
-    def row_pass(self):
-        """The compiled row pass of this correction's :attr:`step` (compiled once).
+    def row_pass(self, systems):
+        """The compiled row pass of this correction's :attr:`step` computing ``systems``
+        (compiled once per installation and set of systems).
+
+        Parameters
+        ----------
+        systems : iterable of str
+            The row quantities to compute (:meth:`quantities` of the operators' systems).
 
         Returns
         -------
         compiled function
             See :func:`~sparse_meshfree._compiled.rows.row_pass`.
         """
-        return _row_pass(self.step)
+        return _row_pass(self.step, frozenset(systems),
+                         getattr(self, "laplacian", None) == "renormalised")
 
     def quantities(self, wanted: set) -> set:
         """The row quantities (``"interpolation"``, ``"gradient"``, ``"laplacian"``) the row
@@ -106,11 +113,6 @@ class Correction:
             bad = bad & ok[other]
         return bad
 
-    @property
-    def laplacian_scheme_id(self) -> int:
-        """The consistent Laplacian's id in the row pass (0 where there is none)."""
-        return LAPLACIAN_IDS[getattr(self, "laplacian", "least_squares")]
-
     def row_tables(self, dim: int, n_rows: int):
         """What the row step reads and records per row.
 
@@ -132,9 +134,10 @@ class Correction:
 
 
 @cache
-def _row_pass(step: str):
+def _row_pass(step: str, systems: frozenset, renormalised: bool):
     module = high_order if step == "high_order" else steps
-    return row_pass(getattr(module, f"{step}_step"), getattr(module, f"{step}_work"), step)
+    return row_pass(getattr(module, f"{step}_step"), getattr(module, f"{step}_work"), step,
+                    systems, renormalised)
 
 
 def _records(n_rows: int):

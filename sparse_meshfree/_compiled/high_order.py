@@ -27,6 +27,9 @@ from .linalg import solve_symmetric
 from .metric import axis_factor, hoop
 from .pairs import dot, shepard_sums, total
 
+#: See :data:`~sparse_meshfree._compiled.steps.VALUES` (bound per pass).
+VALUES = GRADIENTS = LAPLACIAN = True
+
 __all__ = ["HighOrderTables", "HighOrderWork", "high_order_step", "high_order_work",
            "polynomial_moments"]
 
@@ -167,7 +170,7 @@ def high_order_work(prm, tables):
     up to twice the largest degree the pass needs."""
     maxc, d = prm.max_count, prm.dim
     p_deg, l_deg = tables.degrees[0], tables.degrees[1]
-    top = max(p_deg if (prm.values or prm.gradients) else 0, l_deg if prm.laplacian else 0)
+    top = max(p_deg if (VALUES or GRADIENTS) else 0, l_deg if LAPLACIAN else 0)
     nb = tables.sizes[top]
     ne = tables.sizes[2 * top]
     return HighOrderWork(np.empty(maxc), np.empty((ne, maxc)), np.empty((nb, maxc)),
@@ -191,24 +194,24 @@ def high_order_step(r, row, prm, tables, work):
         omega[p] = bv[p] * w[p]
     polynomial_moments(cnt, work.nb, work.ne, sep, row.l, omega, tables.table,
                        tables.moment_of, work.ext, work.wb, work.moments, work.mom)
-    if prm.gradients or prm.laplacian:
+    if GRADIENTS or LAPLACIAN:
         _difference_system(work.nb, work.mom, work.sub)
     inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
-    if prm.values:
+    if VALUES:
         cv, q = _values(cnt, p_deg, tables.sizes, work.mom, work.wb, prm.max_condition,
                         prm.exact, work.rhs, work.coef, work.c, work.wk, row.vals)
         cond[0, r], ok[0, r], reached[0, r] = cv, q == p_deg, q
         if q == 0:
             inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_values(cnt, bv, w, inv_s, row.vals)
-    if prm.gradients:
+    if GRADIENTS:
         cg, q = _gradients(row, prm, tables, work, p_deg)
         cond[1, r], ok[1, r], reached[1, r] = cg, q == p_deg, q
         if q == 0:
             if inv_s == 0.0:
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
-    if prm.laplacian:
+    if LAPLACIAN:
         cl, q = _laplacian(row, prm, tables, work, l_deg,
                            row.l * hoop(k, row.ri, row.axis),
                            axis_factor(k, row.axis))

@@ -12,18 +12,16 @@ from functools import cache
 
 import numpy as np
 
-from ..second_derivatives import LAPLACIAN_SCHEMES, quadratic_monomials
+from ..second_derivatives import quadratic_monomials
 from .cache import compiled
 from .corrections import brookshaw_weights
 from .linalg import solve_general, solve_symmetric
 from .metric import brookshaw_factor, ratio
 from .pairs import dot, shepard_sums
 
-__all__ = ["LAPLACIAN_IDS", "least_squares", "least_squares_tables", "paper_weights",
+__all__ = ["least_squares", "least_squares_tables", "paper_weights",
            "renormalised", "shepard_laplacian"]
 
-#: Id of each consistent Laplacian (``FirstOrder(laplacian=...)``) in the compiled loops.
-LAPLACIAN_IDS = {name: i for i, name in enumerate(LAPLACIAN_SCHEMES)}
 
 
 @cache

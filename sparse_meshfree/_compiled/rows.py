@@ -29,7 +29,7 @@ from .kernels import kernel_values
 from .metric import on_axis
 from .pairs import gather
 from .search import STORED, fill_row
-from .structures import OPERATOR_SLOTS, Row, Scratch
+from .structures import OPERATOR_SLOTS, SYSTEMS, Row, Scratch
 
 __all__ = ["SCRATCH_ROWS", "row_pairs", "row_pass", "row_scratch", "write_row"]
 
@@ -86,25 +86,31 @@ def row_pairs(r, pattern, xb, prm, fill, sc):
                sc.f, sc.rj, sc.vals, sc.grads, sc.lap, sc.tmp, sc.grad_s)
 
 
-def _write_row_source() -> str:
-    """``write_row(outs, nnz, row, prm)``: each requested operator's writer in registry
-    order; bit ``s`` of the result is set when operator slot ``s`` stored a non-finite
-    entry (``outs``: the :data:`~sparse_meshfree._compiled.structures.Outputs`, size 0
-    when not requested)."""
+def _write_row_source(names=OPERATOR_SLOTS) -> str:
+    """``write_row(outs, nnz, row, prm)``: the writer of each operator of ``names`` in
+    registry order; bit ``s`` of the result is set when operator slot ``s`` stored a
+    non-finite entry (``outs``: the :data:`~sparse_meshfree._compiled.structures.Outputs`,
+    size 0 when not requested)."""
     lines = ["def write_row(outs, nnz, row, prm):", "    bad = 0"]
     for slot, name in enumerate(OPERATOR_SLOTS):
-        lines += [f"    if outs.{name}.shape[0] > 0 and not math.isfinite("
-                  f"write_{name}(outs.{name}, nnz, row, prm)):",
-                  f"        bad |= {1 << slot}"]
+        if name in names:
+            lines += [f"    if outs.{name}.shape[0] > 0 and not math.isfinite("
+                      f"write_{name}(outs.{name}, nnz, row, prm)):",
+                      f"        bad |= {1 << slot}"]
     return "\n".join([*lines, "    return bad", ""])
 
 
-def _generated_write_row():
+def _generated_write_row(systems=SYSTEMS):
+    """The compiled :func:`write_row` of the operators whose writers read ``systems``."""
+    names = [n for n in OPERATOR_SLOTS if OPERATORS[n].system in systems]
+    tag = "".join(name[0] for name in names)
     namespace = {"__name__": __name__, "math": math, **{f"write_{name}": OPERATORS[name].writer
-                                  for name in OPERATOR_SLOTS}}
-    exec(compile(_write_row_source(), "<sparse_meshfree_write_row>", "exec"), namespace)
+                                                       for name in OPERATOR_SLOTS}}
+    exec(compile(_write_row_source(names), f"<sparse_meshfree_write_row_{tag}>", "exec"),
+         namespace)
     fn = namespace["write_row"]
     fn.__doc__ = _write_row_source.__doc__
+    fn.__qualname__ = f"write_row_{tag}"
     return compiled(fn, inline="always")
 
 
@@ -125,19 +131,34 @@ def _row_pass(r0, r1, pattern, xb, prm, outs, fill, tables):
     return bad
 
 
-def row_pass(step, make_work, name: str):
+def _bound(fn, constants: dict, qualname: str, **options):
+    """A compiled copy of the Python function ``fn`` with ``constants`` among its globals
+    (numba freezes globals at compile time: branches on them are pruned before typing)."""
+    copy = types.FunctionType(fn.__code__, {**fn.__globals__, **constants}, qualname)
+    copy.__qualname__ = qualname
+    copy.__doc__ = fn.__doc__
+    return compiled(copy, **options)
+
+
+def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = False):
     """The compiled row pass of one correction: the skeleton with its row step bound.
 
     Parameters
     ----------
     step : compiled function
         ``step(r, row, prm, tables, work)``: the corrected ``row.vals``, ``row.grads``
-        and ``row.lap`` of row ``r`` (those ``prm.values``, ``prm.gradients``,
-        ``prm.laplacian`` ask for), recording per-row results in ``tables``.
+        and ``row.lap`` of row ``r``, recording per-row results in ``tables``.
     make_work : compiled function
         ``make_work(prm, tables)``: the step's scratch, once per chunk of rows.
     name : str
-        The pass's name (its compiled cache entry).
+        The step's name (its compiled cache entries carry it).
+    systems : iterable of str, optional
+        What the pass computes (of :data:`~sparse_meshfree._compiled.structures.SYSTEMS`):
+        bound into the step, the scratch and the writer dispatch as compile-time constants
+        (``VALUES``, ``GRADIENTS``, ``LAPLACIAN``), so a pass compiles only the branches it
+        takes and the writers of the operators that read them.
+    renormalised : bool, optional
+        ``correction=1``'s renormalised Laplacian (``RENORMALISED``; else least squares).
 
     Returns
     -------
@@ -150,8 +171,11 @@ def row_pass(step, make_work, name: str):
         :func:`row_pairs` and the correction's tables. Returns the bit mask of
         :func:`write_row`, or-ed over the rows.
     """
-    fn = types.FunctionType(_row_pass.__code__, {**_row_pass.__globals__, "step": step,
-                                                 "make_work": make_work}, f"row_pass_{name}")
-    fn.__qualname__ = f"row_pass_{name}"
-    fn.__doc__ = _row_pass.__doc__
-    return compiled(fn)
+    systems = tuple(s for s in SYSTEMS if s in set(systems))
+    flags = dict(zip(("VALUES", "GRADIENTS", "LAPLACIAN"), (s in systems for s in SYSTEMS),
+                     strict=True), RENORMALISED=bool(renormalised))
+    tag = f"{name}_" + "".join(k[0] for k, v in flags.items() if v)
+    bound_step = _bound(step.py_func, flags, f"{name}_step_{tag}", inline="always")
+    bound_work = _bound(make_work.py_func, flags, f"{name}_work_{tag}", inline="always")
+    return _bound(_row_pass, {"step": bound_step, "make_work": bound_work,
+                              "write_row": _generated_write_row(systems)}, f"row_pass_{tag}")

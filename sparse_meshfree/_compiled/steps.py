@@ -57,6 +57,14 @@ FirstOrderWork = namedtuple("FirstOrderWork", ["kappa", "gt", "basis", "kbasis",
 #: Largest small system: the 3D least-squares Laplacian (3 + 6 unknowns).
 _N = 9
 
+#: What a pass computes, bound into each pass's copy of the step by
+#: :func:`~sparse_meshfree._compiled.rows.row_pass` as compile-time constants, so that the
+#: branches a pass does not take are not compiled: the corrected values, gradients and
+#: Laplacian weights (:data:`~sparse_meshfree._compiled.structures.SYSTEMS`), and the
+#: consistent Laplacian of ``correction=1`` (False: least squares, True: renormalised).
+VALUES = GRADIENTS = LAPLACIAN = True
+RENORMALISED = False
+
 
 @compiled(inline="always")
 def paper_work(prm, tables):
@@ -71,17 +79,17 @@ def paper_step(r, row, prm, tables, work):
                                           row.grad_s, row.tmp)
     shepard = tables.shepard
     inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp) if shepard else 0.0
-    if prm.values:
+    if VALUES:
         if shepard:
             shepard_values(cnt, bv, w, inv_s, row.vals)
         else:
             raw_values(cnt, bv, w, row.vals)
-    if prm.gradients:
+    if GRADIENTS:
         if shepard:
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, row.grads)
         else:
             raw_gradients(cnt, d, sep, bv, f, row.grads)
-    if prm.laplacian:
+    if LAPLACIAN:
         brookshaw_weights(0 if shepard else -1, cnt, d, sep, row.r2, bv, w, f, inv_s, grad_s,
                           row.cut2, tmp)
         paper_weights(cnt, prm.metric_exponent, d, row.ri, row.axis, sep, row.r2, row.rj, tmp,
@@ -108,14 +116,14 @@ def first_order_step(r, row, prm, tables, work):
                                 row.w, row.f)
     cond, ok = tables.cond, tables.ok
     inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
-    if prm.values:
+    if VALUES:
         cv, good = first_order_values(row, prm, work)
         cond[0, r], ok[0, r] = cv, good
         if not good:
             inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_values(cnt, bv, w, inv_s, row.vals)
     grad_ok = True
-    if prm.gradients:
+    if GRADIENTS:
         cg, grad_ok = first_order_gradients(row, prm, work)
         cond[1, r], ok[1, r] = cg, grad_ok
         if not grad_ok:
@@ -123,8 +131,8 @@ def first_order_step(r, row, prm, tables, work):
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, False, work.gt)
-    if prm.laplacian:
-        if prm.laplacian_scheme == 0:
+    if LAPLACIAN:
+        if not RENORMALISED:
             cl, good = least_squares(row, prm, tables, work,
                                      row.l * hoop(k, row.ri, row.axis),
                                      axis_factor(k, row.axis))

@@ -11,7 +11,11 @@ from collections import namedtuple
 
 from ..registry import OPERATORS
 
-__all__ = ["OPERATOR_SLOTS", "Outputs", "Pass", "Pattern", "Row", "Scratch"]
+__all__ = ["OPERATOR_SLOTS", "SYSTEMS", "Outputs", "Pass", "Pattern", "Row", "Scratch"]
+
+#: The corrected quantities of a row (and the correction systems that give them): values
+#: ``b_j W^R_ij``, gradients ``b_j grad_i W^R_ij``, the Laplacian's pair weights.
+SYSTEMS = ("interpolation", "gradient", "laplacian")
 
 #: The parameters of one assembly pass.
 #:
@@ -21,14 +25,13 @@ __all__ = ["OPERATOR_SLOTS", "Outputs", "Pass", "Pattern", "Row", "Scratch"]
 #: row ``i`` takes its target's (the *gather* support, see ``docs/graded.md``);
 #: ``coincidence_tolerance`` and ``axis_tolerance`` (in units of ``l_i``),
 #: ``max_condition``, ``dim`` ``d``, ``metric_exponent`` ``k``,
-#: ``exact`` (exact condition numbers), ``max_count`` (longest row), ``values``,
-#: ``gradients``, ``laplacian`` (which of the row's corrected quantities to compute),
-#: ``consistent`` (the writers' exact-metric scheme), ``laplacian_scheme`` (the
-#: consistent Laplacian of ``correction=1``: 0 least squares, 1 renormalised).
+#: ``exact`` (exact condition numbers), ``max_count`` (longest row), ``consistent`` (the
+#: writers' exact-metric scheme). What a pass computes is bound at compile time
+#: (:func:`~sparse_meshfree._compiled.rows.row_pass`).
 Pass = namedtuple("Pass", [
     "kernel", "lengths", "value_scales", "gradient_scales", "coincidence_tolerance",
-    "axis_tolerance", "max_condition", "dim", "metric_exponent", "exact", "max_count", "values",
-    "gradients", "laplacian", "consistent", "laplacian_scheme"])
+    "axis_tolerance", "max_condition", "dim", "metric_exponent", "exact", "max_count",
+    "consistent"])
 
 #: The neighbour pattern (read-only CSR arrays): ``indptr``, ``indices``,
 #: ``self_positions`` and ``targets`` (the particle of each row).
