@@ -71,7 +71,8 @@ def _ours(p, cells, delta, kernel, correction, budget):
             "per_row": pat.nnz / ops.n_targets}
     rows = []
     t_piece = {}  # assembly seconds of each operator, for those assembled from its matrix
-    for name, spec in OPERATORS.items():
+    for name in OPERATOR_NAMES:
+        spec = get_operator(name)
         o = Operators.from_particles(p, delta=delta, kernel=kernel, correction=correction,
                                      memory_budget=budget, pattern=pat)
         try:

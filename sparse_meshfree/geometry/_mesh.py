@@ -148,10 +148,11 @@ def crossings_in_columns(points, vertices, triangles, direction, basis, lower, i
     """``out[p]``: how many triangles the ray from ``points[p]`` along ``direction`` crosses,
     testing only the triangles whose projection across the ray (``basis`` (2, 3)) overlaps
     the point's column of the grid."""
+    e1, e2 = basis[0], basis[1]  # two axes across the ray
     for p in range(points.shape[0]):
         ox, oy, oz = points[p, 0], points[p, 1], points[p, 2]
-        u = ox * basis[0, 0] + oy * basis[0, 1] + oz * basis[0, 2]
-        w = ox * basis[1, 0] + oy * basis[1, 1] + oz * basis[1, 2]
+        u = ox * e1[0] + oy * e1[1] + oz * e1[2]
+        w = ox * e2[0] + oy * e2[1] + oz * e2[2]
         i = int(np.floor((u - lower[0]) * inv_cell))
         j = int(np.floor((w - lower[1]) * inv_cell))
         count = 0

@@ -469,8 +469,10 @@ class BoundaryConditions:
         self.check_walls = bool(check_walls)
         self.walls: list[tuple[bool, str | None]] = []
         n, d = particles.n, particles.dim
-        if normals is None:
+        if normals is None:  # a fill's normals (a set without them carries zeros)
             normals = getattr(particles, "normals", None)
+            if normals is not None and not np.any(normals):
+                normals = None
         self._normals = None if normals is None else \
             as_float_array("normals", normals, ndim=2, shape=(n, d))
         # the unknowns: the in-domain particles, and the boundary particles (of a fill:
@@ -799,7 +801,7 @@ class BoundaryConditions:
         p = self.particles
         if where is None:
             mask = getattr(p, "boundary", None)
-            if mask is None:
+            if mask is None or not np.any(mask):
                 raise ValueError(f"{kind}: where is required, these particles carry no "
                                  f"boundary mask (pass a bool mask, indices or a callable of "
                                  f"the points)")
