@@ -11,7 +11,8 @@ import pytest
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 #: The packages whose ``__all__`` the reference covers.
-PACKAGES = ["sparse_meshfree", "sparse_meshfree.geometry", "sparse_meshfree.solvers", "sparse_meshfree.paper",
+PACKAGES = ["sparse_meshfree", "sparse_meshfree.geometry", "sparse_meshfree.solvers",
+            "sparse_meshfree.paper",
             "sparse_meshfree.scenes", "sparse_meshfree.distributed", "sparse_meshfree.bench",
             "sparse_meshfree.cli"]
 

@@ -64,7 +64,7 @@ def row_pairs(r, pattern, xb, prm, fill, sc):
     :func:`~sparse_meshfree._compiled.search.no_fill` when the pattern is given.
     """
     source, arrays, cut2s, fill_indices, fill_self = fill
-    xs = arrays[1]  # the cell list's sorted columns (empty for the other sources)
+    xs = arrays.xs  # the cell list's sorted columns (empty for the other sources)
     k = prm.metric_exponent
     p0 = pattern.indptr[r]
     t = pattern.targets[r]

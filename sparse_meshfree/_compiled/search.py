@@ -29,6 +29,7 @@ nearly sorted, else a Shell sort).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -193,20 +194,27 @@ def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2
 
 # -- both -----------------------------------------------------------------------------
 @compiled
-def _count_rows(r0, r1, source, targets, xb, arrays, cut2s, counts):
-    """Neighbours of the rows ``[r0, r1)`` (self included); ``cut2s``: the squared cut of
-    each row (``(M,)``), or of all (``(1,)``)."""
-    order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
-        ambiguous, _ = arrays
-    empty = np.empty(0, dtype=order.dtype)
+def _count_cell_rows(r0, r1, targets, xb, arrays, cut2s, counts):
+    """Neighbours of the rows ``[r0, r1)`` by the cell list (self included); ``cut2s``: the
+    squared cut of each row (``(M,)``), or of all (``(1,)``)."""
+    a = arrays
     for r in range(r0, r1):
-        t = targets[r]
-        cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
-        if source == CELLS:
-            counts[r] = _cell_count(t, xb, xs, key, dense[0], start, cell_keys, col_off,
-                                    col_reach, cut2)
-        else:
-            counts[r] = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, empty)
+        counts[r] = _cell_count(targets[r], xb, a.xs, a.key, a.dense[0], a.start, a.cell_keys,
+                                a.col_off, a.col_reach, cut2s[r if cut2s.shape[0] > 1 else 0])
+
+
+@compiled
+def _count_lattice_rows(r0, r1, targets, xb, arrays, cut2s, counts):
+    """:func:`_count_cell_rows` by the lattice stencil (one cut, ``cut2s`` ``(1,)``)."""
+    a = arrays
+    empty = np.empty(0, dtype=a.order.dtype)
+    for r in range(r0, r1):
+        counts[r] = _lattice_row(targets[r], xb, a.gid, a.lookup, a.offsets, a.ambiguous,
+                                 cut2s[0], empty)
+
+
+#: The count pass of each search (each compiles only its own search).
+_COUNT_ROWS = {CELLS: _count_cell_rows, LATTICE: _count_lattice_rows}
 
 
 @compiled
@@ -427,9 +435,19 @@ class SearchPlan:
             self.filled = True
 
 
+#: The arrays of both searches, as the compiled passes take them (the other search's are
+#: placeholders of the same types): the cell list's ``order`` (particles sorted by cell),
+#: ``xs`` (their packed columns, ``(4, N)``), ``key``, ``dense``, ``start``, ``cell_keys``,
+#: ``col_off``, ``col_reach``; the lattice's ``gid``, ``lookup``, ``offsets``,
+#: ``ambiguous`` and ``monotone`` (rows come out sorted).
+SearchArrays = namedtuple("SearchArrays", [
+    "order", "xs", "key", "dense", "start", "cell_keys", "col_off", "col_reach", "gid",
+    "lookup", "offsets", "ambiguous", "monotone"])
+
+
 def _arrays(xb, cells=None, grid=None):
-    """The fill arrays of :func:`fill_row` (placeholders of the same types for the other
-    search, or both)."""
+    """The :data:`SearchArrays` of :func:`fill_row` (placeholders of the same types for the
+    other search, or both)."""
     itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
     none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
     out = [none_i, np.empty((4, 0)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
@@ -440,7 +458,7 @@ def _arrays(xb, cells=None, grid=None):
     if grid is not None:
         out[8:] = (grid.gid, grid.lookup.astype(itype, copy=False), grid.offsets,
                    np.asarray(grid.ambiguous, dtype=np.bool_), np.array([bool(grid.monotone)]))
-    return tuple(out)
+    return SearchArrays(*out)
 
 
 def no_fill(xb: np.ndarray, itype) -> tuple:
@@ -493,7 +511,7 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
         cells = CellList(xb, dim, math.sqrt(float(cuts.max())), spacing)
         method, source, arrays = "cells", CELLS, _arrays(xb, cells=cells)
     counts = np.empty(len(targets), dtype=np.int64)
-    run_rows(_count_rows, _row_bounds(len(targets)), source, targets, xb, arrays, cuts, counts)
+    run_rows(_COUNT_ROWS[source], _row_bounds(len(targets)), targets, xb, arrays, cuts, counts)
     return SearchPlan(method, source, targets, xb, arrays, cut_squared, counts)
 
 
@@ -510,6 +528,6 @@ def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float
     """
     targets = np.asarray(targets, dtype=np.int64)
     counts = np.empty(len(targets), dtype=np.int64)
-    run_rows(_count_rows, _row_bounds(len(targets)), LATTICE, targets, xb,
+    run_rows(_count_lattice_rows, _row_bounds(len(targets)), targets, xb,
              _arrays(xb, grid=grid), _cuts(cut_squared), counts)
     return counts
