@@ -113,3 +113,23 @@ def test_per_particle_h_gathers_to_the_serial_matrix(comm, correction):
     verdict(comm, lambda: next(
         (f"correction={correction} {k}, {comm.size} ranks: {m}" for k in got
          if (m := compare_csr(got[k], ref.assemble(k)[k]))), None))
+
+
+def test_negative_lambda_is_refused_on_every_rank(comm):
+    """``dissipation(lam)`` with a negative entry on one rank: the same error on all of them
+    (nobody left waiting in a collective); ``allow_negative=True`` assembles it."""
+    rng = np.random.default_rng(2)
+    n = 120
+    pts = rng.uniform(0.0, 1.0, (n, 2))
+    parts = pieces(n, comm.size, 4)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(pts[mine], 1.0 / n, h=n ** -0.5, delta=1.5, comm=comm)
+    lam = np.ones(len(ops.points))
+    if comm.rank == comm.size - 1 and len(lam):
+        lam[0] = -1.0
+    negative = comm.allreduce(int((lam < 0).any()))
+    if negative:
+        with pytest.raises(ValueError, match="lam"):
+            ops.dissipation(lam)
+    d = ops.dissipation(lam, allow_negative=True)
+    assert ops.gather(d) is not None or comm.rank != 0
