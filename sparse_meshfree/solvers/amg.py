@@ -56,7 +56,13 @@ from .base import (
     require_finite,
 )
 from .direct import direct_difference
-from .properties import SYMMETRY_TOL, as_square_csr, check_solvable, matrix_properties
+from .properties import (
+    SYMMETRY_TOL,
+    as_square_csr,
+    check_solvable,
+    matrix_properties,
+    same_shape_matrix,
+)
 
 __all__ = ["GMRES_RESTART", "STRENGTH", "AMGSolver"]
 
@@ -171,12 +177,7 @@ class AMGSolver:
         >>> report.converged, report.setup_time, shifted.hierarchy is solver.hierarchy
         (True, 0.0, True)
         """
-        a = as_square_csr("matrix", matrix)
-        if a.shape != self.matrix.shape:
-            raise ValueError(f"matrix must have the shape of the set-up's matrix, "
-                             f"{self.matrix.shape}, got {a.shape}")
-        diag = a.diagonal()
-        sign = 1 if (diag > 0).all() else -1 if (diag < 0).all() else 0
+        a, sign = same_shape_matrix(matrix, self.matrix)
         if sign != self.properties.diagonal_sign:
             raise ValueError(f"matrix has a diagonal of sign {sign:+d} where the hierarchy was "
                              f"built for sign {self.properties.diagonal_sign:+d}: build a new "

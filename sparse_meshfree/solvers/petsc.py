@@ -35,7 +35,7 @@ from scipy import sparse
 
 from .amg import GMRES_RESTART
 from .base import SolveReport, check_solve_arguments, report_failure
-from .properties import as_square_csr, check_solvable, matrix_properties
+from .properties import as_square_csr, check_solvable, matrix_properties, same_shape_matrix
 
 __all__ = ["HOW_TO_INSTALL", "PRECONDITIONERS", "PETScSolver", "missing", "mpi_module",
            "petsc_module", "to_petsc"]
@@ -204,12 +204,7 @@ class PETScSolver:
         if self._serial:
             if isinstance(matrix, PETSc.Mat):
                 raise TypeError("matrix must be a scipy sparse matrix, as the set-up's")
-            a = as_square_csr("matrix", matrix)
-            if a.shape != self.matrix.shape:
-                raise ValueError(f"matrix must have the shape of the set-up's matrix, "
-                                 f"{self.matrix.shape}, got {a.shape}")
-            diag = a.diagonal()
-            sign = 1 if (diag > 0).all() else -1 if (diag < 0).all() else 0
+            a, sign = same_shape_matrix(matrix, self.matrix)
             if symmetric is None:
                 symmetric = matrix_properties(a).symmetric
             mat = to_petsc(a)

@@ -18,7 +18,7 @@ from scipy.sparse import csgraph
 from scipy.sparse import linalg as sla
 
 __all__ = ["SYMMETRY_TOL", "ZERO_ROW_SUM", "MatrixProperties", "as_square_csr",
-           "check_solvable", "matrix_properties"]
+           "check_solvable", "matrix_properties", "same_shape_matrix"]
 
 #: Relative Frobenius asymmetry ``||A - A^T|| / ||A||`` below which a matrix counts as symmetric.
 SYMMETRY_TOL = 1e-10
@@ -242,3 +242,32 @@ def _symmetric_part_extremes(a: sparse.csr_array) -> tuple[float, float]:
     lo = sla.eigsh(h, k=1, sigma=0.0, which="LM", return_eigenvectors=False)[0]
     return float(lo), float(hi)
 
+
+
+def same_shape_matrix(matrix, setup) -> tuple:
+    """A new matrix for a solver's ``with_matrix``: ``(csr, sign of its diagonal)``.
+
+    Parameters
+    ----------
+    matrix : sparse matrix
+        The changed matrix.
+    setup : (n, n) sparse matrix
+        The matrix the solver was set up with.
+
+    Returns
+    -------
+    a : (n, n) csr_array
+    sign : int
+        ``+1`` or ``-1`` when every diagonal entry has that sign, else 0.
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ.
+    """
+    a = as_square_csr("matrix", matrix)
+    if a.shape != setup.shape:
+        raise ValueError(f"matrix must have the shape of the set-up's matrix, "
+                         f"{setup.shape}, got {a.shape}")
+    diag = a.diagonal()
+    return a, 1 if (diag > 0).all() else -1 if (diag < 0).all() else 0
