@@ -18,6 +18,7 @@ import pytest
 from _reference import evaluate, evaluate_first_order
 from _reference_highorder import evaluate_high_order
 from cases import CASES
+from scipy.integrate import trapezoid
 
 from sparse_meshfree import Operators, kernels
 
@@ -67,7 +68,7 @@ def test_normalised_and_consistent():
     k = WendlandC4()
     q = np.linspace(0.0, 2.0, 20001)
     for dim, area in ((2, 2.0 * math.pi * q), (3, 4.0 * math.pi * q * q)):
-        integral = np.trapezoid(k.sigma(dim) * k.shape(q) * area, q)
+        integral = trapezoid(k.sigma(dim) * k.shape(q) * area, q)
         assert abs(integral - 1.0) < 1e-7, (dim, integral)
     inner = q[1:-1]
     fd = np.gradient(k.shape(q), q)[1:-1]
