@@ -7,7 +7,6 @@ Private to ``examples/`` (the scripts import it as ``_common``); the numerics
 from __future__ import annotations
 
 import functools
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -15,6 +14,7 @@ import numpy as np
 
 import sparse_meshfree as sm
 from sparse_meshfree.convergence import finest_order, fitted_order
+from sparse_meshfree.jit import stopwatch
 from sparse_meshfree.moments import lattice_moments, moment_crossing
 from sparse_meshfree.solvers.boundary import BoundaryConditions
 
@@ -105,16 +105,17 @@ class Problem:
 
     def level(self, n: int, *, tol: float = 1e-8, cross_check_below: int = 3000) -> Level:
         """Assemble, solve (the default backend: pyamg), compare with the exact solution."""
-        t0 = time.perf_counter()
+        clock = stopwatch()  # a first compile (once per installation) is not the work's time
         a, b, p = self.system(n)
-        t1 = time.perf_counter()
+        assemble_seconds = clock()
         u, report = sm.solve(a, b, tol=tol, cross_check=a.shape[0] <= cross_check_below)
         inner = p.points[p.interior]
         err = np.abs(u - self.exact(inner))
         worst = tuple(float(c) for c in inner[int(np.argmax(err))])
         return Level(p.h, a.shape[0], float(err.mean()), float(err.max()), report.iterations,
-                     report.relative_residual, t1 - t0, report.setup_time, report.solve_time,
-                     report.method, report.direct_difference, report.residuals, worst)
+                     report.relative_residual, assemble_seconds, report.setup_time,
+                     report.solve_time, report.method, report.direct_difference,
+                     report.residuals, worst)
 
 
 def run(problems: dict[str, Problem], size: int, levels: int) -> dict[str, list[Level]]:

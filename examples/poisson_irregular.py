@@ -14,13 +14,13 @@ Run: ``python examples/poisson_irregular.py [finest cells per unit length, defau
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 from _common import Level, plot_levels, print_levels
 
 import sparse_meshfree as sm
 from sparse_meshfree.correction import ThirdOrder
+from sparse_meshfree.jit import stopwatch
 from sparse_meshfree.solvers import BoundaryConditions
 
 
@@ -44,19 +44,19 @@ SCHEMES = {"correction=1": (1, 1.5), "correction=3": (3, ThirdOrder.recommended_
 
 def level(n: int, correction: int, delta: float, *, seed: int = 0) -> Level:
     """Assemble and solve on the cloud with ``n`` cells per unit length."""
-    t0 = time.perf_counter()
+    clock = stopwatch()  # a first compile (once per installation) is not the work's time
     p = sm.jittered_lattice([0.0, 0.0], [1.0, 1.0], 1.0 / n, 0.3, seed=seed, boundary=True)
     ops = sm.Operators.from_particles(p, delta=delta, correction=correction)
     cmap = BoundaryConditions(p).dirichlet(exact).column_map()
     inner = p.points[p.interior]
     a, b = cmap.reduce(-ops.laplacian(), source(inner))
-    t1 = time.perf_counter()
+    assemble_seconds = clock()
     u, report = sm.make_solver(a, "gmres").solve(b, tol=TOL, maxiter=200)
     err = np.abs(u - exact(inner))
     worst = tuple(float(c) for c in inner[int(np.argmax(err))])
     return Level(1.0 / n, a.shape[0], float(err.mean()), float(err.max()), report.iterations,
-                 report.relative_residual, t1 - t0, report.setup_time, report.solve_time,
-                 report.method, None, report.residuals, worst)
+                 report.relative_residual, assemble_seconds, report.setup_time,
+                 report.solve_time, report.method, None, report.residuals, worst)
 
 
 def main(size: int = 128, levels: int = 4, verbose: bool = True) -> dict:

@@ -15,6 +15,8 @@ compare products with.
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
@@ -26,10 +28,29 @@ from ._compiled.products import csr_matvec
 from ._compiled.products import triad as _triad
 
 __all__ = ["cache_directory", "compile_seconds", "compiled", "matvec", "numba", "run_rows",
-           "threads", "triad"]
+           "stopwatch", "threads", "triad"]
 
 #: Nonzeros per chunk of rows of :func:`matvec`.
 MATVEC_CHUNK = 1 << 16
+
+
+def stopwatch():
+    """A clock of the work alone: the seconds since it started, less those this process
+    spent compiling the package's code meanwhile (a first call on an empty cache).
+
+    Returns
+    -------
+    callable
+        ``elapsed()``: float seconds.
+
+    Examples
+    --------
+    >>> clock = stopwatch()
+    >>> clock() >= 0.0
+    True
+    """
+    t0, c0 = time.perf_counter(), compile_seconds()
+    return lambda: max(0.0, time.perf_counter() - t0 - (compile_seconds() - c0))
 
 
 def matvec(matrix, x: np.ndarray) -> np.ndarray:

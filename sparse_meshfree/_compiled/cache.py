@@ -60,7 +60,9 @@ _state = {"hash": None, "directory": None, "announced": False, "seconds": 0.0,
 
 def _source_hash() -> str:
     if _state["hash"] is None:
-        h = hashlib.sha256(numba.__version__.encode())
+        import numpy
+
+        h = hashlib.sha256(f"numba {numba.__version__} numpy {numpy.__version__}".encode())
         for path in sorted(PACKAGE.rglob("*.py")):
             h.update(str(path.relative_to(PACKAGE)).encode())
             h.update(path.read_bytes())
@@ -73,7 +75,7 @@ def cache_directory() -> str:
 
     ``$NUMBA_CACHE_DIR`` if set, else the user's cache directory
     (``$XDG_CACHE_HOME`` or ``~/.cache``) then ``sparse_meshfree``, then
-    ``sparse_meshfree-<hash of the package's sources and numba's version>``.
+    ``sparse_meshfree-<hash of the package's sources, numba's and numpy's versions>``.
 
     Returns
     -------

@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
-import time
 import warnings
 import zipfile
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ import numpy as np
 
 from ..convergence import error_norm, finest_order, fitted_order, max_magnitude
 from ..files import large_output_note
+from ..jit import stopwatch
 from ..kernels import get_kernel
 from ..memory import (
     USABLE_FRACTION,
@@ -585,14 +585,14 @@ def run_scene(scene: Scene, *, h=None, out_dir=None, plots=None, vtk=None,
             f"assembling {', '.join(todo) or 'nothing'}"
             + (f" (loaded {', '.join(got)})" if got else ""))
         if todo:
-            t0 = time.perf_counter()
+            clock = stopwatch()  # the work alone: a first compile is announced, not timed
             _ = ops.pattern
-            lv.neighbour_seconds = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            lv.neighbour_seconds = clock()
+            clock = stopwatch()
             if work is not None:
                 work(0, ops.n_targets)
             ops.assemble(*todo, progress=work)
-            lv.assembly_seconds = time.perf_counter() - t0
+            lv.assembly_seconds = clock()
         for name in needed:
             mat = ops.assemble(name)[name]
             nbytes = mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
