@@ -23,12 +23,16 @@ from hypothesis import strategies as st
 from scipy import sparse
 
 import sparse_meshfree as sm
+from sparse_meshfree._compiled.cache import ANNOUNCEMENT
 from sparse_meshfree.cli import main
 from sparse_meshfree.memory import MemoryBudgetError
 from sparse_meshfree.scenes.expressions import Expression, ExpressionError
 from sparse_meshfree.scenes.runner import run_scene
 from sparse_meshfree.scenes.schema import SceneError, load_scene, parse_scene
 from sparse_meshfree.solvers import AMGSolver, direct_solve, matrix_properties, solve
+
+#: The one line a first compile writes to stderr (informational, not an error line).
+COMPILING = ANNOUNCEMENT.split("(")[0]
 
 FUZZ = settings(derandomize=True, max_examples=300, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -382,7 +386,8 @@ def test_corrupt_cache_is_ignored(npz_files):
 def _cli(capsys, argv):
     code = main([str(a) for a in argv])
     err = capsys.readouterr().err
-    return code, [line for line in err.splitlines() if line.strip()]
+    return code, [line for line in err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
 
 
 def _scene_argv(tmp_path, text):

@@ -27,6 +27,7 @@ from scipy import sparse
 
 import sparse_meshfree as sm
 from sparse_meshfree import files, memory
+from sparse_meshfree._compiled.cache import ANNOUNCEMENT
 from sparse_meshfree.cli import main
 from sparse_meshfree.memory import MemoryBudgetError
 from sparse_meshfree.scenes import output as scene_output
@@ -36,6 +37,9 @@ from sparse_meshfree.scenes.schema import SceneError, load_scene, parse_scene
 from sparse_meshfree.scenes.storage import SavedOperatorError
 from sparse_meshfree.solvers import ConvergenceError, ConvergenceWarning, direct_solve
 from sparse_meshfree.solvers.base import SolveReport, require_finite
+
+#: The one line a first compile writes to stderr (informational, not an error line).
+COMPILING = ANNOUNCEMENT.split("(")[0]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -489,7 +493,8 @@ def test_ctrl_c_is_one_line_and_130(monkeypatch, capsys, tmp_path):
 
     monkeypatch.setattr(reproduce_cmd, "reproduce", interrupted)
     assert main(["reproduce", "--out", str(tmp_path / "o")]) == 130
-    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
     assert err == ["sparse-meshfree reproduce: interrupted (Ctrl-C); no partial files were left"]
     assert not (tmp_path / "o").exists()
 
@@ -507,7 +512,8 @@ def test_sigint_on_the_main_job(tmp_path):
             break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    lines = [line for line in err.splitlines() if line.strip()]
+    lines = [line for line in err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
     assert proc.returncode == 130, err
     assert lines == ["sparse-meshfree reproduce: interrupted (Ctrl-C); no partial files were "
                      "left"], err
@@ -575,7 +581,8 @@ def test_non_finite_solutions_are_errors():
 def test_overflowing_source_is_an_error_not_a_result(tmp_path, capsys):
     scene = _scene_file(tmp_path, POISSON.replace("SOURCE", "1e300"))
     assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if not line.startswith(COMPILING)]
     assert re.search(r"error: problem: rhs: its norm overflows float64", err[-1]), err
     assert not (tmp_path / "out").exists()
 
@@ -637,7 +644,8 @@ def test_scene_checks_memory_before_it_starts(tmp_path, small_machine, capsys, e
     t0 = time.perf_counter()
     assert main(["run", str(scene), "--out", str(tmp_path / "out")]) == 2
     assert time.perf_counter() - t0 < 1.0
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if not line.startswith(COMPILING)]
     assert len(err) == 1 and re.search(r"error: discretisation\.h: the level h = .* would need "
                                        r"about .*, but the machine has 95\.37 MiB available",
                                        err[0]), err
@@ -680,7 +688,8 @@ def test_a_foreign_file_is_never_deleted(tmp_path, capsys, written):
     t0 = time.perf_counter()
     code = main(["run", str(scene), "--out", str(out), "--no-plots"])
     seconds = time.perf_counter() - t0
-    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
     after = _tree(tmp_path)
     err = [line for line in err if not line.startswith("  level")]  # progress
     assert all(after[k] == v for k, v in before.items()), "a file was changed or deleted"
@@ -752,7 +761,8 @@ def test_memory_command_of_an_impossible_lattice(this_machine, capsys):
     t0 = time.perf_counter()
     assert main(["memory", "--dim", "1", "--h", "1e-9"]) == 2  # was OOM-killed
     assert time.perf_counter() - t0 < 1.0
-    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
     assert len(err) == 1 and re.search(r"sparse-meshfree memory: error: h=1e-09 .*GiB "
                                        r"available", err[0]), err
 
@@ -829,7 +839,8 @@ def test_large_scene_is_refused_with_its_whole_run(this_machine, capsys):
     assert main(["run", str(POISSON_SCENE), "--h", "0.0002", "--no-plots", "--out",
                  str(ROOT / "never-written")]) == 2
     assert time.perf_counter() - t0 < 1.0
-    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
     assert len(err) == 1 and re.search(r"discretisation\.h: the level h = 0\.0002 would need "
                                        r"about [0-9.]+ GiB .*the largest part: problem .*22\.80 "
                                        r"GiB available", err[0]), err
@@ -883,7 +894,7 @@ def test_transient_scenes_fail_fast(tmp_path, capsys, this_machine, case):
     assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
     seconds = time.perf_counter() - t0
     err = [line for line in capsys.readouterr().err.splitlines()
-           if line.strip() and not line.startswith("  level")]  # progress lines
+           if line.strip() and not line.startswith(("  level", COMPILING))]  # progress
     assert len(err) == 1 and re.search(match, err[0]), err
     assert "is missing" not in err[0] and seconds < 10.0
     assert not (tmp_path / "out").exists()
@@ -974,7 +985,8 @@ def test_far_translation_in_a_scene_is_one_line(tmp_path, capsys):
     text = BASE.replace("lower = [0.0]", "lower = [1e15]")\
         .replace("upper = [1.0]", "upper = [1000000000000001.0]")
     assert main(["run", str(_scene_file(tmp_path, text)), "--out", str(tmp_path / "o")]) == 2
-    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()
+            and not line.startswith(COMPILING)]
     assert len(err) == 1 and "points: coordinates up to 1e+15 are rounded" in err[0], err
 
 
