@@ -3,7 +3,17 @@
 from __future__ import annotations
 
 import pytest
+from _cache_jobs import compiled_files, run_job
 from cases import CASES, BoundarySystem, Case, boundary_system
+
+
+@pytest.fixture(scope="session")
+def filled_cache(tmp_path_factory):
+    """A compile cache filled by ``_cache_jobs.JOB`` from empty: ``(directory, the job's
+    stderr, the package's compiled files before)``."""
+    base = tmp_path_factory.mktemp("cache")
+    before = compiled_files()
+    return base, run_job(base), before
 
 
 @pytest.fixture(params=sorted(CASES))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -22,11 +23,13 @@ from pathlib import Path
 import numpy as np
 import pyamg
 import pytest
+from _cache_jobs import run_job
 from cases import SCENE_1D
 from scipy import sparse
 
 import sparse_meshfree as sm
 from sparse_meshfree import files, memory
+from sparse_meshfree._compiled import cache
 from sparse_meshfree._compiled.cache import ANNOUNCEMENT
 from sparse_meshfree.cli import main
 from sparse_meshfree.memory import MemoryBudgetError
@@ -1000,3 +1003,37 @@ def test_memory_command_of_a_scene_counts_the_whole_run(this_machine, capsys):
     assert main(["memory", "--scene", str(POISSON_SCENE)]) == 0  # its own three levels
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 5 and lines[-1].endswith("the estimate fits (at most 90% of it is used)")
+
+
+# -- the compile cache (issue 24): recovered from with one warning, never in the package ---
+@pytest.mark.parametrize("damage", ["random", "empty", "truncated"])
+def test_corrupted_cache_recompiles_with_one_warning(filled_cache, tmp_path, damage):
+    base, _, _ = filled_cache
+    copy = tmp_path / "cache"
+    shutil.copytree(base, copy)
+    hit = [p for p in copy.rglob("*.nb[ic]") if "row_pass" in p.name]
+    assert hit
+    for p in hit:
+        data = p.read_bytes()
+        p.write_bytes({"random": os.urandom(len(data)), "empty": b"",
+                       "truncated": data[: len(data) // 2]}[damage])
+    stderr = run_job(copy)
+    warnings = [line for line in stderr.splitlines() if "CacheWarning" in line]
+    assert len(warnings) == 1, stderr
+    assert "corrupted file in the compile cache" in warnings[0] and str(copy) in warnings[0]
+    assert "Traceback" not in stderr
+    assert "Warning" not in run_job(copy), "the recompiled code was not cached again"
+
+
+def test_unwritable_cache_falls_back_to_a_temporary_directory(filled_cache, tmp_path):
+    base, _, _ = filled_cache
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    tmp = tmp_path / "tmp"
+    fallback = tmp / f"sparse_meshfree-{os.getuid()}-{cache._source_hash()}"
+    shutil.copytree(base / os.path.basename(cache.cache_directory()), fallback)
+    stderr = run_job(blocker / "cache", tmp=tmp)
+    warnings = [line for line in stderr.splitlines() if "CacheWarning" in line]
+    assert len(warnings) == 1 and "is not writable" in warnings[0], stderr
+    assert str(fallback) in warnings[0]
+    assert "Traceback" not in stderr
