@@ -5,14 +5,17 @@ One implementation per hot loop, in small modules:
 ==================  ==========================================================
 module              compiles
 ==================  ==========================================================
-``kernels``         kernel shapes ``w(q)``, ``w'(q)/q`` by kernel id
+``kernels``         a kernel class's ``pair(q)`` as a row callback; row kernel values
 ``metric``          the metric factors of Eq. 11 and the exact metric, by ``k``
 ``linalg``          small dense solves and condition numbers of one row
 ``pairs``           one row's pairs: separations, volumes; row sums
 ``corrections``     corrected values, gradients, Brookshaw weights
 ``laplacians``      Eq. 8 and the consistent Laplacians' weights
 ``writers``         one row writer per operator
-``rows``            the row pass: all requested operators of chunks of rows
+``structures``      the named tuples the passes take (parameters, pattern, row)
+``steps``           the row steps of the paper's kernels and of ``correction=1``
+``high_order``      the row step of ``correction = 2, 3, 4``
+``rows``            the row-pass skeleton, its writer dispatch, one pass per step
 ``layout``          index arrays of block operators, row chunks
 ``search``          lattice and cell-list searches (count and fill passes)
 ``products``        new-lambda dissipation, CSR product, triad
