@@ -35,7 +35,7 @@ from .neighbours import (
 )
 from .particles import Particles
 from .registry import OPERATOR_NAMES, get_operator
-from .validation import as_float_array, check_spacing, index_array, positive_scalar
+from .validation import as_float_array, check_spacing, index_array, positive_scalar, spacing
 from .volumes import VOLUME_METHODS, estimate_volumes
 
 __all__ = ["Operators"]
@@ -57,27 +57,6 @@ def _same_buffer(a: np.ndarray, b: np.ndarray) -> bool:
     """True when ``a`` and ``b`` are the same memory (views of one array)."""
     return a.shape == b.shape and a.dtype == b.dtype and \
         a.__array_interface__["data"][0] == b.__array_interface__["data"][0]
-
-
-def _spacing(h, n: int):
-    """``h`` as a float, or as a read-only ``(N,)`` array of per-particle spacings (a
-    constant array becomes its float)."""
-    try:
-        scalar = np.ndim(h) == 0
-    except ValueError:  # ragged lists: as_float_array names h
-        scalar = False
-    if scalar:
-        return positive_scalar("h", h)
-    arr = as_float_array("h", h, ndim=1, shape=(n,))
-    bad = ~(arr > 0)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"h must be positive, got h[{k}] = {float(arr[k])!r}")
-    if (arr == arr[0]).all():
-        return float(arr[0])
-    arr = arr.copy()
-    arr.flags.writeable = False
-    return arr
 
 
 def _h_text(h) -> str:
@@ -176,10 +155,10 @@ class Operators:
                              f"number, None or one of {list(VOLUME_METHODS)}")
         if volumes is None or isinstance(volumes, str):
             volumes = estimate_volumes(points, method="voronoi" if volumes is None else volumes,
-                                       h=float(np.max(_spacing(h, len(np.asarray(points))))),
+                                       h=float(np.max(spacing("h", h, len(np.asarray(points))))),
                                        kernel=kernel, delta=positive_scalar("delta", delta))
         self.particles = Particles(points, volumes, coords=coords)
-        self.h = _spacing(h, self.particles.n)
+        self.h = spacing("h", h, self.particles.n)
         self.delta = positive_scalar("delta", delta)
         self._check_scale()
         self.kernel = get_kernel(kernel)

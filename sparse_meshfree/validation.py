@@ -169,3 +169,37 @@ def check_spacing(points: np.ndarray, h, name: str = "points") -> None:
         log.warning("%s: coordinates up to %.3g are %.3g times h=%g, so their separations "
                     "carry relative rounding errors of %.1e; translate the points towards the "
                     "origin", name, extent, extent / spacing, spacing, rounding / spacing)
+
+
+def spacing(name: str, value, n: int):
+    """A particle spacing: a positive number, or one per particle.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the errors.
+    value : float or (N,) float array
+    n : int
+        ``N``.
+
+    Returns
+    -------
+    float or (N,) float array
+        The number; a constant array becomes its float; else a read-only copy.
+    """
+    try:
+        scalar = np.ndim(value) == 0
+    except ValueError:  # ragged lists: as_float_array names the argument
+        scalar = False
+    if scalar:
+        return positive_scalar(name, value)
+    arr = as_float_array(name, value, ndim=1, shape=(n,))
+    bad = ~(arr > 0)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name} must be positive, got {name}[{k}] = {float(arr[k])!r}")
+    if (arr == arr[0]).all():
+        return float(arr[0])
+    arr = arr.copy()
+    arr.flags.writeable = False
+    return arr

@@ -42,7 +42,7 @@ from ..operators import Operators
 from ..registry import get_operator
 from ..solvers.petsc import mpi_module as mpi
 from ..solvers.petsc import petsc_module as petsc
-from ..validation import as_float_array, positive_scalar
+from ..validation import as_float_array, positive_scalar, spacing
 from .exchange import Halo, alltoall, collective, gather_records
 from .matrices import BlockPattern, Layout
 from .partition import bisection_owners
@@ -242,13 +242,7 @@ class DistributedOperators:
     # -- construction -------------------------------------------------------
     @staticmethod
     def _check_input(points, volumes, h, delta, coords, kernel, targets):
-        if np.ndim(h) == 0:
-            positive_scalar("h", h)
-        else:
-            hs = as_float_array("h", h, ndim=1, shape=(len(np.asarray(points)),))
-            if not (hs > 0).all():
-                k = int(np.flatnonzero(~(hs > 0))[0])
-                raise ValueError(f"h must be positive, got h[{k}] = {float(hs[k])!r}")
+        spacing("h", h, len(np.asarray(points)))
         positive_scalar("delta", delta)
         cs = get_coordinate_system(coords)
         get_kernel(kernel)
