@@ -13,9 +13,14 @@ stand-in for ``geometry.fill``; ``u = sin(2x + 0.5) cos(1.5y) + 0.3 x^2 y``):
 3. ``--section support``: the boundary rows' delta (1.75, 2.0, 2.25) with the operator at
    1.75;
 4. ``--section heat``: the time order of backward Euler, Crank-Nicolson and BDF2 with a
-   time-dependent flux on the hole.
+   time-dependent flux on the hole;
+5. ``--section axis``: the axis without ghosts (:mod:`sparse_meshfree.bench.axis`): the
+   r-z half-ball and the spherical ball, Dirichlet on the sphere, particles on ``r = 0``,
+   corrections 3 and 1: max error (everywhere and on the axis), iterations of the default
+   solve, of GMRES + ILU and, where petsc4py imports, of PETSc's GAMG and hypre, and the
+   order over h = 1/16, 1/32, 1/64.
 
-Run:  python benchmarks/bench_boundaries.py [--section solves|scaling|support|heat|all]
+Run:  python benchmarks/bench_boundaries.py [--section solves|scaling|support|heat|axis|all]
       [--finest 128]
 """
 
@@ -78,7 +83,30 @@ def heat(finest: int):
                   f"{f'{order:.2f}' if k == len(dts) - 1 else ''} |")
 
 
-SECTIONS = {"solves": solves, "scaling": scaling, "support": support, "heat": heat}
+def axis(finest: int):
+    from sparse_meshfree.bench import axis as ba
+    solvers = ["auto", "ilu"]
+    try:
+        import petsc4py  # noqa: F401
+        solvers += ["petsc", "petsc-hypre"]
+    except ImportError:
+        pass
+    hs = [1 / n for n in (16, 32, 64, 128) if n <= finest]
+    rows = [ba.poisson(h, shape, corr, 1.75, solvers=tuple(solvers))
+            for shape in ba.SHAPES for corr in (3, 1) for h in hs]
+    print(ba.render(rows))
+    print("\n| shape | correction | order (h = 1/16 ... 1/64) | max error at 1/64 |")
+    print("| --- | --- | --- | --- |")
+    for shape in ba.SHAPES:
+        for corr in (3, 1):
+            pick = [r for r in rows if (r.shape, r.correction) == (shape, corr)
+                    and any(abs(r.h - x) < 1e-12 for x in FIT)]
+            order = convergence_slope([r.h for r in pick], [r.error for r in pick])
+            print(f"| {shape} | {corr} | {order:.2f} | {pick[-1].error:.2e} |")
+
+
+SECTIONS = {"solves": solves, "scaling": scaling, "support": support, "heat": heat,
+            "axis": axis}
 
 
 def main() -> int:

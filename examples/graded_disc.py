@@ -5,9 +5,8 @@
 distance over the local spacing, the coverage (every point of the disc within a spacing
 of a particle), the boundary particles' offset from the circle and the error of their
 normals. Then ``-Lap u = g`` with ``u = sin(pi x) sin(pi y) + exp(x) y``, the Dirichlet
-values on the boundary particles (no ghosts), ``correction=3`` at delta 1.75 with one
-smoothing length, the largest spacing (until ``Operators`` takes ``p.h`` per particle),
-AMG + GMRES to 1e-10.
+values on the boundary particles (no ghosts), ``correction=3`` at delta 1.75 with each
+particle's own smoothing length (``p.h``, the local spacing), AMG + GMRES to 1e-10.
 
 Writes ``sparse-meshfree-output/examples/graded_disc.npz`` (the particles) and, run as a
 script, ``graded_disc.png`` beside it.

@@ -20,7 +20,9 @@ For every target row :func:`diagnose` reports
   - gradient: ``l |sum_j G_ij|`` and ``|sum_j G_ij d_ij^T - I|``;
   - laplacian: ``l^2 |sum_j L_ij|``, ``l |sum_j L_ij d_ij - m_i|`` and
     ``|sum_j L_ij d_ij d_ij^T / 2 - I_k|``, with the metric vector
-    ``m_i = (k / xi_1i) e_1`` and ``I_k = I + k e_1 e_1^T`` on the axis.
+    ``m_i = (k / xi_1i) e_1`` and ``I_k = I + k e_1 e_1^T`` on the axis. On the axis
+    the higher corrections (``correction >= 2``) fit the Laplacian of fields even in
+    ``r`` (regular there), so the conditions odd in ``d_1`` are not checked on those rows.
 
   Each is the largest entry over those conditions. ``correction=1`` makes them
   rounding-small (where no fallback was needed); for ``correction=0`` they show
@@ -159,15 +161,24 @@ def diagnose(ops) -> Diagnostics:
         for b in range(dim):
             yield d[:, b] * l, float(b == br)
 
+    # correction >= 2 fits the axis rows' Laplacian in the monomials even in r: the
+    # conditions odd in d_1 do not hold there (and are not asked of a regular field)
+    odd = 1.0
+    if isinstance(ops.correction, HighOrder) and ops.coords.is_radial:
+        on_axis = ops.coords.on_axis(ops.particles.points[ops.targets, 0],
+                                     ops.row_smoothing_length)
+        odd = np.repeat(~on_axis, pat.counts).astype(float)
+
     def lap(d, br):
         l2 = l * l
         yield l2, 0.0
         for a in range(dim):
-            yield d[:, a] * l2, hoop_l if a == 0 else 0.0
+            yield d[:, a] * l2 * (odd if a == 0 else 1.0), hoop_l if a == 0 else 0.0
         for a in range(dim):
             for b in range(a, dim):
                 want = 0.0 if a != b else (axis if a == 0 else 1.0)
-                yield (0.5 * l2) * d[:, a] * d[:, b], want
+                parity = odd if (a == 0) != (b == 0) else 1.0
+                yield (0.5 * l2) * d[:, a] * d[:, b] * parity, want
 
     residual = {"interpolation": _residual(mats["interpolation"], ops, d, interp),
                 "gradient": _residual(mats["gradient"], ops, d, grad),

@@ -64,12 +64,14 @@ def _compositions(total: int, parts: int):
 @cache
 def basis_table(dim: int, degree: int) -> np.ndarray:
     """How the compiled pass builds the basis: ``(P, 6)`` int64 rows
-    ``(parent, axis, linear, square, degree, 0)``.
+    ``(parent, axis, linear, square, degree, radial)``.
 
     Monomial ``u > 0`` is monomial ``parent`` times ``d_axis / l``;
     ``linear >= 0`` is the coordinate of a linear monomial ``d_a / l`` (else
     ``-1``), ``square >= 0`` the coordinate of a pure square ``(d_c / l)^2``
-    (else ``-1``); ``degree`` is ``|alpha|``. Row 0 (the constant) has
+    (else ``-1``); ``degree`` is ``|alpha|`` and ``radial`` the exponent ``alpha_1`` of the
+    first coordinate (``r`` in radial systems: the monomials odd in ``r`` drop out of the
+    Laplacian on the axis, where a regular field is even in ``r``). Row 0 (the constant) has
     ``parent = axis = -1``.
 
     Examples
@@ -88,7 +90,7 @@ def basis_table(dim: int, degree: int) -> np.ndarray:
         parent[axis] -= 1
         deg = int(e.sum())
         table[u] = (index[tuple(parent)], axis, axis if deg == 1 else -1,
-                    axis if deg == 2 and e[axis] == 2 else -1, deg, 0)
+                    axis if deg == 2 and e[axis] == 2 else -1, deg, int(e[0]))
     table.setflags(write=False)
     return table
 

@@ -128,6 +128,17 @@ def test_annulus_flux_example():
         assert max(third["iterations"]) <= 100, third
 
 
+def test_rz_ball_reaches_order_3_at_the_axis():
+    """The ball in r-z without ghosts (issue 23): correction 3 near order 3 with particles on
+    the axis, correction 1 near order 2, the default solve in few iterations."""
+    out = importlib.import_module("rz_ball").main(size=32, levels=2, verbose=False)
+    third, first = out[3], out[1]
+    assert third["order"] >= 2.8, third
+    assert 1.5 <= first["order"] <= 2.5, first
+    assert third["axis_error"][-1] <= third["error"][-1]
+    assert max(third["iterations"] + first["iterations"]) <= 100, (third, first)
+
+
 #: Every script of examples/ with its smallest arguments (as typed after the script's name),
 #: and the figure it writes under ./sparse-meshfree-output/examples/ (None: none).
 SCRIPTS = {"poisson_2d.py": (["32"], "poisson_2d.png"),
@@ -138,7 +149,8 @@ SCRIPTS = {"poisson_2d.py": (["32"], "poisson_2d.png"),
            "transient_heat.py": (["16"], "transient_heat.png"),
            "transient_orders.py": (["32"], None),  # 16: one spatial level, no order
            "annulus_flux.py": (["32"], None),
-           "graded_disc.py": (["32"], "graded_disc.png")}
+           "graded_disc.py": (["32"], "graded_disc.png"),
+           "rz_ball.py": (["32"], "rz_ball.png")}
 
 
 def test_every_script_is_listed():

@@ -111,6 +111,13 @@ def main(reference: str) -> int:
                if ra[k].dtype != rb[k].dtype or ra[k].tobytes() != rb[k].tobytes()]
         print(f"{len(ra.files)} arrays compared: " + ("bit-for-bit identical" if not bad else
                                                       f"{len(bad)} differ, e.g. {bad[:3]}"))
+        groups: dict[str, list[str]] = {}
+        for k in bad:  # case/correction/kernel/operator/part -> per case and correction
+            case, corr, kern, op, part = k.split("/")
+            groups.setdefault(f"{case} correction={corr}", []).append(f"{kern}/{op}/{part}")
+        for name, items in sorted(groups.items()):
+            ops = sorted({i.split("/")[1] for i in items})
+            print(f"  {name}: {len(items)} arrays ({', '.join(ops)})")
         return 1 if bad else 0
 
 

@@ -110,6 +110,24 @@ def _difference_system(n, mom, sub):
 
 
 @compiled
+def _even_in_r(n, table, sub):
+    """Decouple the monomials odd in ``d_1`` (``table[u, 5]`` odd) from ``sub[:n - 1, :n - 1]``.
+
+    On the axis of a radial system a field regular there is even in ``r = d_1``,
+    so the Laplacian is fitted in the monomials even in ``r`` alone: the odd ones
+    keep their diagonal and lose their coupling, and with their zero targets
+    (``hoop = 0`` on the axis) their coefficients vanish. The one-sided support
+    (``r >= 0``) holds enough particles for this basis (8 monomials of degree 4
+    in r-z instead of 14)."""
+    for u in range(1, n):
+        if table[u, 5] % 2 == 1:
+            for v in range(n - 1):
+                if v != u - 1:
+                    sub[u - 1, v] = 0.0
+                    sub[v, u - 1] = 0.0
+
+
+@compiled
 def _gradients(row, prm, tables, work, degree):
     """GMLS gradient weights ``b_j grad_i W^R_ij`` of the highest usable degree ``<= degree``
     (the self pair ``-sum_{j != i}``) into ``row.grads``; ``(condition at degree, reached)``."""
@@ -212,6 +230,8 @@ def high_order_step(r, row, prm, tables, work):
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
     if LAPLACIAN:
+        if row.axis:  # the gradients above used the full basis: sub is theirs no more
+            _even_in_r(work.nb, tables.table, work.sub)
         cl, q = _laplacian(row, prm, tables, work, l_deg,
                            row.l * hoop(k, row.ri, row.axis),
                            axis_factor(k, row.axis))

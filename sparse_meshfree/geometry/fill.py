@@ -58,9 +58,14 @@ PROBES = 4096
 #: spacing a particle placed there may come to another.
 GAP_ROUNDS = 8
 GAP_ZETA = 0.98
-#: Boundary particles of two pieces closer than this times the smallest spacing are one
-#: (a corner: the ends of two curves, found each on its own curve).
+#: Boundary particles of two pieces closer than this times the smallest spacing, or than
+#: ``MERGE_SIZE`` times the domain's size, are one (a corner: the ends of two curves, found
+#: each on its own curve).
 MERGE = 1e-6
+#: A corner where two boundaries meet tangentially to round-off (a circle ending where a
+#: box's corner is) is found only to ``sqrt(eps) ~ 1e-8`` relative: the signed distance is
+#: flat there. A spacing-relative tolerance alone missed it below h = 1/100.
+MERGE_SIZE = 1e-7
 #: Most particles :func:`fill` places (an estimate from the spacing, before it starts).
 MAX_PARTICLES = 200_000_000
 #: Where :func:`fill` takes the volumes from.
@@ -395,7 +400,8 @@ def fill(domain: Domain, spacing, *, coords: str = "cartesian", seed=None,
     store = Store(lower, upper, smallest)
     if pts:
         x, n, boundary, axis = _merge(np.concatenate(pts), np.concatenate(nrm),
-                                      np.concatenate(ax), MERGE * smallest)
+                                      np.concatenate(ax),
+                                      max(MERGE * smallest, MERGE_SIZE * size))
         if radial:  # corners on the axis: exactly r = 0
             x[axis, 0] = 0.0
         store.add(x, s(x))
