@@ -18,9 +18,12 @@ stand-in for ``geometry.fill``; ``u = sin(2x + 0.5) cos(1.5y) + 0.3 x^2 y``):
    r-z half-ball and the spherical ball, Dirichlet on the sphere, particles on ``r = 0``,
    corrections 3 and 1: max error (everywhere and on the axis), iterations of the default
    solve, of GMRES + ILU and, where petsc4py imports, of PETSc's GAMG and hypre, and the
-   order over h = 1/16, 1/32, 1/64.
+   order over h = 1/16, 1/32, 1/64;
+6. ``--section mesh``: Dirichlet Poisson in a unit icosphere written as STL and read with
+   ``from_mesh`` (:mod:`sparse_meshfree.bench.mesh_poisson`), corrections 3 and 1, h = 1/8
+   ... 1/32 (1/64 in 3D would be 1.1M particles and 200M nonzeros), the order over them.
 
-Run:  python benchmarks/bench_boundaries.py [--section solves|scaling|support|heat|axis|all]
+Run:  python benchmarks/bench_boundaries.py [--section solves|scaling|support|heat|axis|mesh|all]
       [--finest 128]
 """
 
@@ -105,8 +108,22 @@ def axis(finest: int):
             print(f"| {shape} | {corr} | {order:.2f} | {pick[-1].error:.2e} |")
 
 
+def mesh(finest: int):
+    from sparse_meshfree.bench import mesh_poisson as bm
+    sphere = bm.sphere_from_stl()
+    ns = [n for n in (8, 12, 16, 24, 32) if n <= max(finest // 4, 16)]
+    rows = [bm.poisson(1 / n, corr, mesh=sphere) for corr in (3, 1) for n in ns]
+    print(bm.render(rows))
+    print(f"\n| correction | order (h = 1/8 ... 1/{ns[-1]}) |")
+    print("| --- | --- |")
+    for corr in (3, 1):
+        pick = [r for r in rows if r.correction == corr]
+        order = convergence_slope([r.h for r in pick], [r.error for r in pick])
+        print(f"| {corr} | {order:.2f} |")
+
+
 SECTIONS = {"solves": solves, "scaling": scaling, "support": support, "heat": heat,
-            "axis": axis}
+            "axis": axis, "mesh": mesh}
 
 
 def main() -> int:

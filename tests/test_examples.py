@@ -139,6 +139,23 @@ def test_rz_ball_reaches_order_3_at_the_axis():
     assert max(third["iterations"] + first["iterations"]) <= 100, (third, first)
 
 
+def test_sphere_heat_reads_its_stl_and_writes_a_series(tmp_path, monkeypatch):
+    """3D heat on a mesh read from an STL file the example writes (issue 23): Robin rows on
+    the surface, BDF2's time order, the XDMF series readable by meshio."""
+    meshio = pytest.importorskip("meshio")
+    mod = importlib.import_module("sphere_heat")
+    monkeypatch.setattr(mod, "OUTPUT", str(tmp_path))
+    out = mod.main(size=6, verbose=False)
+    assert (tmp_path / "sphere.stl").is_file()
+    assert 1.8 <= out["order"] <= 2.3, out
+    assert max(out["error"]) < 1e-2, out
+    with meshio.xdmf.TimeSeriesReader(str(out["files"][0])) as reader:
+        points, _ = reader.read_points_cells()
+        assert reader.num_steps == 21 and len(points) == out["particles"].n
+        t, data, _ = reader.read_data(reader.num_steps - 1)
+        assert t == pytest.approx(0.5) and {"u", "error", "normals"} <= set(data)
+
+
 #: Every script of examples/ with its smallest arguments (as typed after the script's name),
 #: and the figure it writes under ./sparse-meshfree-output/examples/ (None: none).
 SCRIPTS = {"poisson_2d.py": (["32"], "poisson_2d.png"),
@@ -150,7 +167,8 @@ SCRIPTS = {"poisson_2d.py": (["32"], "poisson_2d.png"),
            "transient_orders.py": (["32"], None),  # 16: one spatial level, no order
            "annulus_flux.py": (["32"], None),
            "graded_disc.py": (["32"], "graded_disc.png"),
-           "rz_ball.py": (["32"], "rz_ball.png")}
+           "rz_ball.py": (["32"], "rz_ball.png"),
+           "sphere_heat.py": (["6"], "sphere_heat.png")}
 
 
 def test_every_script_is_listed():

@@ -142,24 +142,10 @@ def test_errors_name_the_argument(bad, match):
 # -- meshes -------------------------------------------------------------------------
 def icosphere(subdivisions: int):
     """Vertices (V, 3) on the unit sphere and outward triangles (T, 3)."""
-    t = (1 + 5**0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
-                  [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]])
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
-                  [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
-                  [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
-                  [8, 6, 7], [9, 8, 1]])
-    v = v / np.linalg.norm(v, axis=1)[:, None]
-    for _ in range(subdivisions):
-        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-        uniq, inv = np.unique(edges, axis=0, return_inverse=True)
-        mid = v[uniq[:, 0]] + v[uniq[:, 1]]
-        mid /= np.linalg.norm(mid, axis=1)[:, None]
-        m = len(v) + inv.reshape(3, -1)  # midpoints of edges (0 1), (1 2), (2 0)
-        v = np.concatenate([v, mid])
-        f = np.concatenate([np.stack([f[:, 0], m[0], m[2]], 1), np.stack([f[:, 1], m[1], m[0]], 1),
-                            np.stack([f[:, 2], m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
-    return v, f
+    from sparse_meshfree.geometry import icosphere as make
+
+    mesh = make(subdivisions)
+    return np.array(mesh.vertices), np.array(mesh.triangles)
 
 
 @pytest.fixture(scope="module")

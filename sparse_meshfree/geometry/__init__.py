@@ -15,7 +15,7 @@ from .ball import Ball
 from .base import Domain
 from .box import Box
 from .fill import fill, spacing_function
-from .mesh import TriangleMesh, from_mesh
+from .mesh import TriangleMesh, from_mesh, icosphere
 from .plot import plot_fill
 from .polygon import Polygon
 from .quality import FillQuality, fill_quality
@@ -34,6 +34,7 @@ __all__ = [
     "fill",
     "fill_quality",
     "from_mesh",
+    "icosphere",
     "plot_fill",
     "spacing_function",
 ]

@@ -23,7 +23,7 @@ from .base import Domain
 from .pieces import Curve, Surface
 from .polygon import Polygon
 
-__all__ = ["FEATURE_ANGLE", "TriangleMesh", "from_mesh"]
+__all__ = ["FEATURE_ANGLE", "TriangleMesh", "from_mesh", "icosphere"]
 
 #: Mesh edges whose two faces meet at more than this angle (degrees) are feature edges:
 #: walked as curves, their particles' normals the bisector of the two faces.
@@ -124,6 +124,30 @@ class TriangleMesh(Domain):
             cell *= 4.0
         self._vertex_tree = cKDTree(self.vertices)
         return grids
+
+    def write(self, path, *, file_format: str | None = None):
+        """Write the surface with meshio (STL, OBJ, VTU, ...: by the extension).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        file_format : str, optional
+            meshio's name of the format, if not the extension's.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        import pathlib
+
+        import meshio
+
+        path = pathlib.Path(path)
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"path: no directory {os.fspath(path.parent)!r}")
+        meshio.write(path, meshio.Mesh(self.vertices, [("triangle", self.triangles)]),
+                     file_format=file_format)
+        return path
 
     def __repr__(self) -> str:
         return f"TriangleMesh({len(self.vertices)} vertices, {len(self.triangles)} triangles)"
@@ -287,6 +311,57 @@ def _polygon_domain(points2: np.ndarray, edges: np.ndarray) -> Domain:
     for hole in loops[1:]:
         domain = domain - hole
     return domain
+
+
+def icosphere(subdivisions: int = 3, *, radius: float = 1.0, center=(0.0, 0.0, 0.0)
+              ) -> TriangleMesh:
+    """The icosahedron refined ``subdivisions`` times, its vertices on a sphere.
+
+    Each refinement splits every triangle into four at its edges' midpoints, pushed out
+    to the sphere: ``20 * 4**subdivisions`` triangles (1280 for 3).
+
+    Parameters
+    ----------
+    subdivisions : int, optional
+        0 to 7.
+    radius : float, optional
+    center : (3,) float array, optional
+
+    Returns
+    -------
+    TriangleMesh
+
+    Examples
+    --------
+    >>> ico = icosphere(3)
+    >>> len(ico.triangles), round(ico.measure, 3)  # 4 pi / 3 = 4.189
+    (1280, 4.153)
+    """
+    if isinstance(subdivisions, bool) or not isinstance(subdivisions, (int, np.integer)) \
+            or not 0 <= subdivisions <= 7:
+        raise ValueError(f"subdivisions must be an integer in [0, 7], got {subdivisions!r}")
+    if not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be a positive number, got {radius!r}")
+    c = as_float_array("center", center, ndim=1, shape=(3,))
+    g = (1.0 + 5.0**0.5) / 2.0
+    v = np.array([[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0], [0, -1, g], [0, 1, g],
+                  [0, -1, -g], [0, 1, -g], [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]])
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
+                  [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
+                  [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
+                  [8, 6, 7], [9, 8, 1]])
+    v = v / np.linalg.norm(v, axis=1)[:, None]
+    for _ in range(int(subdivisions)):
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        uniq, inv = np.unique(edges, axis=0, return_inverse=True)
+        mid = v[uniq[:, 0]] + v[uniq[:, 1]]
+        mid /= np.linalg.norm(mid, axis=1)[:, None]
+        m = len(v) + inv.reshape(3, -1)  # the midpoints of edges (0 1), (1 2), (2 0)
+        v = np.concatenate([v, mid])
+        f = np.concatenate([np.stack([f[:, 0], m[0], m[2]], 1),
+                            np.stack([f[:, 1], m[1], m[0]], 1),
+                            np.stack([f[:, 2], m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
+    return TriangleMesh(c + radius * v, f)
 
 
 def from_mesh(path, *, dim: int | None = None) -> Domain:
