@@ -1,8 +1,8 @@
 """Boundaries without ghosts (issue 23): flux and Robin rows on a disc with an off-centre hole.
 
 Prints the tables of ``docs/boundaries.md`` (markdown), from
-:mod:`sparse_meshfree.bench.boundaries` (the annulus of ``bench/_annulus.py``, a
-stand-in for ``geometry.fill``; ``u = sin(2x + 0.5) cos(1.5y) + 0.3 x^2 y``):
+:mod:`sparse_meshfree.bench.boundaries` (the disc with an off-centre hole filled by
+``geometry.fill``, ``bench/_annulus.py``; ``u = sin(2x + 0.5) cos(1.5y) + 0.3 x^2 y``):
 
 1. ``--section solves``: Dirichlet (or Robin ``2u + du/dn = g``) outside and a flux on
    the hole, corrections 3 and 1 at delta 1.75, h = 1/16 ... 1/128: max error of the

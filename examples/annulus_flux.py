@@ -1,8 +1,8 @@
 """A disc with an off-centre hole, no ghosts: Dirichlet (or Robin) outside, a flux on the hole.
 
 ``-Lap u = f`` with ``u = sin(2x + 0.5) cos(1.5y) + 0.3 x^2 y`` on the unit disc less the
-disc of radius 0.3 at (0.3, 0.1). Boundary particles sit on both circles with their
-outward normals (``sparse_meshfree/bench/_annulus.py``, a stand-in for ``geometry.fill``);
+disc of radius 0.3 at (0.3, 0.1), filled by ``fill(Ball([0, 0], 1) - Ball([0.3, 0.1], 0.3),
+h)``: boundary particles sit on both circles with their outward normals;
 their operator rows are replaced by the boundary rows of
 :class:`~sparse_meshfree.solvers.BoundaryConditions`:
 

@@ -1,7 +1,8 @@
 """Boundary particles without ghosts: Dirichlet, flux and Robin rows (issue 23).
 
-The annulus (a disc with an off-centre hole) comes from the stand-in for
-``geometry.fill`` in ``sparse_meshfree/bench/_annulus.py``.
+The annulus (a disc with an off-centre hole) is hand-built (``tests/_hand_annulus.py``):
+every particle in-domain, the normals given to the rules (``normals=``). The same domain
+filled by ``geometry.fill`` is in ``test_fill_boundaries.py`` and the studies.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from scipy.sparse import linalg as sla
 
 import sparse_meshfree as sm
 from sparse_meshfree.bench import boundaries as bb
-from sparse_meshfree.bench._annulus import annulus
+from _hand_annulus import annulus
 from sparse_meshfree.convergence import convergence_slope
 from sparse_meshfree.solvers import BoundaryConditions, HeatSystem, integrate, solve
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sparse_meshfree import write_vtu, write_xdmf_series
-from sparse_meshfree.bench._annulus import annulus
+from _hand_annulus import annulus
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])

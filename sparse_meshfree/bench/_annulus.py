@@ -1,17 +1,11 @@
-"""STAND-IN for ``geometry.fill``: a disc with an off-centre hole, filled with particles.
+"""The disc with an off-centre hole of the boundary studies, filled by ``geometry.fill``.
 
-Private and small on purpose: when the geometry package (issue 20) provides
-``fill()`` with ``Particles.boundary`` and ``Particles.normals``, the callers of
-:func:`annulus` switch to it and this module goes. It builds
-
-* one ring of particles on each circle (the outer circle and the hole), at
-  spacing ``h`` along the circle, with the exact outward normals of the domain
-  (``x / R`` outside, pointing into the hole on the hole) and volumes ``h^2 / 2``;
-* a lattice of spacing ``h`` jittered by ``+- jitter h`` per axis, clipped to the
-  annulus at a distance ``>= h / 2`` from both circles, volumes ``h^2``.
-
-Every particle is in-domain (``interior``): the rings are boundary particles
-whose rows the boundary rules replace, without ghosts.
+``fill(Ball([0, 0], 1) - Ball(HOLE_CENTRE, HOLE_RADIUS), h)``: boundary particles on
+both circles at spacing ``h`` with their outward normals (``x / R`` outside, into the
+hole on the hole), the interior by the advancing front, volumes from the spacing.
+:func:`annulus` adds which boundary particles are on which circle. (Until issue 20's
+``fill`` landed this module built the cloud by hand: a jittered lattice clipped to the
+annulus and one ring per circle.)
 """
 
 from __future__ import annotations
@@ -20,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import Ball, fill
 from ..particles import Particles
 from ..validation import positive_scalar
 
@@ -33,15 +28,15 @@ HOLE_RADIUS = 0.3
 
 @dataclass(frozen=True, eq=False)
 class AnnulusCloud:
-    """The particles of :func:`annulus` and what ``geometry.fill`` will carry.
+    """The particles of :func:`annulus` and which circle each boundary particle is on.
 
     Attributes
     ----------
     particles : Particles
     normals : (N, d) float array
-        Outward unit normals on the rings, zero elsewhere.
+        Outward unit normals on the boundary, zero elsewhere (``particles.normals``).
     outer, hole : (N,) bool array
-        The particles of the outer ring and of the hole's ring.
+        The boundary particles on the outer circle and on the hole's.
     """
 
     particles: Particles
@@ -51,30 +46,19 @@ class AnnulusCloud:
 
     @property
     def boundary(self) -> np.ndarray:
-        """(N,) bool array: the particles of either ring."""
+        """(N,) bool array: the particles of either circle."""
         return self.outer | self.hole
 
 
-def _ring(centre, radius, h):
-    count = max(int(np.ceil(2.0 * np.pi * radius / h)), 8)
-    angle = 2.0 * np.pi * (np.arange(count) + 0.5) / count
-    unit = np.stack([np.cos(angle), np.sin(angle)], axis=1)
-    return np.asarray(centre) + radius * unit, unit
-
-
-def annulus(h: float, *, jitter: float = 0.25, seed: int = 0,
-            gap: float = 0.5) -> AnnulusCloud:
-    """A jittered particle cloud of the disc with an off-centre hole (2D Cartesian).
+def annulus(h: float, *, seed: int = 0) -> AnnulusCloud:
+    """The fill of the disc with an off-centre hole (2D Cartesian) at spacing ``h``.
 
     Parameters
     ----------
     h : float
-        Spacing (``1 / h`` a whole number is not required).
-    jitter : float, optional
-        Jitter of the lattice per axis in units of ``h``, ``0 <= jitter < 0.5``.
+        Spacing.
     seed : int, optional
-    gap : float, optional
-        Smallest distance of a lattice particle from either circle, in units of ``h``.
+        Seed of the fill.
 
     Returns
     -------
@@ -84,27 +68,12 @@ def annulus(h: float, *, jitter: float = 0.25, seed: int = 0,
     --------
     >>> cloud = annulus(0.125)
     >>> int(cloud.outer.sum()), int(cloud.hole.sum())
-    (51, 16)
+    (50, 15)
     """
     h = positive_scalar("h", h)
-    if not 0.0 <= jitter < 0.5:
-        raise ValueError(f"jitter must be in [0, 0.5), got {jitter!r}")
-    rng = np.random.default_rng(seed)
-    outer, n_outer = _ring((0.0, 0.0), OUTER_RADIUS, h)
-    hole, n_hole = _ring(HOLE_CENTRE, HOLE_RADIUS, h)
-    axis = np.arange(-OUTER_RADIUS - h, OUTER_RADIUS + 2 * h, h)
-    grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    grid = grid + rng.uniform(-jitter * h, jitter * h, grid.shape)
-    keep = (np.linalg.norm(grid, axis=1) <= OUTER_RADIUS - gap * h) & \
-        (np.linalg.norm(grid - np.asarray(HOLE_CENTRE), axis=1) >= HOLE_RADIUS + gap * h)
-    inner = grid[keep]
-    points = np.concatenate([outer, hole, inner])
-    volumes = np.concatenate([np.full(len(outer) + len(hole), 0.5 * h * h),
-                              np.full(len(inner), h * h)])
-    normals = np.concatenate([n_outer, -n_hole, np.zeros_like(inner)])
-    n = len(points)
-    is_outer = np.zeros(n, dtype=bool)
-    is_outer[: len(outer)] = True
-    is_hole = np.zeros(n, dtype=bool)
-    is_hole[len(outer): len(outer) + len(hole)] = True
-    return AnnulusCloud(Particles(points, volumes, h=h), normals, is_outer, is_hole)
+    domain = Ball([0.0, 0.0], OUTER_RADIUS) - Ball(list(HOLE_CENTRE), HOLE_RADIUS)
+    p = fill(domain, h, seed=seed)
+    to_hole = np.linalg.norm(p.points - np.asarray(HOLE_CENTRE), axis=1)
+    hole = p.boundary & (np.abs(to_hole - HOLE_RADIUS) <= 1e-9)
+    outer = p.boundary & ~hole
+    return AnnulusCloud(p, p.normals, outer, hole)

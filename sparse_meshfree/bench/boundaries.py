@@ -1,7 +1,7 @@
 """Boundaries without ghosts: flux and Robin rows on a disc with an off-centre hole (issue 23).
 
 A manufactured smooth solution ``u`` (:func:`exact`) of ``-Lap u = f`` on the
-annulus of :mod:`._annulus` (a stand-in for ``geometry.fill``), with
+annulus of :mod:`._annulus` (``geometry.fill`` of the disc less the hole), with
 
 * ``case="dirichlet"``: ``u = g`` on the outer circle (identity rows), ``n . grad u
   = g`` on the hole (flux rows);
@@ -119,7 +119,7 @@ def rules(cloud, case: str) -> BoundaryConditions:
 
 
 def system(h: float, case: str, correction: int, delta: float, *, boundary_delta=None,
-           boundary_scale="diagonal", jitter: float = 0.25, seed: int = 0):
+           boundary_scale="diagonal", seed: int = 0):
     """The square system of ``case`` at spacing ``h``.
 
     Returns
@@ -131,7 +131,7 @@ def system(h: float, case: str, correction: int, delta: float, *, boundary_delta
     seconds : float
         Assembly (operators and boundary rows).
     """
-    cloud = annulus(h, jitter=jitter, seed=seed)
+    cloud = annulus(h, seed=seed)
     bc = rules(cloud, case)
     t0 = time.perf_counter()
     ops = Operators.from_particles(cloud.particles, delta=delta, correction=correction,
@@ -175,8 +175,7 @@ def iterations(a, b, method: str, *, tol: float = 1e-10, maxiter: int = 500) -> 
 
 
 def poisson(h: float, case: str, correction: int, delta: float, *, boundary_delta=None,
-            boundary_scale="diagonal", solvers=SOLVERS, jitter: float = 0.25,
-            seed: int = 0) -> BoundaryRow:
+            boundary_scale="diagonal", solvers=SOLVERS, seed: int = 0) -> BoundaryRow:
     """Solve ``case`` at ``h``: the direct solve's max error and each solver's iterations.
 
     Returns
@@ -188,8 +187,7 @@ def poisson(h: float, case: str, correction: int, delta: float, *, boundary_delt
     try:
         a, b, cmap, cloud, seconds = system(h, case, correction, delta,
                                             boundary_delta=boundary_delta,
-                                            boundary_scale=boundary_scale, jitter=jitter,
-                                            seed=seed)
+                                            boundary_scale=boundary_scale, seed=seed)
     finally:
         logging.getLogger("sparse_meshfree").removeHandler(counter)
     u = sla.spsolve(sparse.csc_matrix(a), b)
