@@ -40,6 +40,7 @@ from ..coordinates import get_coordinate_system
 from ..kernels import get_kernel
 from ..operators import Operators
 from ..registry import get_operator
+from ..solvers.boundary import BOUNDARY_DELTA_FACTOR
 from ..solvers.petsc import mpi_module as mpi
 from ..solvers.petsc import petsc_module as petsc
 from ..validation import as_float_array, positive_scalar, spacing
@@ -53,10 +54,11 @@ log = logging.getLogger(__name__)
 
 
 def _record_dtype(d: int) -> np.dtype:
-    """A particle on the move: coordinates, volume, spacing, serial index and serial row
-    (-1: none)."""
+    """A particle on the move: coordinates, volume, spacing, outward normal (zero inside),
+    serial index and serial row (-1: none)."""
     return np.dtype([("x", np.float64, (d,)), ("b", np.float64), ("h", np.float64),
-                     ("id", np.int64), ("row", np.int64), ("p", np.int64), ("t", np.int64)])
+                     ("n", np.float64, (d,)), ("id", np.int64), ("row", np.int64),
+                     ("p", np.int64), ("t", np.int64)])
 
 
 def _check_lam(lam: np.ndarray, allow_negative: bool) -> None:
@@ -132,6 +134,14 @@ class DistributedOperators:
         Default ``MPI.COMM_WORLD``.
     search : {"auto", "lattice", "cells", "kdtree"}, optional
         Neighbour search of each rank's local set (every one gives the same pattern).
+    normals : (n, d) float array, optional
+        Outward unit normals of this rank's boundary particles, zero elsewhere (a fill's
+        ``Particles.normals``): the flux and Robin rules of :meth:`column_map` take them
+        (a particle with a nonzero normal counts as a boundary particle there).
+    boundary_delta : float, optional
+        Support factor of the flux and Robin rows' gradient (default, when ``normals``
+        are given: ``delta * BOUNDARY_DELTA_FACTOR``, the serial default). The halo is
+        sized for the larger of ``delta`` and ``boundary_delta``.
 
     Attributes
     ----------
@@ -164,7 +174,8 @@ class DistributedOperators:
     """
 
     def __init__(self, points, volumes, *, h, delta, coords="cartesian", kernel="cubic_spline",
-                 correction=0, targets=None, comm=None, search="auto"):
+                 correction=0, targets=None, comm=None, search="auto", normals=None,
+                 boundary_delta=None):
         MPI = mpi()
         PETSc = petsc()
         if comm is None:
@@ -175,23 +186,29 @@ class DistributedOperators:
         self.petsc_comm = PETSc.Comm(comm)
         self.timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        pts, vol, tg = collective(comm, "checking the arguments", self._check_input, points,
-                                   volumes, h, delta, coords, kernel, targets)
+        pts, vol, tg, nrm = collective(comm, "checking the arguments", self._check_input,
+                                        points, volumes, h, delta, coords, kernel, targets,
+                                        normals, boundary_delta)
+        has_normals = comm.allreduce(int(normals is not None), op=MPI.MAX) > 0
         per_particle = np.ndim(h) > 0
         mine = (pts.shape[1], "per particle" if per_particle else float(h), float(delta),
-                get_coordinate_system(coords).name, get_kernel(kernel).name, repr(correction))
+                get_coordinate_system(coords).name, get_kernel(kernel).name, repr(correction),
+                None if boundary_delta is None else float(boundary_delta))
         others = comm.allgather(mine)
         if any(o != mine for o in others):
             raise ValueError(f"every rank must pass the same dimension, h, delta, coords, kernel "
                              f"and correction; got {sorted(set(others))}")
         self.delta = float(delta)
+        #: Support factor of the flux and Robin rows (None: no normals, no such rows).
+        self.boundary_delta = float(boundary_delta) if boundary_delta is not None else (
+            self.delta * BOUNDARY_DELTA_FACTOR if has_normals else None)
         # a per-particle h travels with its particle; the halo takes the largest support
         # (a superset of every row's gather support: the local rows search their own)
         self.h = np.asarray(h, dtype=np.float64) if per_particle else float(h)
         h_max = comm.allreduce(float(np.max(self.h, initial=0.0)), op=MPI.MAX)
         self.coords_name = get_coordinate_system(coords).name
         self.kernel = get_kernel(kernel)
-        self.radius = self.kernel.radius * self.delta * h_max
+        self.radius = self.kernel.radius * max(self.delta, self.boundary_delta or 0.0) * h_max
         self.dim = pts.shape[1]
         n_in, m_in = len(pts), len(tg)
         self._input_offset, self.n_particles = _exscan(comm, MPI, n_in)
@@ -203,6 +220,8 @@ class DistributedOperators:
         row[tg] = row_offset + np.arange(m_in)
         records = np.zeros(n_in, dtype=_record_dtype(self.dim))
         records["x"], records["b"], records["h"] = pts, vol, self.h
+        if nrm is not None:
+            records["n"] = nrm
         records["id"] = self._input_offset + np.arange(n_in)
         records["row"] = row
         # -- repartition: recursive coordinate bisection balanced by targets
@@ -241,9 +260,12 @@ class DistributedOperators:
 
     # -- construction -------------------------------------------------------
     @staticmethod
-    def _check_input(points, volumes, h, delta, coords, kernel, targets):
+    def _check_input(points, volumes, h, delta, coords, kernel, targets, normals,
+                     boundary_delta):
         spacing("h", h, len(np.asarray(points)))
         positive_scalar("delta", delta)
+        if boundary_delta is not None:
+            positive_scalar("boundary_delta", boundary_delta)
         cs = get_coordinate_system(coords)
         get_kernel(kernel)
         if isinstance(volumes, str) or volumes is None:
@@ -265,7 +287,11 @@ class DistributedOperators:
         if (vol <= 0).any():
             k = int(np.flatnonzero(vol <= 0)[0])
             raise ValueError(f"volumes must be > 0, got volumes[{k}] = {float(vol[k])!r}")
-        return pts, vol, _local_targets(targets, n)
+        nrm = None
+        if normals is not None:
+            nrm = as_float_array("normals", normals, ndim=2, shape=(n, d)) if n else \
+                np.zeros((0, d))
+        return pts, vol, _local_targets(targets, n), nrm
 
     def _exchange_halo(self, owned, target_order):
         """The local set (own and halo particles, serial order) and its :class:`Halo` plan."""
@@ -688,7 +714,10 @@ class DistributedOperators:
             ``rules(bc)`` adds rules to a
             :class:`~sparse_meshfree.solvers.boundary.BoundaryConditions` and returns
             it, e.g. ``lambda bc: bc.symmetry_axis().dirichlet(0.0)``; values are
-            numbers or callables of points. The targets are the unknowns.
+            numbers or callables of points. The targets are the unknowns: a flux or
+            Robin rule holds at targets (their operator rows are replaced by the
+            boundary rows, built with ``boundary_delta`` by the rank that owns them);
+            its normals come from ``normals=`` here or from the rule.
 
         Returns
         -------

@@ -275,8 +275,9 @@ class ColumnMap:
         a.sort_indices()
         return a, np.concatenate([b_op, scale * b_bc])[order]
 
-    def _row_scale(self, a_op, keep, a_bc, boundary_scale) -> np.ndarray:
-        """(K,) factors of the boundary rows (see :data:`BOUNDARY_SCALES`)."""
+    def _row_scale(self, a_op, keep, a_bc, boundary_scale, reference=None) -> np.ndarray:
+        """(K,) factors of the boundary rows (see :data:`BOUNDARY_SCALES`); ``reference``:
+        the median of the operator's diagonal if known (over every rank's rows)."""
         k = self.n_boundary_rows
         if isinstance(boundary_scale, str):
             if boundary_scale not in BOUNDARY_SCALES:
@@ -284,11 +285,8 @@ class ColumnMap:
                                  f"got {boundary_scale!r}")
             if boundary_scale == "none":
                 return np.ones(k)
-            op_diag = _entries_at(a_op, keep)
-            op_diag = op_diag[op_diag != 0.0]
-            reference = float(np.median(op_diag)) if op_diag.size else 1.0
-            if reference == 0.0:
-                reference = 1.0
+            if reference is None:
+                reference = median_reference(operator_diagonal(a_op, keep))
             own = _entries_at(a_bc, self.boundary_positions)
             largest = np.zeros(k)
             counts = np.diff(a_bc.indptr)
@@ -365,6 +363,19 @@ def _mask(name: str, value, n: int) -> np.ndarray:
         raise ValueError(f"{name} must be a boolean array of shape ({n},), got dtype {m.dtype} "
                          f"shape {m.shape}")
     return m
+
+
+def operator_diagonal(a_op: sparse.csr_array, keep: np.ndarray) -> np.ndarray:
+    """The nonzero entries ``a_op[i, keep[i]]`` (an operator's own-unknown coefficients)."""
+    diag = _entries_at(a_op, keep)
+    return diag[diag != 0.0]
+
+
+def median_reference(diagonal: np.ndarray) -> float:
+    """The scale of the boundary rows under ``boundary_scale="diagonal"``: the median of the
+    operator's nonzero diagonal entries (1 if there are none)."""
+    reference = float(np.median(diagonal)) if diagonal.size else 1.0
+    return 1.0 if reference == 0.0 else reference
 
 
 def _entries_at(a: sparse.csr_array, columns: np.ndarray) -> np.ndarray:
@@ -714,7 +725,8 @@ class BoundaryConditions:
         return self.mirror(axis, position, parity=-1,
                            offset=self._wall_term(axis, position, value, "value", distance=False))
 
-    def column_map(self, operators=None, *, boundary_delta=None, rows_from=None) -> ColumnMap:
+    def column_map(self, operators=None, *, boundary_delta=None, rows_from=None,
+                   rows_at=None) -> ColumnMap:
         """Resolve the rules into ``u_all = P @ u + c`` and the boundary rows.
 
         Parameters
@@ -733,6 +745,10 @@ class BoundaryConditions:
             beta and normals; other values): its boundary rows are reused and only
             the values are new, e.g. for boundary values that depend on time
             (``boundary(t)`` of :class:`~sparse_meshfree.solvers.heat.HeatSystem`).
+        rows_at : (K',) int array, optional
+            Build the boundary rows at these boundary particles only (sorted, a subset of
+            :attr:`boundary_particles`); the others stay unknowns without a row. For the
+            distributed column map, where each rank builds the rows it owns.
 
         Returns
         -------
@@ -776,6 +792,16 @@ class BoundaryConditions:
                  ", ".join(f"{name}: {count}" for name, count in self._rules))
         if not self._row.any():
             return ColumnMap(matrix, offset, unknowns)
+        at = self.boundary_particles
+        if rows_at is not None:
+            at = np.asarray(rows_at, dtype=np.int64)
+            if at.ndim != 1 or not np.isin(at, self.boundary_particles).all() or \
+                    (np.diff(at) <= 0).any():
+                raise ValueError(f"rows_at must be sorted boundary particles of these rules "
+                                 f"(a subset of the {len(self.boundary_particles)}), got "
+                                 f"{at.size} indices")
+            if rows_from is not None:
+                raise ValueError("rows_at and rows_from cannot be combined")
         if rows_from is not None:
             if not isinstance(rows_from, ColumnMap):
                 raise TypeError(f"rows_from must be a ColumnMap, got {type(rows_from).__name__}")
@@ -786,8 +812,8 @@ class BoundaryConditions:
                                  f"others: it must come from the same rules")
             rows, values = rows_from.boundary_rows, self._value[self.boundary_particles].copy()
         else:
-            rows, values = self._boundary_rows(operators, boundary_delta)
-        return ColumnMap(matrix, offset, unknowns, rows, values, self.boundary_particles)
+            rows, values = self._boundary_rows(operators, boundary_delta, at)
+        return ColumnMap(matrix, offset, unknowns, rows, values, at)
 
     # -- helpers -----------------------------------------------------------
     def _values(self, name, value, take) -> np.ndarray:
@@ -863,9 +889,9 @@ class BoundaryConditions:
                              f"zero: normals must have a direction")
         return nrm / length[:, None]
 
-    def _boundary_rows(self, operators, boundary_delta):
-        """(K, N) rows ``alpha e_i + beta n . G_i`` and their (K,) values."""
-        idx = self.boundary_particles
+    def _boundary_rows(self, operators, boundary_delta, idx):
+        """(K, N) rows ``alpha e_i + beta n . G_i`` at the particles ``idx`` and their (K,)
+        values."""
         alpha, beta = self._alpha[idx], self._beta[idx]
         n, k = self.particles.n, len(idx)
         rows = sparse.csr_array((alpha, (np.arange(k), idx)), shape=(k, n))

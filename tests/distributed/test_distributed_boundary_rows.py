@@ -1,0 +1,132 @@
+"""Flux and Robin rows on distributed operators (issue 23): gather == serial, PETSc solves.
+
+The disc with an off-centre hole of the serial studies, filled by ``geometry.fill`` with
+its normals; each rank passes a random piece of the particles. Dirichlet outside (or
+Robin ``2 u + du/dn = g``) and the flux ``du/dn = g`` on the hole, correction 3: the rows
+at the hole's (and in the Robin case the circle's) particles are targets whose operator
+rows the boundary rows replace.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.sparse import csc_matrix
+from scipy.sparse.linalg import spsolve
+
+import sparse_meshfree as sm
+from sparse_meshfree.distributed import missing
+
+if missing():
+    pytest.skip(missing(), allow_module_level=True)
+
+from _mpi_helpers import compare_csr, pieces, verdict
+
+from sparse_meshfree.bench._annulus import HOLE_CENTRE, HOLE_RADIUS
+from sparse_meshfree.bench.boundaries import exact, gradient, source
+from sparse_meshfree.distributed import DistributedOperators
+from sparse_meshfree.geometry import Ball, fill
+from sparse_meshfree.solvers import PETScSolver
+
+CENTRE = np.asarray(HOLE_CENTRE)
+
+
+def _on_hole(x):
+    return np.abs(np.linalg.norm(x - CENTRE, axis=1) - HOLE_RADIUS) <= 1e-9
+
+
+def _on_circle(x):
+    return np.abs(np.linalg.norm(x, axis=1) - 1.0) <= 1e-9
+
+
+def _normal(x):  # outward: into the hole on the hole, out of the disc on the circle
+    hole = _on_hole(x)
+    n = np.where(hole[:, None], CENTRE - x, x)
+    return n / np.linalg.norm(n, axis=1)[:, None]
+
+
+def _flux(x):
+    return np.sum(gradient(x) * _normal(x), axis=1)
+
+
+RULES = {
+    "dirichlet": lambda bc: bc.flux(_flux, where=_on_hole).dirichlet(exact, where=_on_circle),
+    "robin": lambda bc: bc.flux(_flux, where=_on_hole).robin(
+        2.0, 1.0, lambda x: 2.0 * exact(x) + _flux(x), where=_on_circle),
+}
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    return fill(Ball([0.0, 0.0], 1.0) - Ball(list(HOLE_CENTRE), HOLE_RADIUS), 1 / 16, seed=0)
+
+
+@pytest.mark.parametrize("case", sorted(RULES))
+def test_flux_and_robin_rows_gather_to_the_serial_system(comm, cloud, case):
+    p, rules = cloud, RULES[case]
+    # the rows of flux and Robin particles are targets; Dirichlet ones stay columns
+    targets = p.interior | _on_hole(p.points) | (_on_circle(p.points) & (case == "robin"))
+    parts = pieces(p.n, comm.size, seed=7)
+    order = np.concatenate(parts)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
+                               correction=3, targets=targets[mine], normals=p.normals[mine],
+                               comm=comm)
+    a, b = ops.column_map(rules).reduce("laplacian", source(ops.target_points), scale=-1.0)
+    info = a.getInfo(a.InfoType.GLOBAL_SUM)
+    x, report = PETScSolver(a).solve(b, tol=1e-10)
+    got_a, got_b = ops.gather(a), ops.gather_vector(b)
+    got_x = ops.gather_vector(x, kind="targets")
+
+    def check():
+        q = sm.Particles(p.points[order], p.volumes[order], h=p.h[order],
+                         interior=targets[order], boundary=p.boundary[order],
+                         normals=p.normals[order])
+        serial = sm.Operators.from_particles(q, delta=1.75, correction=3)
+        cmap = rules(sm.BoundaryConditions(q)).column_map(operators=serial)
+        want_a, want_b = cmap.reduce(-serial.laplacian(), source(q.points[q.interior]))
+        msg = compare_csr(got_a, want_a, rtol=1e-12) or (
+            None if np.abs(got_b - want_b).max() <= 1e-12 * np.abs(want_b).max()
+            else f"right-hand sides differ by {np.abs(got_b - want_b).max():.2e}")
+        if msg:
+            return msg
+        if info["mallocs"] != 0:
+            return f"{info['mallocs']} mallocs"
+        if not report.converged or report.iterations > 100:
+            return f"{report}"
+        u = spsolve(csc_matrix(want_a), want_b)
+        diff = np.linalg.norm(got_x - u) / np.linalg.norm(u)
+        if diff > 1e-8:  # both within tol (relative residual) of the same system
+            return f"the distributed solution differs from the serial one by {diff:.2e}"
+        err = np.abs(cmap.extend(got_x) - exact(q.points)).max()
+        print(f"\n{case} {comm.size} ranks: {report.method} {report.iterations} iterations, "
+              f"max error {err:.2e}")
+        return None
+
+    verdict(comm, check)
+
+
+def test_a_flux_rule_at_a_non_target_is_an_error_on_every_rank(comm, cloud):
+    p = cloud
+    parts = pieces(p.n, comm.size, seed=2)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
+                               correction=3, targets=p.interior[mine],
+                               normals=p.normals[mine], comm=comm)
+    with pytest.raises(ValueError, match="not targets of the DistributedOperators"):
+        ops.column_map(RULES["dirichlet"])
+
+
+def test_rows_beyond_the_halo_are_refused(comm, cloud):
+    """Without normals= the halo is sized for delta only; a flux rule with the rule's own
+    normals then needs boundary_delta= (the rows would silently miss neighbours)."""
+    p = cloud
+    targets = p.interior | _on_hole(p.points)
+    parts = pieces(p.n, comm.size, seed=4)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
+                               correction=3, targets=targets[mine], comm=comm)
+    rules = lambda bc: bc.flux(_flux, where=_on_hole, normals=_normal).dirichlet(  # noqa: E731
+        exact, where=_on_circle)
+    with pytest.raises(ValueError, match="beyond the halo"):
+        ops.column_map(rules)
