@@ -11,12 +11,12 @@ import logging
 
 import numpy as np
 import pytest
+from _hand_annulus import annulus
 from scipy import sparse
 from scipy.sparse import linalg as sla
 
 import sparse_meshfree as sm
 from sparse_meshfree.bench import boundaries as bb
-from _hand_annulus import annulus
 from sparse_meshfree.convergence import convergence_slope
 from sparse_meshfree.solvers import BoundaryConditions, HeatSystem, integrate, solve
 

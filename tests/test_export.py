@@ -5,9 +5,9 @@ from __future__ import annotations
 import meshio
 import numpy as np
 import pytest
+from _hand_annulus import annulus
 
 from sparse_meshfree import write_vtu, write_xdmf_series
-from _hand_annulus import annulus
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])
