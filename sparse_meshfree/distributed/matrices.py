@@ -149,17 +149,18 @@ class BlockPattern:
             # off-diagonal ones of each row are sorted by their global column
             indptr = np.zeros(len(counts) + 1, dtype=np.int64)
             np.cumsum(counts, out=indptr[1:])
-            d_nnz = np.zeros(len(counts), dtype=np.int64)
-            _count_own(indptr, cols, own, d_nnz)
             renumber = np.where(own, numbers - p0, numbers).astype(PETSc.IntType)
+            # one walk: the off-diagonal buffers are sized for every entry but only the few
+            # halo entries are written (np.empty pages that are never touched cost nothing)
             d_indptr = np.zeros(len(counts) + 1, dtype=np.int64)
-            np.cumsum(d_nnz, out=d_indptr[1:])
-            o_indptr = indptr - d_indptr
-            dj = np.empty(d_indptr[-1], dtype=PETSc.IntType)
-            oj = np.empty(o_indptr[-1], dtype=PETSc.IntType)
-            opos = np.empty(o_indptr[-1], dtype=np.int64)
-            _split_columns(indptr, cols, own, renumber, d_indptr, o_indptr, dj, oj, opos)
-            picks = [(_OwnWalk(indptr, cols, own, int(d_indptr[-1])), dj), (opos, oj)]
+            dj = np.empty(len(cols), dtype=PETSc.IntType)
+            oj = np.empty(len(cols), dtype=PETSc.IntType)
+            opos = np.empty(len(cols), dtype=np.int64)
+            n_off = _split_columns(indptr, cols, own, renumber, d_indptr, dj, oj, opos)
+            n_diag = int(d_indptr[-1])
+            d_nnz = np.diff(d_indptr)
+            picks = [(_OwnWalk(indptr, cols, own, n_diag), dj[:n_diag]),
+                     (opos[:n_off].copy(), oj[:n_off].copy())]
             return d_nnz, picks[0], picks[1]
         in_diag = own[cols]
         picks = []
@@ -330,20 +331,15 @@ class _OwnWalk:
 
 
 @compiled
-def _count_own(indptr, cols, own, d_nnz):  # pragma: no cover - compiled
-    for r in range(len(indptr) - 1):
-        k = 0
-        for e in range(indptr[r], indptr[r + 1]):
-            if own[cols[e]]:
-                k += 1
-        d_nnz[r] = k
-
-
-@compiled
-def _split_columns(indptr, cols, own, renumber, d_indptr, o_indptr, dj, oj, opos):
+def _split_columns(indptr, cols, own, renumber, d_indptr, dj, oj, opos):
+    """Split each row's columns into the diagonal block's (in order, renumbered) and the
+    off-diagonal block's (sorted by global column, with their data positions); ``d_indptr``
+    gets the diagonal block's row starts. Returns the number of off-diagonal entries."""
     # pragma: no cover - compiled
+    kd = 0
+    ko = 0
     for r in range(len(indptr) - 1):
-        kd, ko, first = d_indptr[r], o_indptr[r], o_indptr[r]
+        first = ko
         for e in range(indptr[r], indptr[r + 1]):
             j = cols[e]
             if own[j]:
@@ -353,12 +349,14 @@ def _split_columns(indptr, cols, own, renumber, d_indptr, o_indptr, dj, oj, opos
                 oj[ko] = renumber[j]
                 opos[ko] = e
                 ko += 1
+        d_indptr[r + 1] = kd
         for a in range(first + 1, ko):  # insertion sort of the row's few halo columns
             c, p, b = oj[a], opos[a], a - 1
             while b >= first and oj[b] > c:
                 oj[b + 1], opos[b + 1] = oj[b], opos[b]
                 b -= 1
             oj[b + 1], opos[b + 1] = c, p
+    return ko
 
 
 @compiled
