@@ -59,16 +59,28 @@ class DistributedColumnMap:
         numbers or callables of the ``(G, d)`` ghost points (arrays of one value per
         particle are not available: each rank sees its own particles only).
 
+    rows_from : DistributedColumnMap, optional
+        An earlier map of the same rules on the same operators (other values, e.g. at
+        another time): its columns and boundary rows are reused, only the values are new.
+
     Attributes
     ----------
     local : ColumnMap or None
         This rank's map (None on a rank without targets).
     columns : (k,) int array
         The local particles the map covers (columns of this rank's rows).
+    boundary_rows : (n_owned_targets,) bool array
+        The owned rows (row order) that are boundary rows.
     """
 
-    def __init__(self, ops, rules):
+    def __init__(self, ops, rules, rows_from=None):
         self.ops = ops
+        if rows_from is not None and (not isinstance(rows_from, DistributedColumnMap) or
+                                      rows_from.ops is not ops):
+            raise ValueError("rows_from must be a DistributedColumnMap of the same "
+                             "DistributedOperators")
+        self._rows_from = rows_from
+        self._factor = None if rows_from is None else rows_from._factor
         local = ops.local
         if local is None:
             self.columns = np.zeros(0, dtype=np.int64)
@@ -78,8 +90,10 @@ class DistributedColumnMap:
             self._unknown_numbers = np.zeros(0, dtype=np.int64)
             self._row_positions = np.zeros(0, dtype=np.int64)
             self._has_rows = ops.comm.allreduce(0, op=mpi().MAX) > 0
+            self.boundary_rows = np.zeros(0, dtype=bool)
             return
-        self.columns = np.unique(np.asarray(local.pattern.indices))
+        self.columns = np.unique(np.asarray(local.pattern.indices)) if rows_from is None \
+            else rows_from.columns
         self.local, walls = collective(ops.comm, "the boundary rules",
                                        lambda: self._resolve(rules))
         _check_walls(ops.comm, walls)
@@ -89,6 +103,7 @@ class DistributedColumnMap:
         owned = np.searchsorted(self.columns, ops._local_targets)
         self._row_positions = np.searchsorted(self.local.unknowns, owned)
         self._has_rows = ops.comm.allreduce(self.local.n_boundary_rows, op=mpi().MAX) > 0
+        self.boundary_rows = np.isin(self._row_positions, self.local.boundary_positions)
 
     def _particles(self, columns) -> Particles:
         """The local particles ``columns`` as a :class:`Particles` (targets in-domain)."""
@@ -105,6 +120,10 @@ class DistributedColumnMap:
         ops = self.ops
         bc = _apply(rules, self._particles(self.columns))
         rows = bc.boundary_particles
+        if self._rows_from is not None:  # the same columns and rows, new values
+            earlier = self._rows_from.local
+            return bc.column_map(rows_from=earlier, rows_at=earlier.boundary_particles), \
+                bc.walls
         if len(rows):
             # the flux and Robin rows reach farther (boundary_delta): add their columns
             radius = self._boundary_radius()
@@ -160,7 +179,7 @@ class DistributedColumnMap:
         return radius
 
     def reduce(self, name: str, rhs, *, lam=None, scale: float = 1.0,
-               boundary_scale="diagonal"):
+               boundary_scale="diagonal", matrix: bool = True):
         """The square system of ``scale * operator @ u_all = rhs`` in the unknowns (collective).
 
         At targets with a boundary row (flux, Robin, Dirichlet at a target) that row
@@ -180,11 +199,16 @@ class DistributedColumnMap:
         scale : float, optional
             E.g. ``-1.0`` for ``-Lap u = f``.
         boundary_scale : {"diagonal", "none"} or float, optional
+        matrix : bool, optional
+            False: the right-hand side only (the matrix of an earlier reduce, or of the
+            map given as ``rows_from``, stays valid while only the values change). The
+            boundary rows' scale factors are those of that earlier reduce.
 
         Returns
         -------
         A : (M, M) petsc4py.PETSc.Mat
-            Rows and columns in the target layout, preallocated exactly.
+            Rows and columns in the target layout, preallocated exactly (not with
+            ``matrix=False``).
         b : (M,) petsc4py.PETSc.Vec
         """
         ops = self.ops
@@ -192,15 +216,24 @@ class DistributedColumnMap:
         m = ops.n_owned_targets
         if np.ndim(rhs) == 0:
             rhs = np.full(m, float(rhs))
+        factor_known = self._factor is not None and self._factor[0] == boundary_scale
+        if not matrix and not factor_known and ops.comm.allreduce(
+                int(self._has_rows), op=mpi().MAX):
+            raise ValueError("reduce(matrix=False) needs the scale factors of an earlier "
+                             "reduce of this map (or of rows_from) with the same "
+                             "boundary_scale")
         if block is None:
             a = sparse.csr_array((0, 0))
             b = np.zeros(0)
-            if self._has_rows:
+            if self._has_rows and (matrix or not factor_known) and \
+                    isinstance(boundary_scale, str) and boundary_scale == "diagonal":
                 _global_median(ops.comm, np.zeros(0))
         else:
             op = sparse.csr_array(scale * block[:, self.columns])
             rhs = np.asarray(rhs, dtype=float)
-            a, b = self._fold_rows(op, rhs, boundary_scale)
+            a, b = self._fold_rows(op, rhs, boundary_scale, matrix)
+        if not matrix:
+            return ops.vector(b, kind="targets")
         rows = ops.target_range
         pattern = BlockPattern(a.indptr if block is not None else np.zeros(1, np.int64),
                                a.indices if block is not None else np.zeros(0, np.int64),
@@ -209,38 +242,48 @@ class DistributedColumnMap:
         return pattern.create(a.data if block is not None else np.zeros(0)), \
             ops.vector(b, kind="targets")
 
-    def _fold_rows(self, op, rhs, boundary_scale):
-        """This rank's rows of the square system (CSR in the local unknowns) and right side."""
+    def _fold_rows(self, op, rhs, boundary_scale, matrix=True):
+        """This rank's rows of the square system (CSR in the local unknowns; None without
+        ``matrix``) and right-hand side."""
         cm = self.local
         if not self._has_rows:
-            a = cm.fold(op)
-            return a, rhs - cm.lift(op)
+            return (cm.fold(op) if matrix else None), rhs - cm.lift(op)
         pos = self._row_positions
         bpos = cm.boundary_positions  # owned boundary rows, among the local unknowns
-        is_row = np.isin(pos, bpos)
+        is_row = self.boundary_rows
         keep = np.flatnonzero(~is_row)
         kept = sparse.csr_array(op[keep])
-        a_op, b_op = cm.fold(kept), rhs[keep] - cm.lift(kept)
+        b_op = rhs[keep] - cm.lift(kept)
         if cm.n_boundary_rows:
-            a_bc = cm.fold(cm.boundary_rows)
             b_bc = cm.boundary_values - cm.boundary_rows @ cm.offset
         else:
-            a_bc, b_bc = sparse.csr_array((0, cm.n_unknowns)), np.zeros(0)
-        reference = None
-        if isinstance(boundary_scale, str) and boundary_scale == "diagonal":
-            reference = _global_median(self.ops.comm, operator_diagonal(a_op, pos[keep]))
-        factor = cm._row_scale(a_op, pos[keep], a_bc, boundary_scale, reference=reference) \
-            if cm.n_boundary_rows else np.zeros(0)
-        a_bc = sparse.csr_array(sparse.diags_array(factor) @ a_bc) if cm.n_boundary_rows \
-            else a_bc
+            b_bc = np.zeros(0)
+        a_op = a_bc = None
+        # a new matrix: new factors (on every rank, as the rank without targets does)
+        if matrix or self._factor is None or self._factor[0] != boundary_scale:
+            a_op = cm.fold(kept)
+            a_bc = cm.fold(cm.boundary_rows) if cm.n_boundary_rows else \
+                sparse.csr_array((0, cm.n_unknowns))
+            reference = None
+            if isinstance(boundary_scale, str) and boundary_scale == "diagonal":
+                reference = _global_median(self.ops.comm, operator_diagonal(a_op, pos[keep]))
+            factor = cm._row_scale(a_op, pos[keep], a_bc, boundary_scale,
+                                   reference=reference) if cm.n_boundary_rows else np.zeros(0)
+            self._factor = (boundary_scale, factor)
+        factor = self._factor[1]
         # owned rows in row order: the operator's where kept, the boundary row elsewhere
         where = np.empty(len(pos), dtype=np.int64)
         where[keep] = np.arange(len(keep))
         rows_b = np.flatnonzero(is_row)
         where[rows_b] = len(keep) + np.searchsorted(bpos, pos[rows_b])
+        b = np.concatenate([b_op, factor * b_bc])[where]
+        if not matrix:
+            return None, b
+        a_bc = sparse.csr_array(sparse.diags_array(factor) @ a_bc) if cm.n_boundary_rows \
+            else a_bc
         a = sparse.csr_array(sparse.vstack([a_op, a_bc], format="csr")[where])
         a.sort_indices()
-        return a, np.concatenate([b_op, factor * b_bc])[where]
+        return a, b
 
 
 def _global_median(comm, values: np.ndarray) -> float:

@@ -705,7 +705,7 @@ class DistributedOperators:
                           _nothing if self.local is None else self.local.dissipation,
                           lam_local, allow_negative=True)  # checked on the owned values
 
-    def column_map(self, rules):
+    def column_map(self, rules, *, rows_from=None):
         """Boundary conditions: ``rules`` applied to every rank's columns (collective).
 
         Parameters
@@ -718,6 +718,9 @@ class DistributedOperators:
             Robin rule holds at targets (their operator rows are replaced by the
             boundary rows, built with ``boundary_delta`` by the rank that owns them);
             its normals come from ``normals=`` here or from the rule.
+        rows_from : DistributedColumnMap, optional
+            An earlier map of the same rules: its columns and boundary rows are reused
+            and only the values are new (boundary values that depend on time).
 
         Returns
         -------
@@ -725,7 +728,7 @@ class DistributedOperators:
             ``reduce(name, rhs, lam=None, scale=1.0)`` gives the PETSc system.
         """
         from .boundary import DistributedColumnMap
-        return DistributedColumnMap(self, rules)
+        return DistributedColumnMap(self, rules, rows_from=rows_from)
 
     # -- back to the serial numbering ---------------------------------------------
     def _serial_columns(self, layout: Layout, numbers: np.ndarray) -> np.ndarray:

@@ -800,17 +800,15 @@ class BoundaryConditions:
                 raise ValueError(f"rows_at must be sorted boundary particles of these rules "
                                  f"(a subset of the {len(self.boundary_particles)}), got "
                                  f"{at.size} indices")
-            if rows_from is not None:
-                raise ValueError("rows_at and rows_from cannot be combined")
         if rows_from is not None:
             if not isinstance(rows_from, ColumnMap):
                 raise TypeError(f"rows_from must be a ColumnMap, got {type(rows_from).__name__}")
-            if not np.array_equal(rows_from.boundary_particles, self.boundary_particles) or \
+            if not np.array_equal(rows_from.boundary_particles, at) or \
                     rows_from.n_particles != p.n:
                 raise ValueError(f"rows_from holds boundary rows at {rows_from.n_boundary_rows} "
-                                 f"particles, these rules at {len(self.boundary_particles)} "
-                                 f"others: it must come from the same rules")
-            rows, values = rows_from.boundary_rows, self._value[self.boundary_particles].copy()
+                                 f"particles, these rules at {len(at)} others: it must come "
+                                 f"from the same rules")
+            rows, values = rows_from.boundary_rows, self._value[at].copy()
         else:
             rows, values = self._boundary_rows(operators, boundary_delta, at)
         return ColumnMap(matrix, offset, unknowns, rows, values, at)
