@@ -128,9 +128,10 @@ def volumes(h0: float, seed: int = 0) -> None:
           f"{p.volumes.sum():.6f} (spacing), {voronoi.sum():.6f} (clipped Voronoi), "
           f"pi = {math.pi:.6f}")
     for name, b in (("spacing", p.volumes), ("clipped Voronoi", voronoi)):
-        ops = sm.Operators(p.points, b, h=float(p.h.max()), delta=1.75, correction=3)
+        ops = sm.Operators(p.points, b, h=p.h, delta=1.75, correction=3)  # each one's h
         err = np.abs(ops.laplacian() @ f(p.points) - lap(p.points))
-        print(f"  {name:16s} Laplacian error (correction=3, delta 1.75, h = max s): mean "
+        print(f"  {name:16s} Laplacian error (correction=3, delta 1.75, h = s per particle): "
+              f"mean "
               f"{err.mean():.3e}, mean beyond 3 h of the boundary {err[far].mean():.3e}")
 
 
