@@ -1,6 +1,6 @@
 """A 4x-graded cloud with a per-particle h against treverhines-rbf (issue 22's checks).
 
-Run:  python benchmarks/bench_graded.py [--h0 0.0078125] [--repeat 3]
+Run:  python benchmarks/bench_graded.py [--h0 0.0078125] [--repeat 3] [--cloud columns|fill]
 (treverhines-rbf: pip install -e ".[bench]")
 """
 
@@ -21,8 +21,11 @@ def main(argv=None) -> int:
     ap.add_argument("--correction", type=int, default=3)
     ap.add_argument("--delta", type=float, default=1.75)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cloud", default="columns", choices=["columns", "fill"],
+                    help="columns at the local spacing, or geometry.fill of the square")
     args = ap.parse_args(argv)
-    r = study(args.h0, correction=args.correction, delta=args.delta, repeat=args.repeat)
+    r = study(args.h0, correction=args.correction, delta=args.delta, repeat=args.repeat,
+              cloud=args.cloud)
     checks = [
         ("median nonzeros a row", r["nnz median"], "<= 60", r["nnz median"] <= 60),
         ("max / median nonzeros", r["nnz max"] / r["nnz median"], "<= 3",

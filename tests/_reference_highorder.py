@@ -11,7 +11,8 @@ matrix (the library solves the normal equations by Cholesky):
   by the monomials of degree ``1..p``; curl from it; divergence the sum of the component
   gradients plus ``k V_1i / xi_1i`` (``(1 + k) dV_1/dxi_1`` on the axis);
 * Laplacian: from the fit of degree ``q_L``, ``2 sum_c a_cc / l^2`` plus
-  ``(k / xi_1i) a_1 / l`` (``2 (1 + k) a_11 / l^2`` for the radial square on the axis);
+  ``(k / xi_1i) a_1 / l`` (``2 (1 + k) a_11 / l^2`` for the radial square on the axis,
+  where the fit takes the monomials even in ``xi_1`` only);
 * dissipation: ``[lam L phi + L(lam phi) - phi L lam] / 2``.
 
 The degree fallback follows the documented rule: the normal matrix of a fit (scaled
@@ -28,8 +29,11 @@ import numpy as np
 from _reference import KERNELS, METRIC_EXPONENT, _neighbourhood, consistent_div_curl, evaluate
 
 
-def _exponents(d, q, lowest):
-    out = [e for e in itertools.product(range(q + 1), repeat=d) if lowest <= sum(e) <= q]
+def _exponents(d, q, lowest, even_first=False):
+    """Monomial exponents of degrees ``lowest .. q``; ``even_first``: only those even in the
+    first coordinate (the Laplacian on the axis of a radial system)."""
+    out = [e for e in itertools.product(range(q + 1), repeat=d) if lowest <= sum(e) <= q
+           and not (even_first and e[0] % 2)]
     return sorted(out, key=lambda e: (sum(e), [-x for x in e]))
 
 
@@ -73,24 +77,29 @@ def _target(points, volumes, h, delta, coords, kernel, i, f, V, lam, phi, order,
     def design(exps, rows):
         return np.array([[np.prod(dv ** np.array(e)) for e in exps] for dv in dvs[rows]])
 
-    def fit(values, q, lowest, rows, centred):
-        exps = _exponents(d, q, lowest)
+    ri = points[i, 0]
+    axis = k > 0 and ri <= 1e-6 * l
+
+    def fit(values, q, lowest, rows, centred, even=False):
+        exps = _exponents(d, q, lowest, even)
         a = design(exps, rows)
         y = values[js[rows]] - (values[i] if centred else 0.0)
         sw = np.sqrt(w[rows])
         return dict(zip(exps, np.linalg.lstsq(a * sw[:, None], y * sw, rcond=None)[0],
                         strict=True))
 
-    def reached(q, lowest, stop, rows):
-        while q >= stop and not _usable(design(_exponents(d, q, lowest), rows), w[rows],
-                                        max_condition):
+    def reached(q, lowest, stop, rows, even=False):
+        while q >= stop and not _usable(design(_exponents(d, q, lowest, even), rows),
+                                        w[rows], max_condition):
             q -= 1
         return q if q >= stop else 0
 
     everyone = np.ones(len(nb), dtype=bool)
     qv = reached(order, 0, 1, everyone)
     qg = reached(order, 1, 1, others)
-    ql = reached(laplacian_degree, 1, 2, others)
+    # on the axis the Laplacian of a field regular there (even in r) is fitted in the
+    # monomials even in r
+    ql = reached(laplacian_degree, 1, 2, others, axis)
     shepard = evaluate(points, volumes, h, delta, coords, kernel, 0, [i], f, V, lam, phi) \
         if min(qv, qg, ql) == 0 else None
     unit = [tuple(int(a == b) for b in range(d)) for a in range(d)]
@@ -99,11 +108,8 @@ def _target(points, volumes, h, delta, coords, kernel, i, f, V, lam, phi, order,
         c = fit(values, qg, 1, others, True)
         return np.array([c[unit[a]] / l for a in range(d)])
 
-    ri = points[i, 0]
-    axis = k > 0 and ri <= 1e-6 * l
-
     def lap_of(values):
-        c = fit(values, ql, 1, others, True)
+        c = fit(values, ql, 1, others, True, axis)
         total = 0.0
         for a in range(d):
             square = tuple(2 * int(a == b) for b in range(d))

@@ -32,7 +32,7 @@ from ..particles import Particles
 from ..solvers.base import make_solver
 from .irregular_solves import exact, field, source
 
-__all__ = ["graded_square", "rbf_laplacian", "study"]
+__all__ = ["CLOUDS", "filled_square", "graded_square", "rbf_laplacian", "study"]
 
 
 def graded_square(h0: float, *, grading: float = 4.0, jitter: float = 0.15, seed: int = 0):
@@ -105,8 +105,31 @@ def _timed(fn, repeat):
     return statistics.median(times), out
 
 
+def filled_square(h0: float, *, grading: float = 4.0, seed: int = 0):
+    """:func:`~sparse_meshfree.geometry.fill` of the unit square at ``s(x) = h0 (1 +
+    (grading - 1) x)``: the same three arrays as :func:`graded_square`, and the volumes.
+
+    Returns
+    -------
+    points : (N, 2) float array
+    spacing : (N,) float array
+    boundary : (N,) bool array
+    volumes : (N,) float array
+    """
+    from ..geometry import Box, fill
+
+    rate = grading - 1.0
+    p = fill(Box([0.0, 0.0], [1.0, 1.0]), lambda x: h0 * (1.0 + rate * x[:, 0]), seed=seed)
+    return p.points, np.asarray(p.h, dtype=float), p.boundary.copy(), p.volumes
+
+
+#: The clouds of :func:`study`: columns at the local spacing (:func:`graded_square`) or
+#: ``geometry.fill`` (:func:`filled_square`).
+CLOUDS = ("columns", "fill")
+
+
 def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
-          repeat: int = 3, seed: int = 0) -> dict:
+          repeat: int = 3, seed: int = 0, cloud: str = "columns") -> dict:
     """The graded-cloud figures (see the module docstring).
 
     Parameters
@@ -117,15 +140,23 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
     repeat : int, optional
         Assembly timings (medians).
     seed : int, optional
+    cloud : {"columns", "fill"}, optional
+        The points: :func:`graded_square` or :func:`filled_square`.
 
     Returns
     -------
     dict
     """
-    pts, s, boundary = graded_square(h0, seed=seed)
+    if cloud not in CLOUDS:
+        raise ValueError(f"cloud must be one of {CLOUDS}, got {cloud!r}")
+    if cloud == "fill":
+        pts, s, boundary, volumes = filled_square(h0, seed=seed)
+    else:
+        pts, s, boundary = graded_square(h0, seed=seed)
+        volumes = s**2
     n = len(pts)
     inner = np.flatnonzero(~boundary)
-    p = Particles(pts, s**2, interior=~boundary)
+    p = Particles(pts, volumes, interior=~boundary)
     ops = Operators.from_particles(p, delta=delta, h=s, correction=correction)
     lap = ops.laplacian()
     counts = np.diff(lap.indptr)
@@ -165,12 +196,12 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
     uniform = jittered_lattice([0.0, 0.0], [1.0, 1.0], 1.0 / round(np.sqrt(n)), 0.15,
                                seed=seed)
     hu = float(uniform.h)
-    t_graded, nnz_g = _timed(lambda: Operators(pts, s**2, h=s, delta=delta,
+    t_graded, nnz_g = _timed(lambda: Operators(pts, volumes, h=s, delta=delta,
                                                correction=correction).laplacian().nnz, repeat)
     t_uniform, nnz_u = _timed(lambda: Operators(uniform.points, hu**2, h=hu, delta=delta,
                                                 correction=correction).laplacian().nnz,
                               repeat)
-    return {"N": n, "h0": h0, "correction": correction, "delta": delta,
+    return {"cloud": cloud, "N": n, "h0": h0, "correction": correction, "delta": delta,
             "nnz median": float(np.median(counts)), "nnz max": int(counts.max()),
             "deep rows": int(deep.sum()),
             "deep rows at full degree": float((degree[deep] >= ops.correction.laplacian_degree)
