@@ -14,7 +14,8 @@ manufactured field of :mod:`~sparse_meshfree.bench.irregular_solves` at the inte
 rows, ours against RBF-FD's; the max error of the Dirichlet Poisson problem (direct
 solves for both, so the figures are the discretisations'; the default ``solve``'s
 iterations beside); and the assembly's seconds per nonzero on this cloud against a
-uniform jittered cloud of the same size (medians of ``repeat`` runs, side by side);
+uniform cloud of the same size and kind (a jittered lattice beside the columns, a fill at
+one spacing beside the graded fill; medians of ``repeat`` runs, alternating);
 and, for comparison, one ``h`` for every row (the largest spacing, the smallest).
 """
 
@@ -96,13 +97,18 @@ def rbf_laplacian(points, targets, k: int, degree: int = 4):
     return sparse.csr_array(w)
 
 
-def _timed(fn, repeat):
-    times = []
+def _timed_pair(first, second, repeat):
+    """Median seconds of ``first()`` and of ``second()``, run alternately (``repeat`` each,
+    after one untimed call of each), and their last results."""
+    first(), second()
+    times = ([], [])
+    outs = [None, None]
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        for k, fn in enumerate((first, second)):
+            t0 = time.perf_counter()
+            outs[k] = fn()
+            times[k].append(time.perf_counter() - t0)
+    return statistics.median(times[0]), outs[0], statistics.median(times[1]), outs[1]
 
 
 def filled_square(h0: float, *, grading: float = 4.0, seed: int = 0):
@@ -192,15 +198,28 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
                       "laplacian error": float(np.abs(lo @ f - lap_f[inner]).mean()),
                       "rows below degree": int((o.diagnostics().degree["laplacian"]
                                                 < o.correction.laplacian_degree).sum())}
-    # seconds per nonzero: this cloud against a uniform jittered cloud of the same size
-    uniform = jittered_lattice([0.0, 0.0], [1.0, 1.0], 1.0 / round(np.sqrt(n)), 0.15,
-                               seed=seed)
-    hu = float(uniform.h)
-    t_graded, nnz_g = _timed(lambda: Operators(pts, volumes, h=s, delta=delta,
-                                               correction=correction).laplacian().nnz, repeat)
-    t_uniform, nnz_u = _timed(lambda: Operators(uniform.points, hu**2, h=hu, delta=delta,
-                                                correction=correction).laplacian().nnz,
-                              repeat)
+    # seconds per nonzero: this cloud against a uniform cloud of the same size and kind (a
+    # jittered lattice beside the columns; a fill at one spacing beside the graded fill,
+    # whose Poisson-disk rows hold fewer neighbours than a lattice's at the same spacing)
+    if cloud == "fill":
+        from ..geometry import Box, fill
+
+        square = Box([0.0, 0.0], [1.0, 1.0])
+        hu = 1.0 / np.sqrt(n)
+        for _ in range(2):  # N ~ 1 / s^2: two corrections give the same N to a few per cent
+            uniform = fill(square, hu, seed=seed)
+            hu *= np.sqrt(uniform.n / n)
+        uniform = fill(square, hu, seed=seed)
+        hu = float(hu)
+    else:
+        uniform = jittered_lattice([0.0, 0.0], [1.0, 1.0], 1.0 / round(np.sqrt(n)), 0.15,
+                                   seed=seed)
+        hu = float(uniform.h)
+    t_graded, nnz_g, t_uniform, nnz_u = _timed_pair(
+        lambda: Operators(pts, volumes, h=s, delta=delta, correction=correction
+                          ).laplacian().nnz,
+        lambda: Operators(uniform.points, uniform.volumes, h=hu, delta=delta,
+                          correction=correction).laplacian().nnz, repeat)
     return {"cloud": cloud, "N": n, "h0": h0, "correction": correction, "delta": delta,
             "nnz median": float(np.median(counts)), "nnz max": int(counts.max()),
             "deep rows": int(deep.sum()),
@@ -214,4 +233,5 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
             "default solve converged": bool(report.converged),
             "ns per nonzero graded": 1e9 * t_graded / nnz_g,
             "ns per nonzero uniform": 1e9 * t_uniform / nnz_u, "uniform N": len(uniform.points),
+            "uniform nnz a row": nnz_u / len(uniform.points),
             "one h": one}
