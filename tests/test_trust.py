@@ -502,13 +502,21 @@ def test_ctrl_c_is_one_line_and_130(monkeypatch, capsys, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_on_the_main_job(tmp_path):
     """A real SIGINT to ``reproduce`` once its first table is out: status 130, one line on
     stderr, nothing written into its output directory."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # a job started in the background by a non-interactive shell (a CI runner, `cmd &`)
+    # inherits SIGINT ignored, and Python then leaves it ignored: the child starts from the
+    # default disposition, as it would from a terminal
     proc = subprocess.Popen([sys.executable, "-m", "sparse_meshfree", "reproduce", "--out",
                              str(tmp_path / "o")], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+                            preexec_fn=_default_sigint)
     deadline = time.monotonic() + 120
     for line in proc.stdout:
         if line.startswith("Table 2") or time.monotonic() > deadline:
