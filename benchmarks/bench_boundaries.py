@@ -21,7 +21,8 @@ Prints the tables of ``docs/boundaries.md`` (markdown), from
    order over h = 1/16, 1/32, 1/64;
 6. ``--section mesh``: Dirichlet Poisson in a unit icosphere written as STL and read with
    ``from_mesh`` (:mod:`sparse_meshfree.bench.mesh_poisson`), corrections 3 and 1, h = 1/8
-   ... 1/32 (1/64 in 3D would be 1.1M particles and 200M nonzeros), the order over them.
+   ... 1/32, the order over them; ``--mesh-finest 64`` adds h = 1/64 (885k particles, 115M
+   nonzeros: about 4 min and 11 GB a correction) and the order over 1/16, 1/32, 1/64.
 
 Run:  python benchmarks/bench_boundaries.py [--section solves|scaling|support|heat|axis|mesh|all]
       [--finest 128]
@@ -108,18 +109,23 @@ def axis(finest: int):
             print(f"| {shape} | {corr} | {order:.2f} | {pick[-1].error:.2e} |")
 
 
-def mesh(finest: int):
+def mesh(finest: int, mesh_finest: int = 32):
     from sparse_meshfree.bench import mesh_poisson as bm
     sphere = bm.sphere_from_stl()
-    ns = [n for n in (8, 12, 16, 24, 32) if n <= max(finest // 4, 16)]
+    ns = [n for n in (8, 12, 16, 24, 32, 64) if n <= mesh_finest]
     rows = [bm.poisson(1 / n, corr, mesh=sphere) for corr in (3, 1) for n in ns]
     print(bm.render(rows))
-    print(f"\n| correction | order (h = 1/8 ... 1/{ns[-1]}) |")
-    print("| --- | --- |")
+    fits = [(f"1/8 ... 1/{ns[-1]}", ns)]
+    if {16, 32, 64} <= set(ns):
+        fits.append(("1/16, 1/32, 1/64", [16, 32, 64]))
+    print("\n| correction | " + " | ".join(f"order (h = {name})" for name, _ in fits) + " |")
+    print("| --- |" + " --- |" * len(fits))
     for corr in (3, 1):
-        pick = [r for r in rows if r.correction == corr]
-        order = convergence_slope([r.h for r in pick], [r.error for r in pick])
-        print(f"| {corr} | {order:.2f} |")
+        orders = []
+        for _, use in fits:
+            pick = [r for r in rows if r.correction == corr and round(1 / r.h) in use]
+            orders.append(convergence_slope([r.h for r in pick], [r.error for r in pick]))
+        print(f"| {corr} | " + " | ".join(f"{o:.2f}" for o in orders) + " |")
 
 
 SECTIONS = {"solves": solves, "scaling": scaling, "support": support, "heat": heat,
@@ -130,11 +136,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--section", default="all", choices=[*SECTIONS, "all"])
     ap.add_argument("--finest", type=int, default=128, help="finest 1/h (16, 32, 64, 128)")
+    ap.add_argument("--mesh-finest", type=int, default=32, choices=[16, 32, 64],
+                    help="finest 1/h of the 3D STL sphere (64: ~4 min and 11 GB a correction)")
     a = ap.parse_args()
     for name, fn in SECTIONS.items():
         if a.section in (name, "all"):
             print(f"\n## {name}\n")
-            fn(a.finest)
+            if name == "mesh":
+                fn(a.finest, a.mesh_finest)
+            else:
+                fn(a.finest)
     return 0
 
 
