@@ -100,6 +100,8 @@ def main(size: int = 12, verbose: bool = True, write: bool = True) -> dict:
         out["error"].append(float(np.abs(runs[n].u - exact(x, END)).max()))
         out["temporal"].append(float(np.abs(runs[n].u - reference).max()))
     out["order"] = float(np.log2(out["temporal"][0] / out["temporal"][1]))
+    out["final_error"] = np.abs(runs[20].u - exact(x, END))  # at the unknowns (all here)
+    out["unknowns"] = cmap.unknowns
     out["spatial"] = float(np.abs(reference - exact(x, END)).max())
     if write:
         r = runs[20]
@@ -121,14 +123,20 @@ def main(size: int = 12, verbose: bool = True, write: bool = True) -> dict:
 def plot(out: dict, path: str):
     """The particles of the slice |z| < h coloured by the final error, and the errors."""
     p = out["particles"]
-    fig = figure(10, 4.4)
-    left, right = fig.subplots(1, 2)
+    fig = figure(11.5, 4.4)
+    left, right = fig.subplots(1, 2, gridspec_kw={"wspace": 0.45})
     h = float(np.max(p.h))
-    cut = np.abs(p.points[:, 2]) < h
-    left.scatter(p.points[cut, 0], p.points[cut, 1], s=6, c=np.where(p.boundary[cut], 1, 0),
-                 cmap="coolwarm", linewidths=0)
+    x = p.points[out["unknowns"]]
+    robin = p.boundary[out["unknowns"]]
+    cut = np.abs(x[:, 2]) < h
+    logs = np.log10(np.maximum(out["final_error"], 1e-300))
+    sc = left.scatter(x[cut, 0], x[cut, 1], s=10, c=logs[cut], cmap="viridis", linewidths=0)
+    left.scatter(x[cut & robin, 0], x[cut & robin, 1], s=22, facecolors="none",
+                 edgecolors="C3", linewidths=0.6, label="Robin rows")
+    fig.colorbar(sc, ax=left, label="log10 |u_h - u| at t = 0.5 (20 steps)")
     left.set_aspect("equal")
-    left.set_title("the slice |z| < h (red: Robin rows)")
+    left.legend(loc="lower right", fontsize=8)
+    left.set_title("the slice |z| < h of the sphere read from STL")
     right.loglog([END / n for n in out["steps"]], out["temporal"], "o-",
                  label=f"BDF2 against 160 steps (order {out['order']:.2f})")
     right.set_xlabel("dt")
