@@ -19,43 +19,13 @@ whose rows the boundary rules replace, without ghosts.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from sparse_meshfree.bench._annulus import HOLE_CENTRE, HOLE_RADIUS, OUTER_RADIUS, AnnulusCloud
 from sparse_meshfree.particles import Particles
 from sparse_meshfree.validation import positive_scalar
 
 __all__ = ["AnnulusCloud", "annulus"]
-
-#: The domain: the unit disc less the disc of radius ``HOLE_RADIUS`` at ``HOLE_CENTRE``.
-OUTER_RADIUS = 1.0
-HOLE_CENTRE = (0.3, 0.1)
-HOLE_RADIUS = 0.3
-
-
-@dataclass(frozen=True, eq=False)
-class AnnulusCloud:
-    """The particles of :func:`annulus` and what ``geometry.fill`` will carry.
-
-    Attributes
-    ----------
-    particles : Particles
-    normals : (N, d) float array
-        Outward unit normals on the rings, zero elsewhere.
-    outer, hole : (N,) bool array
-        The particles of the outer ring and of the hole's ring.
-    """
-
-    particles: Particles
-    normals: np.ndarray
-    outer: np.ndarray
-    hole: np.ndarray
-
-    @property
-    def boundary(self) -> np.ndarray:
-        """(N,) bool array: the particles of either ring."""
-        return self.outer | self.hole
 
 
 def _ring(centre, radius, h):
