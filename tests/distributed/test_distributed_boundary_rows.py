@@ -20,34 +20,16 @@ from sparse_meshfree.distributed import missing
 if missing():
     pytest.skip(missing(), allow_module_level=True)
 
+from _annulus_rules import flux as _flux
+from _annulus_rules import normal as _normal
+from _annulus_rules import on_circle as _on_circle
+from _annulus_rules import on_hole as _on_hole
 from _mpi_helpers import compare_csr, pieces, verdict
 
-from sparse_meshfree.bench._annulus import HOLE_CENTRE, HOLE_RADIUS
-from sparse_meshfree.bench.boundaries import exact, gradient, source
+from sparse_meshfree.bench._annulus import annulus
+from sparse_meshfree.bench.boundaries import exact, source
 from sparse_meshfree.distributed import DistributedOperators
-from sparse_meshfree.geometry import Ball, fill
 from sparse_meshfree.solvers import PETScSolver
-
-CENTRE = np.asarray(HOLE_CENTRE)
-
-
-def _on_hole(x):
-    return np.abs(np.linalg.norm(x - CENTRE, axis=1) - HOLE_RADIUS) <= 1e-9
-
-
-def _on_circle(x):
-    return np.abs(np.linalg.norm(x, axis=1) - 1.0) <= 1e-9
-
-
-def _normal(x):  # outward: into the hole on the hole, out of the disc on the circle
-    hole = _on_hole(x)
-    n = np.where(hole[:, None], CENTRE - x, x)
-    return n / np.linalg.norm(n, axis=1)[:, None]
-
-
-def _flux(x):
-    return np.sum(gradient(x) * _normal(x), axis=1)
-
 
 RULES = {
     "dirichlet": lambda bc: bc.flux(_flux, where=_on_hole).dirichlet(exact, where=_on_circle),
@@ -58,7 +40,7 @@ RULES = {
 
 @pytest.fixture(scope="module")
 def cloud():
-    return fill(Ball([0.0, 0.0], 1.0) - Ball(list(HOLE_CENTRE), HOLE_RADIUS), 1 / 16, seed=0)
+    return annulus(1 / 16).particles
 
 
 @pytest.mark.parametrize("case", sorted(RULES))

@@ -17,30 +17,17 @@ from sparse_meshfree.distributed import missing
 if missing():
     pytest.skip(missing(), allow_module_level=True)
 
+from _annulus_rules import flux as _flux0
+from _annulus_rules import on_circle as _on_circle
+from _annulus_rules import on_hole as _on_hole
 from _mpi_helpers import pieces, verdict
 
-from sparse_meshfree.bench._annulus import HOLE_CENTRE, HOLE_RADIUS
-from sparse_meshfree.bench.boundaries import exact, gradient, source
+from sparse_meshfree.bench._annulus import annulus
+from sparse_meshfree.bench.boundaries import exact, source
 from sparse_meshfree.distributed import DistributedOperators, integrate_heat
-from sparse_meshfree.geometry import Ball, fill
 from sparse_meshfree.solvers import HeatSystem, integrate
 
-CENTRE = np.asarray(HOLE_CENTRE)
 END = 0.5
-
-
-def _on_hole(x):
-    return np.abs(np.linalg.norm(x - CENTRE, axis=1) - HOLE_RADIUS) <= 1e-9
-
-
-def _on_circle(x):
-    return np.abs(np.linalg.norm(x, axis=1) - 1.0) <= 1e-9
-
-
-def _flux0(x):
-    n = CENTRE - x
-    n /= np.linalg.norm(n, axis=1)[:, None]
-    return np.sum(gradient(x) * n, axis=1)
 
 
 def rules(bc, t):
@@ -54,7 +41,7 @@ def q(x, t):  # u_t - Lap u for u = exp(-t) u_0, -Lap u_0 = source
 
 @pytest.mark.parametrize("scheme", ["backward_euler", "bdf2"])
 def test_distributed_heat_steps_as_the_serial_integrate(comm, scheme):
-    p = fill(Ball([0.0, 0.0], 1.0) - Ball(list(HOLE_CENTRE), HOLE_RADIUS), 1 / 12, seed=0)
+    p = annulus(1 / 12).particles
     targets = p.interior | _on_hole(p.points)
     parts = pieces(p.n, comm.size, seed=11)
     order = np.concatenate(parts)
