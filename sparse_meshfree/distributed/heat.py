@@ -47,7 +47,8 @@ class DistributedHeatResult:
     iterations : list of int
         Krylov iterations of each step.
     setups : int
-        Preconditioner set-ups (1: kept across the steps).
+        Preconditioner set-ups among the solvers the steps used (those with a set-up time;
+        1: kept across the steps).
     """
 
     t: float
@@ -127,6 +128,7 @@ def integrate_heat(ops, rules, initial, *, end: float, steps: int, start: float 
     solver = PETScSolver(be, preconditioner=preconditioner)
     bdf2 = solver.with_matrix(stepping(1.5 / dt)) if scheme == "bdf2" else None
     times, sols, its = [start], [u.copy()], []
+    used = {}  # the solvers the steps ran, by identity
     previous = None
     for n in range(int(steps)):
         t = start + (n + 1) * dt
@@ -139,9 +141,11 @@ def integrate_heat(ops, rules, initial, *, end: float, steps: int, start: float 
         b = cmap.reduce("laplacian", history + source(t), scale=-k,
                         boundary_scale=boundary_scale, matrix=False)
         xv, report = use.solve(b, tol=tol)
+        used[id(use)] = use
         previous, u = u, np.array(xv.getArray(), copy=True)
         its.append(int(report.iterations))
         times.append(t)
         sols.append(u.copy())
+    setups = sum(1 for solver in used.values() if solver.setup_time > 0.0)
     return DistributedHeatResult(t=times[-1], u=u, times=np.asarray(times),
-                                 solutions=np.asarray(sols), iterations=its, setups=1)
+                                 solutions=np.asarray(sols), iterations=its, setups=setups)
