@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 import platform
 import time
@@ -12,7 +14,38 @@ import scipy
 from .. import __version__, jit, lattice
 from ..kernels import get_kernel
 
-__all__ = ["environment", "ghost_layers", "markdown_table", "median_time", "unit_lattice"]
+__all__ = ["environment", "ghost_layers", "logged_warnings", "markdown_table", "median_time",
+           "unit_lattice"]
+
+
+class _Captured(logging.Handler):
+    """The messages of the warnings (and worse) the library logs."""
+
+    def __init__(self, messages: list):
+        super().__init__(logging.WARNING)
+        self.messages = messages
+
+    def emit(self, record):
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def logged_warnings():
+    """Collect the warnings the library logs inside the block (e.g. fallback rows).
+
+    Yields
+    ------
+    list of str
+        The messages, filled while the block runs.
+    """
+    messages: list[str] = []
+    handler = _Captured(messages)
+    logger = logging.getLogger("sparse_meshfree")
+    logger.addHandler(handler)
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
 
 
 def median_time(fn, repeat: int = 3, *, min_time: float = 0.0, setup=None) -> float:

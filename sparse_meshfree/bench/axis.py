@@ -16,7 +16,6 @@ split into the axis and the rest, and each solver's iterations to ``1e-10``);
 
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import dataclass
 
@@ -27,7 +26,8 @@ from scipy.sparse import linalg as sla
 from ..geometry import Ball, Box, fill
 from ..operators import Operators
 from ..solvers import BoundaryConditions
-from .boundaries import _WarningCounter, iterations
+from ._util import logged_warnings
+from .boundaries import iterations
 
 __all__ = ["SHAPES", "AxisRow", "domain", "exact", "poisson", "render", "source"]
 
@@ -141,24 +141,19 @@ def poisson(h: float, shape: str = "half-ball", correction: int = 3, delta: floa
     dom, coords = domain(shape)
     p = fill(dom, h, coords=coords, seed=seed)
     bc = BoundaryConditions(p).dirichlet(exact, where=p.boundary)
-    counter = _WarningCounter()
-    log = logging.getLogger("sparse_meshfree")
-    log.addHandler(counter)
-    try:
+    with logged_warnings() as logged:
         t0 = time.perf_counter()
         ops = Operators.from_particles(p, delta=delta, correction=correction,
                                        targets=bc.operator_targets)
         lap = ops.laplacian()
         cmap = bc.column_map(operators=ops)
         seconds = time.perf_counter() - t0
-    finally:
-        log.removeHandler(counter)
     a, b = cmap.reduce(-lap, source(p.points[ops.targets]))
     u = cmap.extend(sla.spsolve(sparse.csc_matrix(a), b))
     err = np.abs(u - exact(p.points))
     its = {name: iterations(a, b, name) for name in solvers}
     return AxisRow(shape, correction, delta, h, len(p.points), int(p.axis.sum()),
-                   float(err.max()), float(err[p.axis].max()), its, seconds, counter.count)
+                   float(err.max()), float(err[p.axis].max()), its, seconds, len(logged))
 
 
 def render(rows) -> str:

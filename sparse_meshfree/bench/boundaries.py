@@ -19,7 +19,6 @@ tables of ``docs/boundaries.md``.
 
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import asdict, dataclass
 
@@ -32,6 +31,7 @@ from ..operators import Operators
 from ..solvers import BoundaryConditions, HeatSystem, integrate, make_solver
 from ..solvers.boundary import BOUNDARY_DELTA_FACTOR
 from ._annulus import annulus
+from ._util import logged_warnings
 
 __all__ = ["CASES", "SOLVERS", "BoundaryRow", "exact", "gradient", "heat_in_time", "orders",
            "poisson", "render", "source"]
@@ -182,31 +182,16 @@ def poisson(h: float, case: str, correction: int, delta: float, *, boundary_delt
     -------
     BoundaryRow
     """
-    counter = _WarningCounter()
-    logging.getLogger("sparse_meshfree").addHandler(counter)
-    try:
+    with logged_warnings() as logged:
         a, b, cmap, cloud, seconds = system(h, case, correction, delta,
                                             boundary_delta=boundary_delta,
                                             boundary_scale=boundary_scale, seed=seed)
-    finally:
-        logging.getLogger("sparse_meshfree").removeHandler(counter)
     u = sla.spsolve(sparse.csc_matrix(a), b)
     error = float(np.abs(cmap.extend(u) - exact(cloud.particles.points)).max())
     its = {name: iterations(a, b, name) for name in solvers}
     bd = delta * BOUNDARY_DELTA_FACTOR if boundary_delta is None else float(boundary_delta)
     return BoundaryRow(case, correction, delta, bd, h, a.shape[0], boundary_scale, error, its,
-                       seconds, counter.count)
-
-
-class _WarningCounter(logging.Handler):
-    """A logging handler that counts warnings (and worse)."""
-
-    def __init__(self):
-        super().__init__(logging.WARNING)
-        self.count = 0
-
-    def emit(self, record):
-        self.count += 1
+                       seconds, len(logged))
 
 
 def orders(rows, hs=(1 / 16, 1 / 32, 1 / 64)) -> dict:

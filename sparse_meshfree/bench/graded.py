@@ -28,6 +28,7 @@ import numpy as np
 from scipy.sparse.linalg import spsolve
 
 from ..clouds import jittered_lattice
+from ..geometry import Box, fill
 from ..operators import Operators
 from ..particles import Particles
 from ..solvers.base import make_solver
@@ -122,8 +123,6 @@ def filled_square(h0: float, *, grading: float = 4.0, seed: int = 0):
     boundary : (N,) bool array
     volumes : (N,) float array
     """
-    from ..geometry import Box, fill
-
     rate = grading - 1.0
     p = fill(Box([0.0, 0.0], [1.0, 1.0]), lambda x: h0 * (1.0 + rate * x[:, 0]), seed=seed)
     return p.points, np.asarray(p.h, dtype=float), p.boundary.copy(), p.volumes
@@ -202,8 +201,6 @@ def study(h0: float = 1 / 128, *, correction: int = 3, delta: float = 1.75,
     # jittered lattice beside the columns; a fill at one spacing beside the graded fill,
     # whose Poisson-disk rows hold fewer neighbours than a lattice's at the same spacing)
     if cloud == "fill":
-        from ..geometry import Box, fill
-
         square = Box([0.0, 0.0], [1.0, 1.0])
         hu = 1.0 / np.sqrt(n)
         for _ in range(2):  # N ~ 1 / s^2: two corrections give the same N to a few per cent

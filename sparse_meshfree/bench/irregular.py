@@ -35,7 +35,6 @@ message in ``note``, and the study goes on.
 from __future__ import annotations
 
 import itertools
-import logging
 import time
 import warnings
 
@@ -47,7 +46,7 @@ from ..clouds import jittered_lattice
 from ..correction import CORRECTIONS
 from ..registry import get_operator
 from . import rbf_fd
-from ._util import markdown_table
+from ._util import logged_warnings, markdown_table
 from .accuracy import pareto
 from .irregular_solves import field
 
@@ -111,33 +110,16 @@ def cloud(h: float, jitter: float, *, seed: int = SEED):
     return np.asarray(p.points), np.asarray(p.interior)
 
 
-class _Captured(logging.Handler):
-    """Warnings logged by the library during one assembly."""
-
-    def __init__(self):
-        super().__init__(logging.WARNING)
-        self.messages = []
-
-    def emit(self, record):
-        self.messages.append(record.getMessage())
-
-
 def _timed(build, repeat):
     """``(median seconds, last result, notes)`` of ``build()`` run ``repeat`` times."""
-    handler = _Captured()
-    logger = logging.getLogger("sparse_meshfree")
-    logger.addHandler(handler)
     times, out = [], None
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            for _ in range(repeat):
-                t = time.perf_counter()
-                out = build()
-                times.append(time.perf_counter() - t)
-    finally:
-        logger.removeHandler(handler)
-    notes = sorted(set(handler.messages) | {str(w.message) for w in caught})
+    with logged_warnings() as messages, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(repeat):
+            t = time.perf_counter()
+            out = build()
+            times.append(time.perf_counter() - t)
+    notes = sorted(set(messages) | {str(w.message) for w in caught})
     return float(np.median(times)), out, notes
 
 
