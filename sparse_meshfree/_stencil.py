@@ -76,6 +76,10 @@ class LatticeGrid:
         return int(np.searchsorted(self.offsets, 0))
 
 
+#: Points tested first (an irregular cloud is refused from them alone).
+SAMPLE = 4096
+
+
 def detect_lattice(points: np.ndarray, spacing, cut_squared: float) -> LatticeGrid | None:
     """The lattice of ``points`` with spacing ``spacing``, or None if they are not on one.
 
@@ -98,12 +102,15 @@ def detect_lattice(points: np.ndarray, spacing, cut_squared: float) -> LatticeGr
     if not (np.isfinite(h).all() and (h > 0).all()):
         return None
     origin = points.min(axis=0)
-    k = np.rint((points - origin) / h)
-    dev = np.abs(points - (origin + k * h)).max(axis=0)
-    scale = np.abs(points).max(axis=0)
-    dev = dev + 4.0 * _EPS * (scale + h)  # the measured deviation is itself rounded
-    if (dev > MAX_DEVIATION * h).any():
-        return None
+    # the first points first: an irregular cloud fails there, without (N, d) temporaries
+    # (the head's deviation and scale are at most the whole set's, so its test is implied)
+    for part in (points[:SAMPLE], points):
+        k = np.rint((part - origin) / h)
+        dev = np.abs(part - (origin + k * h)).max(axis=0)
+        scale = np.abs(part).max(axis=0)
+        dev = dev + 4.0 * _EPS * (scale + h)  # the measured deviation is itself rounded
+        if (dev > MAX_DEVIATION * h).any():
+            return None
     k = k.astype(np.int64)
     extent = k.max(axis=0) + 1
     reach = np.floor(np.sqrt(cut_squared) / h).astype(np.int64) + 1

@@ -40,9 +40,9 @@ from ._compiled.pairs import pack
 from ._compiled.search import SearchPlan, lattice_counts, plan_search
 from ._stencil import detect_lattice
 
-__all__ = ["EDGE_TOLERANCE", "SEARCH_METHODS", "NeighbourPattern", "estimate_pair_count",
-           "find_neighbours", "index_dtype", "pattern_of_plan", "plan_neighbours",
-           "search_workspace_bytes"]
+__all__ = ["CELL_COUNT_NEIGHBOURS", "EDGE_TOLERANCE", "SEARCH_METHODS", "NeighbourPattern",
+           "estimate_pair_count", "find_neighbours", "index_dtype", "mean_neighbours",
+           "pattern_of_plan", "plan_neighbours", "search_workspace_bytes"]
 
 log = logging.getLogger(__name__)
 
@@ -365,7 +365,7 @@ def estimate_pair_count(points: np.ndarray, targets: np.ndarray, radius: float, 
         xb = pack(points, np.zeros(len(points)))
         return int(lattice_counts(grid, xb, targets, cut2).sum()), True
     m = len(targets)
-    if m > sample and _mean_neighbours(points, radius) > CELL_COUNT_NEIGHBOURS:
+    if m > sample and mean_neighbours(points, radius) > CELL_COUNT_NEIGHBOURS:
         counted = _cell_count_estimate(points, targets, radius, sample, seed)
         if counted is not None:
             return counted, False
@@ -387,8 +387,18 @@ CELL_COUNT_NEIGHBOURS = 256
 _CELLS_PER_RADIUS = 4
 
 
-def _mean_neighbours(points: np.ndarray, radius: float) -> float:
-    """Points in a ball of ``radius`` at the bounding box's mean density (capped at N)."""
+def mean_neighbours(points: np.ndarray, radius: float) -> float:
+    """Points in a ball of ``radius`` at the bounding box's mean density (capped at N).
+
+    Parameters
+    ----------
+    points : (N, d) float array
+    radius : float
+
+    Returns
+    -------
+    float
+    """
     n, d = points.shape
     ext = np.maximum(points.max(axis=0) - points.min(axis=0), 2.0 * radius)
     ball = {1: 2.0, 2: np.pi, 3: 4.0 / 3.0 * np.pi}.get(d, 1.0) * radius**d

@@ -25,10 +25,12 @@ from .memory import (
     parse_bytes,
 )
 from .neighbours import (
+    CELL_COUNT_NEIGHBOURS,
     SEARCH_METHODS,
     NeighbourPattern,
     estimate_pair_count,
     find_neighbours,
+    mean_neighbours,
     pattern_of_plan,
     plan_neighbours,
     search_workspace_bytes,
@@ -193,6 +195,7 @@ class Operators:
             self._warn_next_to_axis(r)
         self._pattern: NeighbourPattern | None = None
         self._pair_estimate: tuple[int, bool] | None = None
+        self._plan = None  # the search's count pass, until an assembly or fill stores it
         if pattern is not None:
             self._pattern = self._check_pattern(pattern)
         self._cache: dict[str, sparse.csr_array] = {}
@@ -336,21 +339,48 @@ class Operators:
     def pattern(self) -> NeighbourPattern:
         """The target-neighbour pattern, found on first use and shared by every operator."""
         if self._pattern is None:
-            if not self._fits_anyway(()):
-                self._check_budget(self.estimate_memory(), "the neighbour search")
-            self._pattern = find_neighbours(self.particles.points, self.targets,
-                                            self._row_radius, method=self.search,
-                                            spacing=self._lattice_spacing)
+            plan = self._search_plan((), "the neighbour search")
+            if plan is None:
+                self._pattern = find_neighbours(self.particles.points, self.targets,
+                                                self._row_radius, method=self.search,
+                                                spacing=self._lattice_spacing)
+            else:
+                plan.fill()
+                self._pattern = pattern_of_plan(plan, self._row_radius)
+            self._plan = None
             self._log_pattern()
         return self._pattern
 
-    def _plan_search(self):
-        """The count pass of the search, for an assembly that fills the pattern (or the
-        pattern itself for the k-d tree search)."""
-        plan = plan_neighbours(self.particles.points, self.targets, self._row_radius,
-                               method=self.search, spacing=self._lattice_spacing,
-                               volumes=self.particles.volumes)
-        return self.pattern if plan is None else plan
+    def _search_plan(self, names, what: str):
+        """The count pass of the search (kept until its pattern is filled), the memory of
+        ``what`` checked on its exact pair count before any pair is stored.
+
+        The count pass enumerates the pairs without storing them. The pair count is
+        estimated before it (a sampled count, :meth:`estimate_memory`) only with a
+        ``memory_budget`` (which then stops the search before it runs), for the k-d tree
+        search (``None`` is returned) and where the bounding box's density already means
+        more than :data:`~sparse_meshfree.neighbours.CELL_COUNT_NEIGHBOURS` neighbours a
+        row (a wide support, whose count pass would take long). ``names`` are the
+        operators to be assembled with the pattern.
+        """
+        if self._plan is None:
+            first = self.memory_budget is not None or self.search == "kdtree" or \
+                mean_neighbours(self.particles.points, float(np.max(self._row_radius))) \
+                > CELL_COUNT_NEIGHBOURS
+            if first and not self._fits_anyway(names):
+                self._check_budget(self.estimate_memory(*names), what)
+            if self.search == "kdtree":
+                return None
+            if not first:  # the count pass's own arrays, O(N), against the machine
+                check_available(search_workspace_bytes("cells", self.n_particles,
+                                                       self.n_targets, 0), what,
+                                "coarsen h or use fewer particles")
+            self._plan = plan_neighbours(self.particles.points, self.targets, self._row_radius,
+                                         method=self.search, spacing=self._lattice_spacing,
+                                         volumes=self.particles.volumes)
+        if not self._fits_anyway(names):
+            self._check_budget(self.estimate_memory(*names), what)
+        return self._plan
 
     def _log_pattern(self) -> None:
         log.info("neighbour pattern: %d targets, %d pairs (%.1f per row)", self.n_targets,
@@ -403,6 +433,9 @@ class Operators:
         search_bytes = 0
         if self._pattern is not None:
             n_pairs, exact = self._pattern.nnz, True
+        elif self._plan is not None:  # counted, not yet stored: exact too
+            n_pairs, exact = self._plan.nnz, True
+            search_bytes = self._plan.workspace_bytes
         else:
             if self._pair_estimate is None:  # counted once, before the search
                 self._pair_estimate = estimate_pair_count(
@@ -503,18 +536,23 @@ class Operators:
             spec.check_dim(self.dim)
             keys.append(spec.piece or name)
         wanted = [k for k in dict.fromkeys(keys) if k not in self._cache]
-        if wanted and not self._fits_anyway(wanted):
-            self._check_budget(self.estimate_memory(*wanted), f"assembling {', '.join(wanted)}")
         if wanted:
-            # the first assembly fills the pattern row by row (one pass for the search's
-            # fill and the operators); later ones read it
-            source = self.pattern if self._pattern is not None else self._plan_search()
+            what = f"assembling {', '.join(wanted)}"
+            if self._pattern is None:
+                # the first assembly fills the pattern row by row (one pass for the
+                # search's fill and the operators); later ones read it
+                source = self._search_plan(wanted, what) or self.pattern
+            else:
+                if not self._fits_anyway(wanted):
+                    self._check_budget(self.estimate_memory(*wanted), what)
+                source = self._pattern
             built = assembly.assemble(source, self.particles.points, self.particles.volumes,
                                       self.kernel, self.smoothing_length, self.correction,
                                       self.coords, wanted, dtype=self.dtype,
                                       max_block_pairs=self.max_block_pairs, progress=progress)
             if self._pattern is None:
                 self._pattern = pattern_of_plan(source, self._row_radius)
+                self._plan = None
                 self._log_pattern()
             self._cache.update(built)
         self._served.update(names)

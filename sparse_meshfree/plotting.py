@@ -18,11 +18,12 @@ True
 from __future__ import annotations
 
 from pathlib import Path
-
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from .files import atomic_write
+
+if TYPE_CHECKING:  # matplotlib is imported by the first figure (0.6 s off every import)
+    from matplotlib.figure import Figure
 
 __all__ = ["figure", "save"]
 
@@ -41,6 +42,9 @@ def figure(width: float, height: float, **options) -> Figure:
     -------
     Figure
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, height), **{"layout": "constrained", **options})
     FigureCanvasAgg(fig)
     return fig

@@ -51,7 +51,13 @@ def test_dissipation_counts_a_second_matrix():
 
 @pytest.mark.parametrize("names", [["laplacian"], ["gradient", "curl"], NAMES_3D])
 def test_peak_within_estimate(names):
-    """tracemalloc's peak of search + assembly stays below the estimated total."""
+    """tracemalloc's peak of search + assembly stays below the estimated total.
+
+    The compiled code is loaded first: unpickling it from the on-disk cache allocates
+    Python objects that are not the assembly's (the first test of a process to use it
+    measured about 18 MiB of them).
+    """
+    _ops(cells=4).assemble(*names)
     ops = _ops(cells=10, max_block_pairs=1 << 14)
     est = ops.estimate_memory(*names)
     tracemalloc.start()

@@ -13,7 +13,7 @@ import numpy as np
 from ._threads import run_rows
 from .cache import compiled
 
-__all__ = ["allocate_pattern", "block_index_arrays", "index_dtype", "row_chunks"]
+__all__ = ["allocate_pattern", "block_index_arrays", "index_dtype", "pattern_indptr", "row_chunks"]
 
 
 def index_dtype(*maxima: int) -> type:
@@ -38,12 +38,25 @@ def allocate_pattern(counts: np.ndarray, n: int):
     self_positions : (M,) int array
         Empty.
     """
+    indptr = pattern_indptr(counts, n)
+    nnz = int(indptr[-1])
+    return indptr, np.empty(nnz, dtype=indptr.dtype), np.empty(len(counts), dtype=indptr.dtype)
+
+
+def pattern_indptr(counts: np.ndarray, n: int) -> np.ndarray:
+    """(M + 1,) int array: the cumulative ``counts``, of the pattern's index dtype (that of
+    :func:`allocate_pattern`, for ``n`` columns).
+
+    Parameters
+    ----------
+    counts : (M,) int array
+    n : int
+    """
     nnz = int(counts.sum())
-    itype = index_dtype(nnz, n)
-    indptr = np.empty(len(counts) + 1, dtype=itype)
+    indptr = np.empty(len(counts) + 1, dtype=index_dtype(nnz, n))
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
-    return indptr, np.empty(nnz, dtype=itype), np.empty(len(counts), dtype=itype)
+    return indptr
 
 
 def row_chunks(indptr: np.ndarray, pairs: int) -> np.ndarray:

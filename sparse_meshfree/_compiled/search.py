@@ -35,7 +35,7 @@ import numpy as np
 
 from ._threads import run_rows
 from .cache import compiled
-from .layout import allocate_pattern, row_chunks
+from .layout import allocate_pattern, pattern_indptr, row_chunks
 
 __all__ = ["CellList", "SearchPlan", "fill_row", "lattice_counts", "no_fill", "plan_search",
            "read_only", "sort_pairs"]
@@ -401,10 +401,33 @@ class SearchPlan:
         self.method, self.source = method, source
         self.xb, self.arrays = xb, arrays
         self.cut_squared = _cuts(cut_squared)
-        self.indptr, self.indices, self.self_positions = allocate_pattern(counts, len(xb))
-        self.targets = np.asarray(targets, dtype=self.indices.dtype)
+        self._counts = counts
+        self.indptr = pattern_indptr(counts, len(xb))
+        self._indices = self._self_positions = None  # allocated when first filled
+        self.targets = np.asarray(targets, dtype=self.indptr.dtype)
         self.filled = False
         self.has_volumes = False
+
+    @property
+    def indices(self) -> np.ndarray:
+        """(nnz,) int array: the pattern's columns (allocated on first use, filled by
+        :meth:`fill` or the first assembly pass)."""
+        if self._indices is None:
+            _, self._indices, self._self_positions = allocate_pattern(self._counts, len(self.xb))
+            self._counts = None
+        return self._indices
+
+    @property
+    def self_positions(self) -> np.ndarray:
+        """(M,) int array: each row's self pair (allocated with :attr:`indices`)."""
+        self.indices  # noqa: B018 - allocate both
+        return self._self_positions
+
+    @property
+    def workspace_bytes(self) -> int:
+        """Bytes of the search's arrays held beside the pattern (packed particles, cell list
+        or lattice tables)."""
+        return int(self.xb.nbytes + sum(np.asarray(a).nbytes for a in self.arrays))
 
     @property
     def shape(self) -> tuple[int, int]:
