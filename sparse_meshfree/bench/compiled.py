@@ -39,15 +39,15 @@ _ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 _WORKER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "_worker.py")
 
 
-def before_checkout(path: str | None = None) -> str | None:
-    """A directory holding the package of :data:`BEFORE_COMMIT` (``None`` if unavailable).
+def before_checkout(path: str | None = None, commit: str = BEFORE_COMMIT) -> str | None:
+    """A directory holding the package of ``commit`` (``None`` if unavailable).
 
     ``path`` if given; else ``$TMPDIR/sparse_meshfree-<commit>``, exported from this
     checkout's git repository on first use.
     """
     if path:
         return path
-    out = os.path.join(tempfile.gettempdir(), f"sparse_meshfree-{BEFORE_COMMIT}")
+    out = os.path.join(tempfile.gettempdir(), f"sparse_meshfree-{commit}")
     if os.path.isdir(os.path.join(out, "sparse_meshfree")):
         return out
     if shutil.which("git") is None:
@@ -56,7 +56,7 @@ def before_checkout(path: str | None = None) -> str | None:
     shutil.rmtree(tmp, ignore_errors=True)
     os.makedirs(tmp)
     try:
-        archive = subprocess.run(["git", "-C", _ROOT, "archive", BEFORE_COMMIT],
+        archive = subprocess.run(["git", "-C", _ROOT, "archive", commit],
                                  capture_output=True, check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
     except (OSError, subprocess.CalledProcessError):

@@ -15,7 +15,7 @@ import sys
 import time
 
 from ..files import atomic_write
-from . import accuracy, compiled, dissipation, evaluation, irregular, scaling, spmv
+from . import accuracy, compiled, dissipation, evaluation, irregular, scaling, speed, spmv
 from ._util import environment, markdown_table
 
 __all__ = ["PRESETS", "SECTIONS", "run_all"]
@@ -23,8 +23,11 @@ __all__ = ["PRESETS", "SECTIONS", "run_all"]
 #: The benchmark presets: "small" (a quick run, what ``sparse-meshfree bench`` does by default)
 #: and "full" (the sizes of docs/performance.md).
 PRESETS = ("small", "full")
-SECTIONS = ("compiled", "target", "scaling", "spmv", "dissipation", "evaluation", "accuracy",
-            "irregular")
+SECTIONS = ("speed", "compiled", "target", "scaling", "spmv", "dissipation", "evaluation",
+            "accuracy", "irregular")
+
+#: Cells per axis of the issue-21 speed cloud, per preset.
+SPEED_CELLS = {"small": 30, "full": 80}
 
 #: Cells per axis of the 1e6 target run, per preset.
 TARGET_CELLS = {"small": 30, "full": 100}
@@ -70,6 +73,11 @@ def _target(preset, progress):
         ], [("k", "quantity", ""), ("v", "value", "")]),
     ]
     return "\n".join(lines), [r]
+
+
+def _speed(preset, progress):
+    res = speed.run(SPEED_CELLS[preset], 3 if preset == "full" else 2, progress=progress)
+    return speed.markdown(res), res
 
 
 def _compiled(preset, progress):
@@ -243,7 +251,8 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
     t0 = time.perf_counter()
     parts = []
     cells = TARGET_CELLS[preset]
-    titles = {"compiled": "Issue 13: the compiled, multi-core pipeline",
+    titles = {"speed": "Issue 21: the speed targets, before and after",
+              "compiled": "Issue 13: the compiled, multi-core pipeline",
               "target": ("The 1e6-particle Laplacian" if preset == "full" else
                          f"The {cells}^3-particle Laplacian (the 1e6 target at a small size; "
                          f"--preset full runs 100^3)"),
@@ -256,7 +265,8 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
     for k, s in enumerate(only):
         if on_section is not None:
             on_section(k, len(only), s)
-        run = {"compiled": lambda: _compiled(preset, progress),
+        run = {"speed": lambda: _speed(preset, progress),
+               "compiled": lambda: _compiled(preset, progress),
                "target": lambda: _target(preset, progress),
                "scaling": lambda: _scaling(preset, progress, img),
                "spmv": lambda: _spmv(preset, progress),

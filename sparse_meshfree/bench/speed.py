@@ -1,0 +1,117 @@
+"""Issue 21's speed targets on the 512k-particle 3D jittered cloud, side by side in one run.
+
+* the Laplacian (search included, 2 threads) over scipy's ``cKDTree.query_pairs`` of the
+  same support (target <= 0.5);
+* 2 threads over 1, against the machine's two-process ceiling measured now: two
+  single-thread processes assembling the same Laplacian at once, against one alone
+  (target >= 0.9x the ceiling);
+* peak RSS of a process that builds the cloud and assembles the Laplacian, over the CSR
+  it returns (target <= 1.3), and the memory the assembly adds over the CSR;
+* the same Laplacian and peak with the package of :data:`BEFORE_COMMIT` (the issue's base,
+  a ``git archive`` export, or any checkout): the before/after table.
+
+Every figure is a median of ``repeat`` runs in fresh processes (``_worker.py``), the
+compile outside the timings. ``benchmarks/bench_speed.py`` and the ``speed`` section of
+``docs/performance.md`` run it.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from .compiled import _ROOT, _worker, before_checkout
+
+__all__ = ["BEFORE_COMMIT", "markdown", "run"]
+
+#: The commit the issue measured (its "before").
+BEFORE_COMMIT = "7f6b654"
+
+
+def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=None) -> dict:
+    """Measure the targets (see the module docstring).
+
+    Parameters
+    ----------
+    cells : int, optional
+        Particles a side (80: 512,000).
+    repeat : int, optional
+        Runs per median.
+    before : str, optional
+        A checkout to compare with; default an export of :data:`BEFORE_COMMIT` (none if
+        git is unavailable).
+    progress : callable, optional
+        ``progress(message)``.
+
+    Returns
+    -------
+    dict
+        The workers' results: ``after``, ``both`` (two at once), ``peak``, ``before``,
+        ``before_peak`` (``None`` without a before checkout).
+    """
+    say = progress or (lambda msg: None)
+    cloud = {"task": "cloud", "cells": cells, "jitter": 0.3, "repeats": repeat,
+             "corrections": [0]}
+    say("speed: threads 2 and 1, and query_pairs")
+    after = _worker({**cloud, "kdtree": True, "threads": [2, 1]}, _ROOT)
+    say("speed: two single-thread processes at once")
+    both = [None, None]
+
+    def one(k):
+        both[k] = _worker({**cloud, "threads": [1]}, _ROOT)
+
+    workers = [threading.Thread(target=one, args=(k,)) for k in range(2)]
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join()
+    say("speed: peak memory")
+    peak = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, _ROOT)
+    res = {"after": after, "both": both, "peak": peak, "before": None, "before_peak": None,
+           "before_path": None}
+    path = before_checkout(before, BEFORE_COMMIT)
+    if path:
+        say(f"speed: before ({path})")
+        res["before_path"] = path
+        res["before"] = _worker({**cloud, "threads": [2]}, path)
+        res["before_peak"] = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, path)
+    return res
+
+
+def markdown(res: dict) -> str:
+    """The targets table and the before/after table of :func:`run`'s result."""
+    after, both, peak = res["after"], res["both"], res["peak"]
+    t2, t1 = after["laplacian c0 t2"], after["laplacian c0 t1"]
+    kd = after["kdtree"]
+    ceiling = 2 * t1 / max(b["laplacian c0 t1"] for b in both)
+    rows = [("Laplacian (search incl.), 2 threads / cKDTree.query_pairs", t2 / kd, "<= 0.5"),
+            ("2 threads / 1 thread (speed-up)", t1 / t2, ""),
+            ("two processes at once / one alone (the ceiling)", ceiling, ""),
+            ("speed-up / ceiling", t1 / t2 / ceiling, ">= 0.9"),
+            ("peak RSS / returned CSR (whole process)", peak["peak_over_csr"], "<= 1.3"),
+            ("memory the assembly adds / returned CSR", peak["added_over_csr"], ""),
+            ("process before the cloud (interpreter, packages, loaded code) / CSR",
+             peak["rss_start"] / peak["csr_bytes"], "")]
+    pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
+    lines = [f"3D jittered cloud (30 %), {after['N']:,} particles, delta = 1.5, "
+             f"{after['nnz']:,} Laplacian nonzeros; Laplacian 2 threads {t2:.2f} s, 1 thread "
+             f"{t1:.2f} s, query_pairs {kd:.2f} s; two single-thread processes at once "
+             f"{pair} s.", "", "| target | value | threshold | met |", "|---|---|---|---|"]
+    for name, value, threshold in rows:
+        met = ""
+        if threshold:
+            bound = float(threshold.split()[1])
+            met = "yes" if (value <= bound if threshold.startswith("<=") else value >= bound) \
+                else "**no**"
+        lines.append(f"| {name} | {value:.2f} | {threshold} | {met} |")
+    if res["before"]:
+        b, bp = res["before"]["laplacian c0 t2"], res["before_peak"]
+        lines += ["", f"Before: commit {BEFORE_COMMIT} (the issue's base), same run.", "",
+                  "| measurement | before | after | after / before |", "|---|---|---|---|",
+                  f"| Laplacian (search incl.), 2 threads [s] | {b:.2f} | {t2:.2f} | "
+                  f"{t2 / b:.2f} |",
+                  f"| ... / cKDTree.query_pairs | {b / kd:.2f} | {t2 / kd:.2f} | |",
+                  f"| peak RSS / CSR (whole process) | {bp['peak_over_csr']:.2f} | "
+                  f"{peak['peak_over_csr']:.2f} | |",
+                  f"| process before the cloud [MB] | {bp['rss_start'] / 1e6:.0f} | "
+                  f"{peak['rss_start'] / 1e6:.0f} | |"]
+    return "\n".join(lines) + "\n"
