@@ -404,10 +404,11 @@ class Operators:
     def estimate_memory(self, *names: str) -> MemoryEstimate:
         """Bytes the pattern and the operators ``names`` will hold, before assembling them.
 
-        From the neighbour counts: exact once the pattern exists, and before the
-        search exact for a lattice (a cheap stencil count) and otherwise a
-        sampled estimate (``exact`` is False). Includes the temporaries of the
-        search (until it has run) and of one assembly block.
+        From the neighbour counts: exact once the pattern exists or the search's
+        count pass has run (an assembly runs it first and checks this estimate before
+        any pair is stored), and before the search exact for a lattice (a cheap
+        stencil count) and otherwise a sampled estimate (``exact`` is False). Includes
+        the temporaries of the search (until it has run) and of one assembly block.
 
         Parameters
         ----------

@@ -130,6 +130,7 @@ def tiny(monkeypatch):
         "cells": [5], "delta": [1.5], "kernel": ["cubic_spline"], "correction": [0, None],
         "acc": [2]})
     monkeypatch.setitem(report.TARGET_CELLS, "small", 6)
+    monkeypatch.setitem(report.SPEED_CELLS, "small", 6)
     monkeypatch.setitem(irregular.PRESETS, "small", {"h": [1 / 8, 1 / 16], "jitter": [0.0, 0.3],
                                                      "repeat": 1})
 
@@ -139,7 +140,7 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
     assert main(["bench", "--write", str(path)]) == 0
     printed = capsys.readouterr().out
     text = path.read_text()
-    for title in ("-particle Laplacian", "Assembly time against N",
+    for title in ("Issue 21: the speed targets", "-particle Laplacian", "Assembly time against N",
                   "SpMV against memory bandwidth", "A new lambda against a full assembly",
                   "Assembled matrix against matrix-free evaluation", "Accuracy against cost",
                   "Accuracy against cost on irregular clouds"):
@@ -150,6 +151,18 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
                 "irregular_pareto.png"):
         assert (tmp_path / "img" / img).stat().st_size > 1000
     assert (tmp_path / "accuracy_cost.csv").read_text().count("\n") > 10
+
+
+def test_partial_run_replaces_its_sections_only(tiny, tmp_path):
+    path = tmp_path / "performance.md"
+    path.write_text("# Performance\n\nnotes\n\n## Assembled matrix against matrix-free evaluation"
+                    "\n\nold evaluation\n\n## SpMV against memory bandwidth\n\nold spmv\n")
+    assert main(["bench", "--only", "evaluation", "--write", str(path)]) == 0
+    text = path.read_text()
+    assert text.startswith("# Performance\n\nnotes\n") and "old spmv" in text
+    assert "old evaluation" not in text and "matrix-free" in text and "a partial run" in text
+    # sections keep the report's order
+    assert text.index("## SpMV against") < text.index("## Assembled matrix against")
 
 
 def test_bench_command_one_section(tiny, capsys):

@@ -76,7 +76,8 @@ def _target(preset, progress):
 
 
 def _speed(preset, progress):
-    res = speed.run(SPEED_CELLS[preset], 3 if preset == "full" else 2, progress=progress)
+    full = preset == "full"  # the small preset (about a minute) compares with nothing
+    res = speed.run(SPEED_CELLS[preset], 3 if full else 2, progress=progress, compare=full)
     return speed.markdown(res), res
 
 
@@ -279,13 +280,49 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
     if on_section is not None:
         on_section(len(only), len(only), "done")
     env = environment()
-    head = (f"Preset `{preset}`, run in {time.perf_counter() - t0:.0f} s. Environment: "
-            + ", ".join(f"{k} {v}" for k, v in env.items()) + ".\n")
-    text = head + "\n" + "\n".join(parts)
+    stamp = (f"run in {time.perf_counter() - t0:.0f} s. Environment: "
+             + ", ".join(f"{k} {v}" for k, v in env.items()) + ".")
+    text = f"Preset `{preset}`, {stamp}\n\n" + "\n".join(parts)
     if write:
+        partial = len(only) < len(SECTIONS) and os.path.isfile(write)
+        report = (merge_sections(open(write, encoding="utf-8").read(), parts,
+                                 [titles[s] for s in SECTIONS], f"Preset `{preset}`, {stamp}")
+                  if partial else _PREAMBLE.format(preset=preset) + text)
         with atomic_write(write, "w") as f:
-            f.write(_PREAMBLE.format(preset=preset) + text)
+            f.write(report)
     return text
+
+
+def merge_sections(report: str, parts: list[str], order: list[str], stamp: str) -> str:
+    """``report`` (a written report) with the sections of ``parts`` replaced or inserted.
+
+    A partial run (``--only`` with ``--write``) keeps every other section of the file as
+    it was; each new section gets a line saying when and where it ran (``stamp``).
+
+    Parameters
+    ----------
+    report : str
+        The existing markdown (preamble, then ``## `` sections).
+    parts : list of str
+        New sections, each starting ``## <title>``.
+    order : list of str
+        Every section title, in report order (where a new section is inserted).
+    stamp : str
+        The run's preset and environment.
+
+    Returns
+    -------
+    str
+    """
+    head, *old = report.split("\n## ")
+    sections = {chunk.split("\n", 1)[0]: "## " + chunk for chunk in old}
+    for part in parts:
+        title, body = part[3:].split("\n", 1)
+        sections[title] = f"## {title}\n\n_{stamp} (a partial run; the other sections are " \
+                          f"from earlier runs)_\n{body}"
+    known = [t for t in order if t in sections] + [t for t in sections if t not in order]
+    return head.rstrip("\n") + "\n\n" + "\n".join(
+        sections[t].rstrip("\n") + "\n" for t in known)
 
 
 _PREAMBLE = """# Performance

@@ -27,7 +27,8 @@ __all__ = ["BEFORE_COMMIT", "markdown", "run"]
 BEFORE_COMMIT = "7f6b654"
 
 
-def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=None) -> dict:
+def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=None, *,
+        compare: bool = True) -> dict:
     """Measure the targets (see the module docstring).
 
     Parameters
@@ -41,6 +42,8 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
         git is unavailable).
     progress : callable, optional
         ``progress(message)``.
+    compare : bool, optional
+        Measure the before checkout (False: the targets alone).
 
     Returns
     -------
@@ -68,7 +71,7 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
     peak = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, _ROOT)
     res = {"after": after, "both": both, "peak": peak, "before": None, "before_peak": None,
            "before_path": None}
-    path = before_checkout(before, BEFORE_COMMIT)
+    path = before_checkout(before, BEFORE_COMMIT) if compare else None
     if path:
         say(f"speed: before ({path})")
         res["before_path"] = path
