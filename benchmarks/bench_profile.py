@@ -10,7 +10,15 @@ older commit:
 
 ``--cprofile NAME`` prints the top functions of one operator's assembly.
 
+``--jitter J`` splits the first Laplacian of a jittered cloud instead (``cells^3``
+particles, no ghosts, every particle a target; issue 21's cloud is ``--cells 80 --jitter
+0.3``): the search alone (count and fill passes), the Laplacian on the stored pattern, the
+Laplacian with the search fused into its pass (what ``Operators(...).laplacian()`` does),
+and the first touch of fresh arrays of the CSR's size; medians of ``--repeat`` runs in
+this process, with ``SPARSE_MESHFREE_THREADS`` threads.
+
 Run:  python benchmarks/bench_profile.py [--cells 40] [--delta 1.5] [--cprofile laplacian]
+      python benchmarks/bench_profile.py --cells 80 --jitter 0.3 [--repeat 3]
 """
 
 from __future__ import annotations
@@ -35,7 +43,12 @@ def main():
     ap.add_argument("--cells", type=int, default=40)
     ap.add_argument("--delta", type=float, default=1.5)
     ap.add_argument("--cprofile", default=None, help="operator to profile with cProfile")
+    ap.add_argument("--jitter", type=float, default=None,
+                    help="split the first Laplacian of a jittered cloud instead")
+    ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
+    if a.jitter is not None:
+        return phases(a.cells, a.jitter, a.delta, a.repeat)
     p = sm.lattice([0.0] * 3, [1.0] * 3, 1.0 / a.cells, ghost_layers=int(np.ceil(2 * a.delta)))
     ops = sm.Operators.from_particles(p, delta=a.delta)
     print(f"sparse_meshfree from {os.path.dirname(sm.__file__)}")
@@ -75,6 +88,42 @@ def main():
         times.append(time.perf_counter() - t)
     sec = float(np.median(times))
     print(f"  {'SpMV (lap)':14s} {sec:8.4f} s  {sec / lap.nnz * 1e9:7.2f} ns/nnz (median of 20)")
+
+
+def phases(cells: int, jitter: float, delta: float, repeat: int) -> None:
+    """The first Laplacian of a jittered cloud, split into its phases (see the docstring)."""
+    h = 1.0 / cells
+    p = sm.jittered_lattice([0.0] * 3, [1.0] * 3, h, jitter, seed=0)
+    w = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 8, jitter, seed=0)
+    warm = sm.Operators(w.points, w.volumes, h=1 / 8, delta=delta)
+    warm.laplacian()
+    warm = sm.Operators(w.points, w.volumes, h=1 / 8, delta=delta)
+    warm.pattern  # noqa: B018 - load the compiled code of both paths
+    warm.laplacian()
+    times = {"search alone": [], "Laplacian, stored pattern": [], "Laplacian, search fused": [],
+             "first touch (CSR-sized arrays)": []}
+    for _ in range(repeat):
+        ops = sm.Operators(p.points, p.volumes, h=h, delta=delta)
+        t = time.perf_counter()
+        pat = ops.pattern
+        times["search alone"].append(time.perf_counter() - t)
+        t = time.perf_counter()
+        nnz = ops.laplacian().nnz
+        times["Laplacian, stored pattern"].append(time.perf_counter() - t)
+        del ops, pat
+        t = time.perf_counter()
+        sm.Operators(p.points, p.volumes, h=h, delta=delta).laplacian()
+        times["Laplacian, search fused"].append(time.perf_counter() - t)
+        t = time.perf_counter()
+        np.empty(nnz).fill(1.0)
+        np.empty(nnz, dtype=np.int32).fill(1)
+        times["first touch (CSR-sized arrays)"].append(time.perf_counter() - t)
+    print(f"sparse_meshfree from {os.path.dirname(sm.__file__)}; {sm.jit.threads()} threads")
+    print(f"{cells}^3 jittered cloud ({jitter:g}), N={p.n}, delta={delta}: {nnz:,} nonzeros; "
+          f"medians of {repeat}")
+    for name, ts in times.items():
+        sec = float(np.median(ts))
+        print(f"  {name:32s} {sec:7.3f} s  {sec / nnz * 1e9:6.1f} ns/nnz")
 
 
 if __name__ == "__main__":

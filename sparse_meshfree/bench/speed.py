@@ -92,8 +92,8 @@ def markdown(res: dict) -> str:
             ("speed-up / ceiling", t1 / t2 / ceiling, ">= 0.9"),
             ("peak RSS / returned CSR (whole process)", peak["peak_over_csr"], "<= 1.3"),
             ("memory the assembly adds / returned CSR", peak["added_over_csr"], ""),
-            ("process before the cloud (interpreter, packages, loaded code) / CSR",
-             peak["rss_start"] / peak["csr_bytes"], "")]
+            ("process before the assembly (interpreter, packages, loaded code, the "
+             "cloud) / CSR", peak["rss_with_points"] / peak["csr_bytes"], "")]
     pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
     lines = [f"3D jittered cloud (30 %), {after['N']:,} particles, delta = 1.5, "
              f"{after['nnz']:,} Laplacian nonzeros; Laplacian 2 threads {t2:.2f} s, 1 thread "
@@ -115,6 +115,8 @@ def markdown(res: dict) -> str:
                   f"| ... / cKDTree.query_pairs | {b / kd:.2f} | {t2 / kd:.2f} | |",
                   f"| peak RSS / CSR (whole process) | {bp['peak_over_csr']:.2f} | "
                   f"{peak['peak_over_csr']:.2f} | |",
-                  f"| process before the cloud [MB] | {bp['rss_start'] / 1e6:.0f} | "
-                  f"{peak['rss_start'] / 1e6:.0f} | |"]
+                  f"| process after import [MB] | {bp['rss_start'] / 1e6:.0f} | "
+                  f"{peak['rss_start'] / 1e6:.0f} | |",
+                  f"| process before the assembly [MB] | {bp['rss_with_points'] / 1e6:.0f} | "
+                  f"{peak['rss_with_points'] / 1e6:.0f} | |"]
     return "\n".join(lines) + "\n"

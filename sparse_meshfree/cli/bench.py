@@ -32,6 +32,7 @@ def register(sub) -> None:
                    help=f"run only these sections, from: {', '.join(SECTIONS)} (default: all)")
     p.add_argument("--write", metavar="PATH",
                    help="also write the markdown report there (plots in img/ beside it; "
+                        "with --only, an existing report keeps its other sections; "
                         "default: print only)")
     p.set_defaults(func=run)
 
