@@ -641,6 +641,22 @@ def test_assembly_beyond_available_memory_fails_fast(small_machine):
         ops.laplacian()
 
 
+def test_count_pass_refuses_a_sparse_cloud_before_storing_a_pair(small_machine):
+    """Without a budget, the check of an irregular cloud runs on the search's count pass
+    (exact, no k-d tree sample): it refuses before the pattern is stored."""
+    n = 200_000
+    pts = np.random.default_rng(0).uniform(0, 1, (n, 3))
+    ops = sm.Operators(pts, 1 / n, h=n ** (-1 / 3), delta=1.5)  # ~113 neighbours a row
+    with pytest.raises(MemoryBudgetError, match=r"assembling laplacian would need about "
+                                                r"[0-9.]+ MiB, but the machine has 95\.37 MiB"):
+        ops.laplacian()
+    assert ops._pattern is None and ops._pair_estimate is None  # nothing stored, no sample
+    est = ops.estimate_memory("laplacian")  # the count pass's exact count
+    assert est.exact and est.n_pairs == int(ops._plan.indptr[-1])
+    counts = sm.find_neighbours(pts, np.arange(n), ops.support_radius, method="kdtree").counts
+    assert est.n_pairs == int(counts.sum())
+
+
 def test_small_work_still_runs_on_a_small_machine(small_machine):
     p = sm.lattice([0.0, 0.0], [1.0, 1.0], 0.05, ghost_layers=3)
     assert sm.Operators.from_particles(p, delta=1.5).laplacian().nnz > 0
