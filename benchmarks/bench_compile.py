@@ -1,7 +1,8 @@
 """First-call compile time of each correction on an empty cache, beside a fixed Python loop.
 
 Each measurement is its own fresh process: the loop ``for i in range(30_000_000): s += i``
-(the machine's speed, the reference of the target: compile <= 5x the loop), then for each
+in a function (the machine's speed, the reference of the target: compile <= 5x the loop;
+see :data:`LOOP`), then for each
 correction a process with an empty ``NUMBA_CACHE_DIR`` that imports the package and
 assembles its first Laplacian on a small 2D cloud (compiling everything that call needs),
 then the same with the filled cache (loading). Loop and compiles alternate, so both see
@@ -25,8 +26,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-LOOP = "import time\nt = time.perf_counter()\ns = 0\nfor i in range(30_000_000):\n    s += i\n" \
-       "print(time.perf_counter() - t)"
+#: The reference: the issue's loop, in a function (local variables). At module level (as it
+#: was run here before 2026-12-20) ``s`` and ``i`` are globals, and the loop took 4.4-4.7 s
+#: against 1.8-2.0 s in a function, in the same minute: the issue's "about 1.3 s quiet"
+#: is the function's, and the module-level loop flattered every ratio by about 2.4x.
+LOOP = ("import time\n\ndef loop():\n    t = time.perf_counter()\n    s = 0\n"
+        "    for i in range(30_000_000):\n        s += i\n    return time.perf_counter() - t\n\n"
+        "print(loop())")
 
 WORKER = r'''
 import json, sys, time
