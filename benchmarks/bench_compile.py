@@ -9,7 +9,7 @@ then the same with the filled cache (loading). Loop and compiles alternate, so b
 the same load; the table gives medians over ``--repeat`` rounds and the ratio, and the
 functions whose compile dominates (exclusive seconds, from numba's compile events).
 
-Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--json out]
+Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--top 5] [--json out]
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ delta = sm.correction.get_correction(corr).recommended_delta(2) if corr >= 2 els
 ops = sm.Operators(x, 1 / 400, h=0.05, delta=delta, correction=corr)
 ops.laplacian()
 t2 = time.perf_counter()
-top = sorted(rec.seconds.items(), key=lambda kv: -kv[1])[:8]
+top = sorted(rec.seconds.items(), key=lambda kv: -kv[1])
 print(json.dumps({"import": t1 - t0, "first laplacian": t2 - t1, "total": t2 - t0,
                   "compile seconds": compile_seconds(), "top": top}))
 '''
@@ -97,8 +97,9 @@ def measure(corrections, repeat: int) -> dict:
     return results
 
 
-def table(results: dict) -> str:
-    """Markdown: medians, ratio to the loop, the target, and what dominates."""
+def table(results: dict, top: int = 5) -> str:
+    """Markdown: medians, ratio to the loop, the target, and the ``top`` compiles that
+    dominate (all of them, and their sum, with ``top=0``)."""
     lines = ["| correction | loop 3e7 additions [s] | first call, empty cache [s] | ratio "
              "(target <= 5) | later runs (cache) [s] |", "|---|---|---|---|---|"]
     for c, r in results.items():
@@ -107,8 +108,10 @@ def table(results: dict) -> str:
                      f"{statistics.median(r['cached']):.2f} |")
     lines += ["", "Compiles that dominate the first call (exclusive seconds, last round):", ""]
     for c, r in results.items():
-        top = ", ".join(f"{name} {sec:.1f}" for name, sec in r["top"][:5])
-        lines.append(f"- correction {c}: {top}")
+        shown = r["top"][:top] if top else r["top"]
+        listed = ", ".join(f"{name} {sec:.2f}" for name, sec in shown)
+        lines.append(f"- correction {c}: {listed} (sum of these {sum(s for _, s in shown):.1f} "
+                     f"s, of all {len(r['top'])} compiles {sum(s for _, s in r['top']):.1f} s)")
     return "\n".join(lines)
 
 
@@ -117,10 +120,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--corrections", type=int, nargs="+", default=[0, 1, 3])
     ap.add_argument("--json", help="write the raw figures here")
+    ap.add_argument("--top", type=int, default=5,
+                    help="compiles listed per correction (0: all of them)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     results = measure(args.corrections, args.repeat)
-    print(table(results))
+    print(table(results, args.top))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
