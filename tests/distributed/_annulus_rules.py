@@ -4,6 +4,7 @@ their normals as functions of the points (a rank sees its own particles only).""
 from __future__ import annotations
 
 import numpy as np
+from _mpi_helpers import pieces
 
 from sparse_meshfree.bench._annulus import HOLE_CENTRE, HOLE_RADIUS, OUTER_RADIUS
 from sparse_meshfree.bench.boundaries import gradient
@@ -30,3 +31,17 @@ def normal(x):
 def flux(x):
     """(G,) ``n . grad u`` of the studies' manufactured ``u``."""
     return np.sum(gradient(x) * normal(x), axis=1)
+
+
+def split(p, targets, comm, seed, *, normals=True):
+    """This rank's ``DistributedOperators`` of a random piece of the annulus particles ``p``
+    (correction 3, delta 1.75, ``targets`` a (N,) bool mask; with ``p.normals`` unless
+    ``normals`` is False) and the (N,) order of the pieces' particles over the ranks."""
+    from sparse_meshfree.distributed import DistributedOperators
+
+    parts = pieces(p.n, comm.size, seed=seed)
+    mine = parts[comm.rank]
+    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
+                               correction=3, targets=targets[mine],
+                               normals=p.normals[mine] if normals else None, comm=comm)
+    return ops, np.concatenate(parts)

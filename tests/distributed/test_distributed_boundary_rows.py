@@ -24,11 +24,11 @@ from _annulus_rules import flux as _flux
 from _annulus_rules import normal as _normal
 from _annulus_rules import on_circle as _on_circle
 from _annulus_rules import on_hole as _on_hole
-from _mpi_helpers import compare_csr, pieces, verdict
+from _annulus_rules import split
+from _mpi_helpers import compare_csr, verdict
 
 from sparse_meshfree.bench._annulus import annulus
 from sparse_meshfree.bench.boundaries import exact, source
-from sparse_meshfree.distributed import DistributedOperators
 from sparse_meshfree.solvers import PETScSolver
 
 RULES = {
@@ -48,12 +48,7 @@ def test_flux_and_robin_rows_gather_to_the_serial_system(comm, cloud, case):
     p, rules = cloud, RULES[case]
     # the rows of flux and Robin particles are targets; Dirichlet ones stay columns
     targets = p.interior | _on_hole(p.points) | (_on_circle(p.points) & (case == "robin"))
-    parts = pieces(p.n, comm.size, seed=7)
-    order = np.concatenate(parts)
-    mine = parts[comm.rank]
-    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
-                               correction=3, targets=targets[mine], normals=p.normals[mine],
-                               comm=comm)
+    ops, order = split(p, targets, comm, seed=7)
     a, b = ops.column_map(rules).reduce("laplacian", source(ops.target_points), scale=-1.0)
     info = a.getInfo(a.InfoType.GLOBAL_SUM)
     x, report = PETScSolver(a).solve(b, tol=1e-10)
@@ -90,11 +85,7 @@ def test_flux_and_robin_rows_gather_to_the_serial_system(comm, cloud, case):
 
 def test_a_flux_rule_at_a_non_target_is_an_error_on_every_rank(comm, cloud):
     p = cloud
-    parts = pieces(p.n, comm.size, seed=2)
-    mine = parts[comm.rank]
-    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
-                               correction=3, targets=p.interior[mine],
-                               normals=p.normals[mine], comm=comm)
+    ops, _ = split(p, p.interior, comm, seed=2)
     with pytest.raises(ValueError, match="not targets of the DistributedOperators"):
         ops.column_map(RULES["dirichlet"])
 
@@ -104,10 +95,7 @@ def test_rows_beyond_the_halo_are_refused(comm, cloud):
     normals then needs boundary_delta= (the rows would silently miss neighbours)."""
     p = cloud
     targets = p.interior | _on_hole(p.points)
-    parts = pieces(p.n, comm.size, seed=4)
-    mine = parts[comm.rank]
-    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
-                               correction=3, targets=targets[mine], comm=comm)
+    ops, _ = split(p, targets, comm, seed=4, normals=False)
     rules = lambda bc: bc.flux(_flux, where=_on_hole, normals=_normal).dirichlet(  # noqa: E731
         exact, where=_on_circle)
     with pytest.raises(ValueError, match="beyond the halo"):

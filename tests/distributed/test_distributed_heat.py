@@ -20,11 +20,12 @@ if missing():
 from _annulus_rules import flux as _flux0
 from _annulus_rules import on_circle as _on_circle
 from _annulus_rules import on_hole as _on_hole
-from _mpi_helpers import pieces, verdict
+from _annulus_rules import split
+from _mpi_helpers import verdict
 
 from sparse_meshfree.bench._annulus import annulus
 from sparse_meshfree.bench.boundaries import exact, source
-from sparse_meshfree.distributed import DistributedOperators, integrate_heat
+from sparse_meshfree.distributed import integrate_heat
 from sparse_meshfree.solvers import HeatSystem, integrate
 
 END = 0.5
@@ -43,12 +44,7 @@ def q(x, t):  # u_t - Lap u for u = exp(-t) u_0, -Lap u_0 = source
 def test_distributed_heat_steps_as_the_serial_integrate(comm, scheme):
     p = annulus(1 / 12).particles
     targets = p.interior | _on_hole(p.points)
-    parts = pieces(p.n, comm.size, seed=11)
-    order = np.concatenate(parts)
-    mine = parts[comm.rank]
-    ops = DistributedOperators(p.points[mine], p.volumes[mine], h=p.h[mine], delta=1.75,
-                               correction=3, targets=targets[mine], normals=p.normals[mine],
-                               comm=comm)
+    ops, order = split(p, targets, comm, seed=11)
     steps = (10, 20)
     runs = [integrate_heat(ops, rules, exact, end=END, steps=n, heat_source=q, scheme=scheme,
                            tol=1e-12) for n in steps]
