@@ -109,7 +109,7 @@ def axis(finest: int):
             print(f"| {shape} | {corr} | {order:.2f} | {pick[-1].error:.2e} |")
 
 
-def mesh(finest: int, mesh_finest: int = 32):
+def mesh(mesh_finest: int = 32):
     from sparse_meshfree.bench import mesh_poisson as bm
     sphere = bm.sphere_from_stl()
     ns = [n for n in (8, 12, 16, 24, 32, 64) if n <= mesh_finest]
@@ -128,8 +128,10 @@ def mesh(finest: int, mesh_finest: int = 32):
         print(f"| {corr} | " + " | ".join(f"{o:.2f}" for o in orders) + " |")
 
 
-SECTIONS = {"solves": solves, "scaling": scaling, "support": support, "heat": heat,
-            "axis": axis, "mesh": mesh}
+#: Each section, run with the parsed arguments (the 3D mesh has its own finest h).
+SECTIONS = {"solves": lambda a: solves(a.finest), "scaling": lambda a: scaling(a.finest),
+            "support": lambda a: support(a.finest), "heat": lambda a: heat(a.finest),
+            "axis": lambda a: axis(a.finest), "mesh": lambda a: mesh(a.mesh_finest)}
 
 
 def main() -> int:
@@ -142,10 +144,7 @@ def main() -> int:
     for name, fn in SECTIONS.items():
         if a.section in (name, "all"):
             print(f"\n## {name}\n")
-            if name == "mesh":
-                fn(a.finest, a.mesh_finest)
-            else:
-                fn(a.finest)
+            fn(a)
     return 0
 
 

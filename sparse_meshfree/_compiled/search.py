@@ -35,7 +35,7 @@ import numpy as np
 
 from ._threads import run_rows
 from .cache import compiled
-from .layout import allocate_pattern, pattern_indptr, row_chunks
+from .layout import pattern_indptr, row_chunks
 
 __all__ = ["CellList", "SearchPlan", "fill_row", "lattice_counts", "no_fill", "plan_search",
            "read_only", "sort_pairs"]
@@ -401,7 +401,6 @@ class SearchPlan:
         self.method, self.source = method, source
         self.xb, self.arrays = xb, arrays
         self.cut_squared = _cuts(cut_squared)
-        self._counts = counts
         self.indptr = pattern_indptr(counts, len(xb))
         self._indices = self._self_positions = None  # allocated when first filled
         self.targets = np.asarray(targets, dtype=self.indptr.dtype)
@@ -413,8 +412,9 @@ class SearchPlan:
         """(nnz,) int array: the pattern's columns (allocated on first use, filled by
         :meth:`fill` or the first assembly pass)."""
         if self._indices is None:
-            _, self._indices, self._self_positions = allocate_pattern(self._counts, len(self.xb))
-            self._counts = None
+            itype = self.indptr.dtype
+            self._indices = np.empty(self.nnz, dtype=itype)
+            self._self_positions = np.empty(len(self.indptr) - 1, dtype=itype)
         return self._indices
 
     @property

@@ -285,9 +285,12 @@ def run_all(preset: str = "small", *, only=None, write=None, progress=None,
     text = f"Preset `{preset}`, {stamp}\n\n" + "\n".join(parts)
     if write:
         partial = len(only) < len(SECTIONS) and os.path.isfile(write)
-        report = (merge_sections(open(write, encoding="utf-8").read(), parts,
-                                 [titles[s] for s in SECTIONS], f"Preset `{preset}`, {stamp}")
-                  if partial else _PREAMBLE.format(preset=preset) + text)
+        if partial:
+            with open(write, encoding="utf-8") as f:
+                report = merge_sections(f.read(), parts, [titles[s] for s in SECTIONS],
+                                        f"Preset `{preset}`, {stamp}")
+        else:
+            report = _PREAMBLE.format(preset=preset) + text
         with atomic_write(write, "w") as f:
             f.write(report)
     return text
