@@ -29,7 +29,7 @@ from ._compiled.kernels import kernel_scales
 from ._compiled.layout import block_index_arrays, row_chunks
 from ._compiled.pairs import pack
 from ._compiled.rows import SCRATCH_ROWS
-from ._compiled.search import SearchPlan, no_fill, read_only
+from ._compiled.search import STORED, SearchPlan, no_fill, read_only
 from ._compiled.structures import OPERATOR_SLOTS, SYSTEMS, Outputs, Pass, Pattern
 from .neighbours import index_dtype
 from .polynomials import basis_size
@@ -47,8 +47,9 @@ DEFAULT_BLOCK_PAIRS = 1 << 16
 #: Pairs per parallel call (``progress`` is called after each).
 SLAB_PAIRS = 1 << 22
 
-#: The correction matrices of ``correction >= 1``, in the rows of ``RowSystems.condition``
-#: (:data:`~sparse_meshfree._compiled.structures.SYSTEMS`).
+#: Rows per chunk of the fallback pass (the rows whose systems fall back to the paper's
+#: Shepard kernel, computed after the main pass).
+FALLBACK_ROWS = 256
 
 #: How a system's rows are named in the fallback messages ("12 of 400 Laplacian rows").
 ROW_WORD = {"laplacian": "Laplacian "}
@@ -285,10 +286,10 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
         if not pattern.has_volumes:
             raise ValueError("a search plan assembled from must carry the volumes "
                              "(plan_neighbours(..., volumes=))")
-        xb, fill = pattern.xb, pattern.fill_args()
+        xb, fill, source = pattern.xb, pattern.fill_args(), pattern.source
     else:
         xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
-        fill = no_fill(xb, pattern.indices.dtype)
+        fill, source = no_fill(xb, pattern.indices.dtype), STORED
     want = _wanted_systems(correction, names, systems)
     lengths, value_scales, gradient_scales = _kernel_lengths(kernel, dim, smoothing_length, n)
     # module constants read at call time (tools/hard_cases_report.py switches the guards off)
@@ -304,18 +305,28 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     outs = Outputs(*[np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
                      for s in OPERATOR_SLOTS])
     tables = correction.row_tables(dim, m if correction.systems else 0)
-    rows = correction.row_pass(want)
+    rows = correction.row_pass(want, source)
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
     per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
     pat = Pattern(read_only(pattern.indptr), read_only(pattern.indices),
                   read_only(pattern.self_positions), read_only(pattern.targets))
+    pending = np.zeros(m, dtype=np.bool_)
+    no_rows = np.empty(0, dtype=np.int64)
     for c0 in range(0, len(bounds) - 1, per_slab):
         c1 = min(c0 + per_slab, len(bounds) - 1)
-        for flags in run_rows(rows, bounds[c0:c1 + 1], pat, xb, prm, outs, fill, tables):
+        for flags in run_rows(rows, bounds[c0:c1 + 1], pat, xb, prm, outs, fill, tables,
+                              no_rows, pending):
             bad |= flags
         if progress is not None:
             progress(int(bounds[c1]), m)
+    if pending.any():  # rows whose systems fall back: their own pass, on the stored pattern
+        redo = np.flatnonzero(pending).astype(np.int64)
+        fallback = correction.row_pass(want, STORED, fallback=True)
+        chunks = np.unique(np.r_[np.arange(0, len(redo), FALLBACK_ROWS), len(redo)])
+        for flags in run_rows(fallback, chunks.astype(np.int64), pat, xb, prm, outs,
+                              no_fill(xb, pattern.indices.dtype), tables, redo, pending):
+            bad |= flags
     if fused:
         pattern.filled = True
     row_systems = None

@@ -24,6 +24,7 @@ import numpy as np
 from ._compiled import high_order, steps
 from ._compiled.laplacians import least_squares_tables
 from ._compiled.rows import row_pass
+from ._compiled.search import STORED
 from .polynomials import basis_table, moment_index
 from .second_derivatives import LAPLACIAN_SCHEMES
 
@@ -62,14 +63,21 @@ class Correction:
     #: The systems of the correction (conditions and usable rows per row), if any.
     systems: tuple[str, ...] = ()
 
-    def row_pass(self, systems):
+    def row_pass(self, systems, source=STORED, fallback=False):
         """The compiled row pass of this correction's :attr:`step` computing ``systems``
-        (compiled once per installation and set of systems).
+        from the pairs of ``source`` (compiled once per installation, set of systems,
+        source and kind of pass).
 
         Parameters
         ----------
         systems : iterable of str
             The row quantities to compute (:meth:`quantities` of the operators' systems).
+        source : int, optional
+            The pattern's source (see :func:`~sparse_meshfree._compiled.rows.row_pass`):
+            a stored pattern, or the search that fills it in the pass.
+        fallback : bool, optional
+            The pass of the rows whose systems fall back to the paper's Shepard kernel
+            (compiled only when a call has such rows).
 
         Returns
         -------
@@ -77,7 +85,8 @@ class Correction:
             See :func:`~sparse_meshfree._compiled.rows.row_pass`.
         """
         return _row_pass(self.step, frozenset(systems),
-                         getattr(self, "laplacian", None) == "renormalised")
+                         getattr(self, "laplacian", None) == "renormalised", int(source),
+                         bool(fallback))
 
     def quantities(self, wanted: set) -> set:
         """The row quantities (``"interpolation"``, ``"gradient"``, ``"laplacian"``) the row
@@ -134,10 +143,10 @@ class Correction:
 
 
 @cache
-def _row_pass(step: str, systems: frozenset, renormalised: bool):
+def _row_pass(step: str, systems: frozenset, renormalised: bool, source: int, fallback: bool):
     module = high_order if step == "high_order" else steps
     return row_pass(getattr(module, f"{step}_step"), getattr(module, f"{step}_work"), step,
-                    systems, renormalised)
+                    systems, renormalised, source, fallback)
 
 
 def _records(n_rows: int):

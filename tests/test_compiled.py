@@ -144,6 +144,44 @@ def test_first_assembly_fills_the_pattern(cloud, correction):
         assert np.array_equal(mat.indices, mats[name].indices), name
 
 
+@pytest.mark.parametrize("correction", [1, 3])
+def test_fallback_rows_have_their_own_pass(monkeypatch, correction):
+    """The Shepard fallback is a pass over the rows that need it, after the main pass: a
+    call whose systems are all usable never asks for it; with a stray particle (only
+    itself in its support) the fallback pass writes that row, the other rows keep the
+    main pass's bits, and the result does not depend on the thread count."""
+    import sparse_meshfree.correction as corr_module
+
+    asked = []
+    real = corr_module._row_pass
+    monkeypatch.setattr(corr_module, "_row_pass",
+                        lambda *args: asked.append(args[-1]) or real(*args))
+    p = sm.jittered_lattice([0.0] * 2, [1.0] * 2, 1 / 12, 0.3, seed=3)
+    clean = sm.Operators(p.points, p.volumes, h=1 / 12, delta=2.0, correction=correction)
+    before = clean.assemble(*NAMES)
+    assert asked and not any(asked), "a call without fallback rows asked for the fallback pass"
+    pts = np.vstack([p.points, [[5.0, 5.0]]])  # a stray particle: its systems are singular
+    vol = np.r_[p.volumes, p.volumes[0]]
+    runs = []
+    for threads in ("1", "2", "3"):
+        monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+        ops = sm.Operators(pts, vol, h=1 / 12, delta=2.0, correction=correction)
+        runs.append(ops.assemble(*NAMES))
+        assert ops.diagnostics().fallback["interpolation"][-1]
+    assert any(asked), "the stray particle's row did not ask for the fallback pass"
+    m = len(p.points)
+    stray = runs[0]["interpolation"]
+    assert stray[[m]].toarray()[0, m] == 1.0  # Shepard: the row of a lone particle is 1
+    n = m + 1
+    for name, mat in before.items():  # the other rows: the main pass's bits
+        r, c = mat.shape[0] // m, mat.shape[1] // m
+        got = runs[0][name].toarray().reshape(r, n, c, n)[:, :m, :, :m]
+        assert np.array_equal(got, mat.toarray().reshape(r, m, c, m)), name
+    for other in runs[1:]:
+        for name, mat in runs[0].items():
+            assert np.array_equal(mat.data, other[name].data), name
+
+
 @pytest.mark.parametrize("kind", ["sorted", "nearly", "reversed", "random"])
 def test_sort_pairs(kind):
     rng = np.random.default_rng(4)

@@ -28,7 +28,7 @@ from .metric import axis_factor, hoop
 from .pairs import dot, shepard_sums, total
 
 #: See :data:`~sparse_meshfree._compiled.steps.VALUES` (bound per pass).
-VALUES = GRADIENTS = LAPLACIAN = True
+VALUES = GRADIENTS = LAPLACIAN = FALLBACK = True
 
 __all__ = ["HighOrderTables", "HighOrderWork", "high_order_step", "high_order_work",
            "polynomial_moments"]
@@ -202,7 +202,8 @@ def high_order_step(r, row, prm, tables, work):
     """``correction=p >= 2``: RKPM values, GMLS gradients and Laplacian of the highest
     usable degree, per row and system recording ``tables.cond`` (of the requested degree's
     system), ``tables.ok`` (the requested degree was reached) and ``tables.reached`` (the
-    degree used; 0: the paper's Shepard scheme)."""
+    degree used; 0: the paper's Shepard scheme). Returns False when a system falls to
+    degree 0 and the pass does not fall back (``FALLBACK``)."""
     cnt, d, k, sep, bv, w, f = (row.cnt, prm.dim, prm.metric_exponent, row.sep, row.bv,
                                 row.w, row.f)
     cond, ok, reached = tables.cond, tables.ok, tables.reached
@@ -220,12 +221,16 @@ def high_order_step(r, row, prm, tables, work):
                         prm.exact, work.rhs, work.coef, work.c, work.wk, row.vals)
         cond[0, r], ok[0, r], reached[0, r] = cv, q == p_deg, q
         if q == 0:
+            if not FALLBACK:
+                return False
             inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_values(cnt, bv, w, inv_s, row.vals)
     if GRADIENTS:
         cg, q = _gradients(row, prm, tables, work, p_deg)
         cond[1, r], ok[1, r], reached[1, r] = cg, q == p_deg, q
         if q == 0:
+            if not FALLBACK:
+                return False
             if inv_s == 0.0:
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
@@ -237,5 +242,8 @@ def high_order_step(r, row, prm, tables, work):
                            axis_factor(k, row.axis))
         cond[2, r], ok[2, r], reached[2, r] = cl, q == l_deg, q
         if q == 0:
+            if not FALLBACK:
+                return False
             inv_s = shepard_laplacian(row, prm, inv_s)
             row.lap[row.sp] = 0.0
+    return True

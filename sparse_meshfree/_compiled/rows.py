@@ -28,7 +28,7 @@ from .cache import compiled
 from .kernels import kernel_values
 from .metric import on_axis
 from .pairs import gather
-from .search import STORED, fill_row
+from .search import CELLS, FILL_ROW, LATTICE, STORED
 from .structures import OPERATOR_SLOTS, SYSTEMS, Row, Scratch
 
 __all__ = ["SCRATCH_ROWS", "row_pairs", "row_pass", "row_scratch", "write_row"]
@@ -52,6 +52,12 @@ def row_scratch(maxc, d, indices):
                    np.empty(maxc + 1, dtype=indices.dtype))
 
 
+#: The pattern's source, bound into each pass by :func:`row_pass` as a compile-time
+#: constant (so a pass compiles one search's fill, or none), and its row fill.
+SOURCE = STORED
+FILL = None
+
+
 @compiled(inline="always")
 def row_pairs(r, pattern, xb, prm, fill, sc):
     """Row ``r``'s pairs and raw kernel values (filling the pattern's row first, when the
@@ -61,19 +67,20 @@ def row_pairs(r, pattern, xb, prm, fill, sc):
     ``fill`` is :meth:`~sparse_meshfree._compiled.search.SearchPlan.fill_args` of a
     search whose fill pass runs here, row by row, into the pattern's ``indices`` and
     ``self_positions`` (which ``pattern`` holds read-only views of), or
-    :func:`~sparse_meshfree._compiled.search.no_fill` when the pattern is given.
+    :func:`~sparse_meshfree._compiled.search.no_fill` when the pattern is given; the
+    pass's ``SOURCE`` is the search's.
     """
-    source, arrays, cut2s, fill_indices, fill_self = fill
+    arrays, cut2s, fill_indices, fill_self = fill
     xs = arrays.xs  # the cell list's sorted columns (empty for the other sources)
     k = prm.metric_exponent
     p0 = pattern.indptr[r]
     t = pattern.targets[r]
-    if source == STORED:
+    if SOURCE == STORED:
         cnt = pattern.indptr[r + 1] - p0
         gather(p0, cnt, pattern.indices, t, xb, xs, k, sc.sep, sc.r2, sc.bv, sc.rj)
     else:
-        cnt = fill_row(r, source, pattern.targets, xb, arrays, cut2s, pattern.indptr,
-                       fill_indices, fill_self, sc.cols, sc.where)
+        cnt = FILL(r, pattern.targets, xb, arrays, cut2s, pattern.indptr, fill_indices,
+                   fill_self, sc.cols, sc.where)
         gather(0, cnt, sc.where, t, xb, xs, k, sc.sep, sc.r2, sc.bv, sc.rj)
     ri = xb[t, 0]
     u = t if prm.lengths.shape[0] > 1 else 0
@@ -118,16 +125,24 @@ def _generated_write_row(systems=SYSTEMS):
 write_row = _generated_write_row()
 
 
-def _row_pass(r0, r1, pattern, xb, prm, outs, fill, tables):
-    """Rows ``[r0, r1)`` of the requested operators (the skeleton; see :func:`row_pass`)."""
+#: The pass of the rows whose step fell back (see :func:`row_pass`), bound per pass.
+FALLBACK = False
+
+
+def _row_pass(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending):
+    """Rows ``[r0, r1)`` of the requested operators, or rows ``rows[r0:r1]`` in the
+    fallback pass (the skeleton; see :func:`row_pass`)."""
     nnz = pattern.indices.shape[0]
     scratch = row_scratch(prm.max_count, prm.dim, pattern.indices)
     work = make_work(prm, tables)  # noqa: F821 - bound per correction by row_pass
     bad = 0
-    for r in range(r0, r1):
+    for i in range(r0, r1):
+        r = rows[i] if FALLBACK else i
         row = row_pairs(r, pattern, xb, prm, fill, scratch)
-        step(r, row, prm, tables, work)  # noqa: F821 - bound per correction by row_pass
-        bad |= write_row(outs, nnz, row, prm)
+        if step(r, row, prm, tables, work):  # noqa: F821 - bound per correction by row_pass
+            bad |= write_row(outs, nnz, row, prm)
+        else:
+            pending[r] = True
     return bad
 
 
@@ -140,14 +155,17 @@ def _bound(fn, constants: dict, qualname: str, **options):
     return compiled(copy, **options)
 
 
-def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = False):
+def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = False,
+             source: int = STORED, fallback: bool = False):
     """The compiled row pass of one correction: the skeleton with its row step bound.
 
     Parameters
     ----------
     step : compiled function
         ``step(r, row, prm, tables, work)``: the corrected ``row.vals``, ``row.grads``
-        and ``row.lap`` of row ``r``, recording per-row results in ``tables``.
+        and ``row.lap`` of row ``r``, recording per-row results in ``tables``. It
+        returns False when a system of the row needs the correction's fallback (the
+        paper's Shepard kernel) and the pass is not the fallback pass (``FALLBACK``).
     make_work : compiled function
         ``make_work(prm, tables)``: the step's scratch, once per chunk of rows.
     name : str
@@ -159,23 +177,43 @@ def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = F
         takes and the writers of the operators that read them.
     renormalised : bool, optional
         ``correction=1``'s renormalised Laplacian (``RENORMALISED``; else least squares).
+    source : int, optional
+        Where the rows' pairs come from (``SOURCE``): the given pattern
+        (:data:`~sparse_meshfree._compiled.search.STORED`), or the fill of the cell list
+        or lattice search (``CELLS``, ``LATTICE``) run row by row in the pass. Each
+        source is its own pass, which compiles only that search's fill.
+    fallback : bool, optional
+        The fallback pass (``FALLBACK``): it computes the rows the main pass marked in
+        ``pending``, fallback included, from the stored pattern. The main pass compiles
+        no fallback: a call whose rows all have usable systems never compiles it.
 
     Returns
     -------
     compiled function
-        ``pass(r0, r1, pattern, xb, prm, outs, fill, tables)`` over rows ``[r0, r1)``:
-        the :data:`~sparse_meshfree._compiled.structures.Pattern`, the ``(N, 4)``
-        particles of :func:`~sparse_meshfree._compiled.pairs.pack`, the
+        ``pass(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending)`` over rows
+        ``[r0, r1)``: the :data:`~sparse_meshfree._compiled.structures.Pattern`, the
+        ``(N, 4)`` particles of :func:`~sparse_meshfree._compiled.pairs.pack`, the
         :data:`~sparse_meshfree._compiled.structures.Pass`, the
         :data:`~sparse_meshfree._compiled.structures.Outputs`, the ``fill`` argument of
-        :func:`row_pairs` and the correction's tables. Returns the bit mask of
-        :func:`write_row`, or-ed over the rows.
+        :func:`row_pairs`, the correction's tables, ``rows`` (int64; the fallback pass
+        computes rows ``rows[r0:r1]``, the main pass does not read it) and ``pending``
+        (``(M,)`` bool: the main pass marks the rows whose step returned False, and does
+        not write them). Returns the bit mask of :func:`write_row`, or-ed over the rows.
     """
     systems = tuple(s for s in SYSTEMS if s in set(systems))
     flags = dict(zip(("VALUES", "GRADIENTS", "LAPLACIAN"), (s in systems for s in SYSTEMS),
-                     strict=True), RENORMALISED=bool(renormalised))
-    tag = f"{name}_" + "".join(k[0] for k, v in flags.items() if v)
+                     strict=True), RENORMALISED=bool(renormalised),
+                 FALLBACK=bool(fallback))
+    if source not in (STORED, CELLS, LATTICE):
+        raise ValueError(f"source must be STORED, CELLS or LATTICE, got {source!r}")
+    if fallback and source != STORED:
+        raise ValueError("the fallback pass reads the stored pattern (source=STORED)")
+    tag = (f"{name}_" + "".join(k[0] for k, v in flags.items() if v)
+           + ("", "_cells", "_lattice")[source])
     bound_step = _bound(step.py_func, flags, f"{name}_step_{tag}", inline="always")
     bound_work = _bound(make_work.py_func, flags, f"{name}_work_{tag}", inline="always")
+    bound_pairs = _bound(row_pairs.py_func, {"SOURCE": source, "FILL": FILL_ROW.get(source)},
+                         f"row_pairs_{tag}", inline="always")
     return _bound(_row_pass, {"step": bound_step, "make_work": bound_work,
+                              "row_pairs": bound_pairs, "FALLBACK": bool(fallback),
                               "write_row": _generated_write_row(systems)}, f"row_pass_{tag}")

@@ -37,7 +37,7 @@ from ._threads import run_rows
 from .cache import compiled
 from .layout import pattern_indptr, row_chunks
 
-__all__ = ["CellList", "SearchPlan", "fill_row", "lattice_counts", "no_fill", "plan_search",
+__all__ = ["FILL_ROW", "CellList", "SearchPlan", "lattice_counts", "no_fill", "plan_search",
            "read_only", "sort_pairs"]
 
 #: Rows per chunk of the count passes.
@@ -217,50 +217,67 @@ def _count_lattice_rows(r0, r1, targets, xb, arrays, cut2s, counts):
 _COUNT_ROWS = {CELLS: _count_cell_rows, LATTICE: _count_lattice_rows}
 
 
-@compiled
-def fill_row(r, source, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols, where):
-    """Row ``r`` of the pattern: its sorted columns (``indices``, and ``cols``) and self position.
-
-    ``cut2s`` is the squared cut of each row (``(M,)``), or of all (``(1,)``).
-
-    ``where`` receives, for each neighbour in column order, its position in the
-    array the search read it from (the columns of the packed particles in cell
-    order for the cell list, ``(4, N)``; the packed particles for the lattice), so
-    that the assembly can read it again from the cache. Returns the neighbour count.
-    """
-    order, xs, key, dense, start, cell_keys, col_off, col_reach, gid, lookup, offsets, \
-        ambiguous, monotone = arrays
-    t = targets[r]
-    cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
-    if source == CELLS:
-        n = _cell_fill(t, xb, xs, key, dense[0], start, cell_keys, col_off, col_reach, cut2,
-                       where)
-        for p in range(n):
-            cols[p] = order[where[p]]
-        sort_pairs(cols, where, n)
-    else:
-        n = _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, cols)
-        for p in range(n):
-            where[p] = cols[p]
-        if not monotone[0]:
-            sort_pairs(cols, where, n)
+@compiled(inline="always")
+def _store_row(r, t, n, cols, indptr, indices, self_pos):
+    """Row ``r``'s sorted columns ``cols[:n]`` into ``indices``, and its self position."""
     p0 = indptr[r]
     for p in range(n):
         indices[p0 + p] = cols[p]
         if cols[p] == t:
             self_pos[r] = p0 + p
+
+
+@compiled
+def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols, where):
+    """Row ``r`` of the pattern by the cell list: its sorted columns (``indices``, and
+    ``cols``) and self position.
+
+    ``cut2s`` is the squared cut of each row (``(M,)``), or of all (``(1,)``).
+    ``where`` receives, for each neighbour in column order, its position in the
+    columns of the packed particles in cell order (``(4, N)``), so that the assembly
+    can read it again from the cache. Returns the neighbour count.
+    """
+    a = arrays
+    t = targets[r]
+    cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
+    n = _cell_fill(t, xb, a.xs, a.key, a.dense[0], a.start, a.cell_keys, a.col_off,
+                   a.col_reach, cut2, where)
+    for p in range(n):
+        cols[p] = a.order[where[p]]
+    sort_pairs(cols, where, n)
+    _store_row(r, t, n, cols, indptr, indices, self_pos)
     return n
 
 
 @compiled
-def _fill_rows(r0, r1, source, targets, xb, arrays, cut2, indptr, indices, self_pos):
+def fill_lattice_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols, where):
+    """:func:`fill_cell_row` by the lattice stencil (``where``: positions in the packed
+    particles, which are the columns)."""
+    a = arrays
+    t = targets[r]
+    n = _lattice_row(t, xb, a.gid, a.lookup, a.offsets, a.ambiguous, cut2s[0], cols)
+    for p in range(n):
+        where[p] = cols[p]
+    if not a.monotone[0]:
+        sort_pairs(cols, where, n)
+    _store_row(r, t, n, cols, indptr, indices, self_pos)
+    return n
+
+
+#: The row fill of each search (a pass compiles only its own search's).
+FILL_ROW = {CELLS: fill_cell_row, LATTICE: fill_lattice_row}
+
+
+@compiled
+def _fill_rows(r0, r1, fill, targets, xb, arrays, cut2, indptr, indices, self_pos):
+    """Rows ``[r0, r1)`` of the pattern by ``fill`` (one of :data:`FILL_ROW`)."""
     width = 1
     for r in range(r0, r1):
         width = max(width, indptr[r + 1] - indptr[r])
     cols = np.empty(width + 1, dtype=indices.dtype)
     where = np.empty(width + 1, dtype=indices.dtype)
     for r in range(r0, r1):
-        fill_row(r, source, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where)
+        fill(r, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where)
 
 
 class CellList:
@@ -446,13 +463,15 @@ class SearchPlan:
 
     def fill_args(self) -> tuple:
         """The ``fill`` argument of the row passes, which then fill the pattern:
-        ``(source, arrays, cut_squared, indices, self_positions)``."""
-        return (self.source, self.arrays, self.cut_squared, self.indices, self.self_positions)
+        ``(arrays, cut_squared, indices, self_positions)`` (the pass's source is
+        :attr:`source`)."""
+        return (self.arrays, self.cut_squared, self.indices, self.self_positions)
 
     def fill(self, pairs: int = 1 << 16) -> None:
         """Write the pattern's columns and self positions (the fill pass, every core)."""
         if not self.filled:
-            run_rows(_fill_rows, row_chunks(self.indptr, pairs), self.source, self.targets,
+            run_rows(_fill_rows, row_chunks(self.indptr, pairs), FILL_ROW[self.source],
+                     self.targets,
                      self.xb, self.arrays, self.cut_squared, self.indptr, self.indices,
                      self.self_positions)
             self.filled = True
@@ -487,7 +506,7 @@ def _arrays(xb, cells=None, grid=None):
 def no_fill(xb: np.ndarray, itype) -> tuple:
     """The ``fill`` argument of the row passes when the pattern is given (no search)."""
     none = np.zeros(1, dtype=itype)
-    return (STORED, _arrays(xb), np.zeros(1), none, none)
+    return (_arrays(xb), np.zeros(1), none, none)
 
 
 def _cuts(cut_squared) -> np.ndarray:

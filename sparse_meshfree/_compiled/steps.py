@@ -60,10 +60,13 @@ _N = 9
 #: What a pass computes, bound into each pass's copy of the step by
 #: :func:`~sparse_meshfree._compiled.rows.row_pass` as compile-time constants, so that the
 #: branches a pass does not take are not compiled: the corrected values, gradients and
-#: Laplacian weights (:data:`~sparse_meshfree._compiled.structures.SYSTEMS`), and the
-#: consistent Laplacian of ``correction=1`` (False: least squares, True: renormalised).
+#: Laplacian weights (:data:`~sparse_meshfree._compiled.structures.SYSTEMS`), the
+#: consistent Laplacian of ``correction=1`` (False: least squares, True: renormalised), and
+#: ``FALLBACK``: the step may fall back to the paper's Shepard kernel (the fallback pass);
+#: else a row that needs it returns False, and the fallback pass computes it again.
 VALUES = GRADIENTS = LAPLACIAN = True
 RENORMALISED = False
+FALLBACK = True
 
 
 @compiled(inline="always")
@@ -95,6 +98,7 @@ def paper_step(r, row, prm, tables, work):
         paper_weights(cnt, prm.metric_exponent, d, row.ri, row.axis, sep, row.r2, row.rj, tmp,
                       row.lap)
         row.lap[row.sp] = 0.0
+    return True
 
 
 @compiled(inline="always")
@@ -111,7 +115,8 @@ def first_order_work(prm, tables):
 @compiled(inline="always")
 def first_order_step(r, row, prm, tables, work):
     """``correction=1``: linear RKPM values, Bonet-Lok gradients, the consistent Laplacian;
-    each system's condition and usability recorded in ``tables.cond[:, r]``, ``tables.ok``."""
+    each system's condition and usability recorded in ``tables.cond[:, r]``, ``tables.ok``.
+    Returns False when a system is unusable and the pass does not fall back (``FALLBACK``)."""
     cnt, d, k, sep, bv, w, f = (row.cnt, prm.dim, prm.metric_exponent, row.sep, row.bv,
                                 row.w, row.f)
     cond, ok = tables.cond, tables.ok
@@ -120,6 +125,8 @@ def first_order_step(r, row, prm, tables, work):
         cv, good = first_order_values(row, prm, work)
         cond[0, r], ok[0, r] = cv, good
         if not good:
+            if not FALLBACK:
+                return False
             inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_values(cnt, bv, w, inv_s, row.vals)
     grad_ok = True
@@ -127,6 +134,8 @@ def first_order_step(r, row, prm, tables, work):
         cg, grad_ok = first_order_gradients(row, prm, work)
         cond[1, r], ok[1, r] = cg, grad_ok
         if not grad_ok:
+            if not FALLBACK:
+                return False
             if inv_s == 0.0:
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
             shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
@@ -142,5 +151,8 @@ def first_order_step(r, row, prm, tables, work):
             good = good and grad_ok
         cond[2, r], ok[2, r] = cl, good
         if not good:
+            if not FALLBACK:
+                return False
             inv_s = shepard_laplacian(row, prm, inv_s)
         row.lap[row.sp] = 0.0
+    return True
