@@ -69,7 +69,7 @@ def paper_weights(cnt, k, d, ri, axis, sep, r2, rj, brook, out):
         out[p] = -2.0 * (brook[p] * brookshaw_factor(k, rho, e1, d, axis))
 
 
-@compiled
+@compiled(inline="always")
 def _second_targets(mono, axis_f, out, col):
     """``2 (I_k)_ce`` of each quadratic monomial (``2 (1 + k)`` radially on the axis)."""
     for u in range(mono.shape[0]):

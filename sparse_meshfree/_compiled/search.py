@@ -150,12 +150,26 @@ def _counting_sort(keys, n_cells, order, start):
 
 
 @compiled(inline="always")
+def _first_at_least(keys, k):
+    """The first index of the sorted integer ``keys`` whose key is ``>= k`` (``len(keys)``
+    if none): ``np.searchsorted(keys, k)``, without compiling numba's generic version,
+    whose comparisons cover floats, NaN and complex numbers."""
+    lo, hi = 0, keys.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if keys[mid] < k:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@compiled(inline="always")
 def _span(dense, start, cell_keys, klo, khi):
     """Sorted positions of the particles of the cells with keys ``klo .. khi``."""
     if dense:
         return start[klo], start[khi + 1]
-    return (start[np.searchsorted(cell_keys, klo)],
-            start[np.searchsorted(cell_keys, khi + 1)])
+    return start[_first_at_least(cell_keys, klo)], start[_first_at_least(cell_keys, khi + 1)]
 
 
 @compiled

@@ -105,11 +105,14 @@ def paper_step(r, row, prm, tables, work):
 def first_order_work(prm, tables):
     """``correction=1``'s :data:`FirstOrderWork` for rows of at most ``prm.max_count`` pairs."""
     maxc, d = prm.max_count, prm.dim
+    eye = np.zeros((d, d))  # not np.eye: one more numba helper to compile
+    for e in range(d):
+        eye[e, e] = 1.0
     return FirstOrderWork(np.empty(maxc), np.empty((d, maxc)), np.zeros((_N, maxc)),
                           np.zeros((_N, maxc)), np.empty((_N, _N)), np.empty((_N + 2, _N)),
                           np.empty((_N, _N)), np.empty((_N, _N)), np.zeros((_N, d)),
                           np.zeros((_N, d)), np.empty(tables.first.shape[0]),
-                          np.empty(_N, dtype=np.int64), np.empty(d), np.eye(d))
+                          np.empty(_N, dtype=np.int64), np.empty(d), eye)
 
 
 @compiled(inline="always")
