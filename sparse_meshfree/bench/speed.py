@@ -75,6 +75,7 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
     if path:
         say(f"speed: before ({path})")
         res["before_path"] = path
+        res["before_given"] = before  # None: the export of BEFORE_COMMIT
         res["before"] = _worker({**cloud, "threads": [2]}, path)
         res["before_peak"] = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, path)
     return res
@@ -108,7 +109,10 @@ def markdown(res: dict) -> str:
         lines.append(f"| {name} | {value:.2f} | {threshold} | {met} |")
     if res["before"]:
         b, bp = res["before"]["laplacian c0 t2"], res["before_peak"]
-        lines += ["", f"Before: commit {BEFORE_COMMIT} (the issue's base), same run.", "",
+        given = res.get("before_given")
+        what = (f"the checkout {given}" if given
+                else f"commit {BEFORE_COMMIT} (the issue's base)")
+        lines += ["", f"Before: {what}, same run.", "",
                   "| measurement | before | after | after / before |", "|---|---|---|---|",
                   f"| Laplacian (search incl.), 2 threads [s] | {b:.2f} | {t2:.2f} | "
                   f"{t2 / b:.2f} |",
