@@ -2,18 +2,27 @@
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 import pytest
 from _reference import evaluate, evaluate_first_order
 from cases import CASES
 
 import sparse_meshfree as sm
-from sparse_meshfree._compiled import linalg
-from sparse_meshfree._compiled.search import sort_pairs
+from sparse_meshfree._compiled import linalg as _linalg
+from sparse_meshfree._compiled.cache import compiled
+from sparse_meshfree._compiled.search import sort_pairs as _sort_pairs
 from sparse_meshfree.assembly import run_pass
 from sparse_meshfree.neighbours import find_neighbours
 
 NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
+
+#: Python-callable copies of helpers that the passes call from compiled code only
+#: (``compiled(python=False)``: no CPython wrapper).
+sort_pairs = compiled(_sort_pairs.py_func)
+linalg = types.SimpleNamespace(**{name: compiled(getattr(_linalg, name).py_func) for name in (
+    "symmetric_condition", "general_condition", "solve_symmetric", "solve_general")})
 
 
 def _assemble(ops, names=NAMES, **kw):
@@ -180,6 +189,27 @@ def test_fallback_rows_have_their_own_pass(monkeypatch, correction):
     for other in runs[1:]:
         for name, mat in runs[0].items():
             assert np.array_equal(mat.data, other[name].data), name
+
+
+def test_compiled_only_helpers_refuse_a_python_call():
+    """The row passes' helpers are compiled without a CPython wrapper (python=False): a
+    call from Python raises TypeError, before and after the passes compiled them."""
+    from sparse_meshfree._compiled.cache import compiled
+    from sparse_meshfree._compiled.pairs import dot
+
+    @compiled(python=False)
+    def twice(a):
+        return 2.0 * a[0]
+
+    @compiled
+    def caller(a):
+        return twice(a) + dot(a, a, a.shape[0])
+
+    a = np.array([1.5, 2.0])
+    assert caller(a) == 3.0 + 6.25
+    for fn, args in ((twice, (a,)), (dot, (a, a, 2))):
+        with pytest.raises(TypeError, match="compiled for calls from compiled code only"):
+            fn(*args)
 
 
 @pytest.mark.parametrize("kind", ["sorted", "nearly", "reversed", "random"])

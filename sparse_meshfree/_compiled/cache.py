@@ -36,6 +36,7 @@ import warnings
 import numba
 from numba.core import event
 from numba.core.caching import FunctionCache, _CacheLocator
+from numba.core.registry import CPUDispatcher
 
 __all__ = ["ANNOUNCEMENT", "CacheWarning", "cache_directory", "compile_seconds", "compiled",
            "compiled_callback"]
@@ -188,13 +189,33 @@ def _attach(dispatcher, py_func):
         dispatcher._cache = _Cache(py_func)
 
 
-def compiled(fn=None, **options):
+class _CompiledOnly(CPUDispatcher):
+    """A dispatcher whose code is called from compiled code only: numba generates no
+    CPython (or C) wrapper for its overloads, which for functions taking named tuples of
+    arrays is a large part of their compile. Its overloads are kept out of the table that
+    calls from Python go through, so such a call raises :class:`TypeError` instead of
+    jumping to a wrapper that does not exist."""
+
+    def add_overload(self, cres):
+        self.overloads[tuple(cres.signature.args)] = cres
+
+    def _compile_for_args(self, *args, **kws):
+        fn = self.py_func
+        raise TypeError(f"{fn.__module__}.{fn.__qualname__} is compiled for calls from "
+                        "compiled code only (compiled(..., python=False))")
+
+
+def compiled(fn=None, *, python: bool = True, **options):
     """``numba.njit(nogil=True, **options)``, cached in :func:`cache_directory`.
 
     Parameters
     ----------
     fn : callable, optional
         The function (``@compiled`` or ``@compiled(inline="always")``).
+    python : bool, optional
+        Callable from Python (default). ``False``: called from compiled code only, which
+        compiles no CPython wrapper (the helpers of the row passes; a call from Python
+        raises ``TypeError``).
     **options
         More options of ``numba.njit`` (``inline``, ``fastmath``).
 
@@ -203,8 +224,13 @@ def compiled(fn=None, **options):
     numba dispatcher, or a decorator
     """
     if fn is None:
-        return lambda f: compiled(f, **options)
-    dispatcher = numba.njit(nogil=True, **options)(fn)
+        return lambda f: compiled(f, python=python, **options)
+    if python:
+        dispatcher = numba.njit(nogil=True, **options)(fn)
+    else:
+        dispatcher = _CompiledOnly(py_func=fn, locals={}, targetoptions={
+            "nopython": True, "nogil": True, "no_cpython_wrapper": True,
+            "no_cfunc_wrapper": True, **options})
     _attach(dispatcher, dispatcher.py_func)
     return dispatcher
 

@@ -18,14 +18,14 @@ from .pairs import dot, total
 __all__ = ["brookshaw_weights", "first_order_gradients", "first_order_values",
            "raw_gradients", "raw_values", "shepard_gradients", "shepard_values"]
 
-@compiled
+@compiled(python=False)
 def raw_values(cnt, bv, w, vals):
     """``b_j W_ij``."""
     for p in range(cnt):
         vals[p] = bv[p] * w[p]
 
 
-@compiled
+@compiled(python=False)
 def raw_gradients(cnt, d, sep, bv, f, grads):
     """``b_j grad_i W_ij = b_j F_ij r_ij``."""
     for a in range(d):
@@ -33,14 +33,14 @@ def raw_gradients(cnt, d, sep, bv, f, grads):
             grads[a, p] = bv[p] * (f[p] * sep[a, p])
 
 
-@compiled
+@compiled(python=False)
 def shepard_values(cnt, bv, w, inv_s, vals):
     """``b_j W_ij / S_i``."""
     for p in range(cnt):
         vals[p] = bv[p] * (w[p] * inv_s)
 
 
-@compiled
+@compiled(python=False)
 def shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, weighted, grads):
     """``b_j (grad_i W_ij - (W_ij / S_i) grad_i S_i) / S_i``, the exact Shepard gradient
     (without the factor ``b_j`` unless ``weighted``)."""
@@ -51,7 +51,7 @@ def shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, weighted, grads):
             grads[a, p] = bv[p] * g if weighted else g
 
 
-@compiled
+@compiled(python=False)
 def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
     """``b_j (r_ij . grad_i W^R_ij) / max(r_ij^2, cut^2)`` for the raw kernel or Shepard's.
 
@@ -81,7 +81,7 @@ def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
         out[p] = ((fp - rdot) * inv_s) * bv[p]
 
 
-@compiled
+@compiled(python=False)
 def first_order_values(row, prm, work):
     """Linear RKPM ``b_j W_ij p(d_ij) . M_i^-1 e_0`` (``p(d) = [1, d / l]``) into ``row.vals``.
 
@@ -122,7 +122,7 @@ def first_order_values(row, prm, work):
     return cond, ok
 
 
-@compiled
+@compiled(python=False)
 def first_order_gradients(row, prm, work):
     """Bonet-Lok ``grad_i W^R_ij = B_i^-1 grad_i W_ij`` in difference form, times ``b_j``.
 

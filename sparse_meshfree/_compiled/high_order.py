@@ -48,7 +48,7 @@ HighOrderWork = namedtuple("HighOrderWork", ["omega", "ext", "wb", "moments", "m
                                              "wk", "c", "rhs", "coef", "nb", "ne"])
 
 
-@compiled
+@compiled(python=False)
 def polynomial_moments(cnt, n, ne, sep, l, omega, table, moment_of, ext, wb, moments, mom):
     """The monomials of degree ``<= 2 q`` per pair (``ext``, ``(>= ne, >= cnt)``; its first
     ``n`` rows are the basis ``P(d_ij)``), ``omega_j P`` (``wb``), their ``ne`` distinct
@@ -71,7 +71,7 @@ def polynomial_moments(cnt, n, ne, sep, l, omega, table, moment_of, ext, wb, mom
             mom[u, v] = moments[moment_of[u, v]]
 
 
-@compiled
+@compiled(python=False)
 def _combine(cnt, lo, n, wb, coef, col, scale, out):
     """``out_p = scale sum_{u = lo}^{n - 1} wb[u, p] coef[u - lo, col]``."""
     for p in range(cnt):
@@ -82,7 +82,7 @@ def _combine(cnt, lo, n, wb, coef, col, scale, out):
             out[p] += cu * wb[u, p]
 
 
-@compiled
+@compiled(python=False)
 def _values(cnt, degree, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals):
     """RKPM values of the highest usable degree ``<= degree``;
     ``(condition at degree, reached)``."""
@@ -101,7 +101,7 @@ def _values(cnt, degree, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals
     return first, 0
 
 
-@compiled
+@compiled(python=False)
 def _difference_system(n, mom, sub):
     """``sub = mom[1:n, 1:n]``: the moments without the constant (difference form)."""
     for u in range(1, n):
@@ -109,7 +109,7 @@ def _difference_system(n, mom, sub):
             sub[u - 1, v - 1] = mom[u, v]
 
 
-@compiled
+@compiled(python=False)
 def _even_in_r(n, table, sub):
     """Decouple the monomials odd in ``d_1`` (``table[u, 5]`` odd) from ``sub[:n - 1, :n - 1]``.
 
@@ -127,7 +127,7 @@ def _even_in_r(n, table, sub):
                     sub[v, u - 1] = 0.0
 
 
-@compiled
+@compiled(python=False)
 def _gradients(row, prm, tables, work, degree):
     """GMLS gradient weights ``b_j grad_i W^R_ij`` of the highest usable degree ``<= degree``
     (the self pair ``-sum_{j != i}``) into ``row.grads``; ``(condition at degree, reached)``."""
@@ -152,7 +152,7 @@ def _gradients(row, prm, tables, work, degree):
     return first, 0
 
 
-@compiled
+@compiled(python=False)
 def _laplacian(row, prm, tables, work, degree, hoop_l, axis_f):
     """GMLS Laplacian pair weights of the highest usable degree ``<= degree`` (``>= 2``)
     into ``row.lap``, targets ``t = [l m_i, 2 (I_k)]`` as the least-squares Laplacian of

@@ -76,7 +76,7 @@ def row_callback(cls):
     return compiled_callback(row, ROW_SIGNATURE)
 
 
-@compiled
+@compiled(python=False)
 def kernel_values(kern, cnt, r2, l, s0, s1, w, f):
     """``W_ij = s0 w(q)`` and ``F_ij = s1 w'(q) / q`` at ``q = |r_ij| / l`` for ``p < cnt``
     (``kern``: the kernel's :func:`row_callback`)."""

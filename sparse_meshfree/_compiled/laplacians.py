@@ -55,7 +55,7 @@ def least_squares_tables(dim: int) -> tuple[np.ndarray, ...]:
             np.array(first, dtype=np.int64).reshape(-1, 2))
 
 
-@compiled
+@compiled(python=False)
 def paper_weights(cnt, k, d, ri, axis, sep, r2, rj, brook, out):
     """Eq. 8 off-diagonal entries ``-2 1Omega_ij K_ij`` from the Brookshaw weights ``brook``
     (``rj``: the neighbours' radii, radial systems)."""
@@ -77,7 +77,7 @@ def _second_targets(mono, axis_f, out, col):
         out[u, col] = 0.0 if c != e else (2.0 * axis_f if c == 0 else 2.0)
 
 
-@compiled
+@compiled(python=False)
 def least_squares(row, prm, tables, work, hoop_l, axis_f):
     """Weighted least-squares (GFD) Laplacian weights ``kappa p . A^-1 t / l^2`` into
     ``row.lap``.
@@ -134,7 +134,7 @@ def least_squares(row, prm, tables, work, hoop_l, axis_f):
     return cond, ok
 
 
-@compiled
+@compiled(python=False)
 def renormalised(row, prm, tables, work, hoop_i, axis_f):
     """Fatehi-Manzari renormalised Laplacian weights (see ``second_derivatives``) into
     ``row.lap``.
@@ -196,7 +196,7 @@ def renormalised(row, prm, tables, work, hoop_i, axis_f):
     return cond, ok
 
 
-@compiled
+@compiled(python=False)
 def shepard_laplacian(row, prm, inv_s):
     """Eq. 8 with the Shepard kernel, the fallback of the consistent Laplacians, into
     ``row.lap`` (0 on the self pair left to the caller); returns ``1 / S_i`` (computed

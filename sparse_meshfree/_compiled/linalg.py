@@ -29,7 +29,7 @@ __all__ = ["general_condition", "lu_factor", "lu_solve", "solve_general", "solve
 _EPS = np.finfo(np.float64).eps
 
 
-@compiled
+@compiled(python=False)
 def _copy_finite(a, n, w):
     """Copy ``a[:n, :n]`` into ``w``; False (nothing copied) if an entry is not finite."""
     for i in range(n):
@@ -42,7 +42,7 @@ def _copy_finite(a, n, w):
     return True
 
 
-@compiled
+@compiled(python=False)
 def symmetric_condition(a, n, w):
     """Condition number ``max(max|lam|, 1) / lam_min`` of a symmetric ``a[:n, :n]``.
 
@@ -85,7 +85,7 @@ def symmetric_condition(a, n, w):
     return max(hi, 1.0) / lo
 
 
-@compiled
+@compiled(python=False)
 def general_condition(a, n, w):
     """Condition number ``max(s_max, 1) / s_min`` of ``a[:n, :n]`` (one-sided Jacobi SVD)."""
     if not _copy_finite(a, n, w):
@@ -127,7 +127,7 @@ def general_condition(a, n, w):
     return max(hi, 1.0) / lo
 
 
-@compiled
+@compiled(python=False)
 def _cholesky(a, n, c, inv, scale):
     """Cholesky factor of the equilibrated ``S a S`` (``S = diag(scale)``, ``scale_i =
     a_ii^-1/2``) into ``c``, the reciprocals of its diagonal into ``inv``; False unless
@@ -155,7 +155,7 @@ def _cholesky(a, n, c, inv, scale):
     return True
 
 
-@compiled
+@compiled(python=False)
 def _cholesky_bound(a, n, c, inv, scale, y):
     """An upper bound of the condition number of ``a`` from the factor of ``S a S``.
 
@@ -178,7 +178,7 @@ def _cholesky_bound(a, n, c, inv, scale, y):
     return max(trace, 1.0) * inv_trace * big
 
 
-@compiled
+@compiled(python=False)
 def _cholesky_solve(c, n, inv, scale, b, x, m):
     """Solve ``a x = b`` for ``m`` right-hand sides: ``x = S (S a S)^-1 S b``."""
     for r in range(m):
@@ -196,7 +196,7 @@ def _cholesky_solve(c, n, inv, scale, b, x, m):
             x[i, r] *= scale[i]
 
 
-@compiled
+@compiled(python=False)
 def solve_symmetric(a, n, b, x, m, max_condition, exact, c, w):
     """Solve a symmetric positive semi-definite ``a[:n, :n] x = b`` if it is usable.
 
@@ -241,7 +241,7 @@ def solve_symmetric(a, n, b, x, m, max_condition, exact, c, w):
     return cond, False
 
 
-@compiled
+@compiled(python=False)
 def lu_factor(a, n, lu, piv):
     """LU factors with partial pivoting of ``a[:n, :n]`` into ``lu``; False if singular."""
     for i in range(n):
@@ -268,7 +268,7 @@ def lu_factor(a, n, lu, piv):
     return True
 
 
-@compiled
+@compiled(python=False)
 def lu_solve(lu, piv, n, b, x):
     """Solve for one right-hand side ``b`` (``(>= n,)``) with the factors of :func:`lu_factor`."""
     for i in range(n):
@@ -289,7 +289,7 @@ def lu_solve(lu, piv, n, b, x):
         x[i] = s / lu[i, i]
 
 
-@compiled
+@compiled(python=False)
 def _lu_bound(a, n, lu, piv, e, y):
     """``max(|A|_F, 1) |A^-1|_F`` from the LU factors."""
     fro = 0.0
@@ -307,7 +307,7 @@ def _lu_bound(a, n, lu, piv, e, y):
     return max(math.sqrt(fro), 1.0) * math.sqrt(inv)
 
 
-@compiled
+@compiled(python=False)
 def solve_general(a, n, b, x, max_condition, exact, lu, w, piv):
     """Solve a general ``a[:n, :n] x = b`` (one right-hand side) if it is usable.
 

@@ -40,7 +40,7 @@ def pack(points: np.ndarray, volumes: np.ndarray) -> np.ndarray:
     return out
 
 
-@compiled(fastmath={"reassoc"})
+@compiled(python=False, fastmath={"reassoc"})
 def dot(a, b, cnt):
     """``sum_p a[p] b[p]`` over ``p < cnt``, the summation reassociated into vector lanes.
 
@@ -53,7 +53,7 @@ def dot(a, b, cnt):
     return s
 
 
-@compiled(fastmath={"reassoc"})
+@compiled(python=False, fastmath={"reassoc"})
 def total(a, cnt):
     """``sum_p a[p]`` over ``p < cnt`` (reassociated as :func:`dot`)."""
     s = 0.0
@@ -62,7 +62,7 @@ def total(a, cnt):
     return s
 
 
-@compiled
+@compiled(python=False)
 def gather(off, cnt, idx, t, xb, xs, k, sep, r2, bv, rj):
     """Pairs of the row of target ``t`` with neighbours ``idx[off:off + cnt]``.
 
@@ -112,7 +112,7 @@ def _pair(p, v0, v1, v2, b, sep, r2, bv):
     bv[p] = b
 
 
-@compiled
+@compiled(python=False)
 def shepard_sums(cnt, d, sep, bv, w, f, grad_s, tmp):
     """``S_i = sum_j b_j W_ij`` (returned) and ``grad_i S_i = sum_j b_j F_ij r_ij``.
 

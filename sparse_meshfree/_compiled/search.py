@@ -50,7 +50,7 @@ STORED, CELLS, LATTICE = 0, 1, 2
 MAX_CELLS_PER_POINT = 8.0
 
 
-@compiled
+@compiled(python=False)
 def _shell_sort(keys, vals, n):
     """Shell sort of ``keys[:n]`` (gaps ``(3^k - 1) / 2``), permuting ``vals[:n]`` alike."""
     gap = 1
@@ -69,7 +69,7 @@ def _shell_sort(keys, vals, n):
         gap //= 3
 
 
-@compiled
+@compiled(python=False)
 def sort_pairs(keys, vals, n):
     """Sort ``keys[:n]`` in place, permuting ``vals[:n]`` alike.
 
@@ -113,7 +113,7 @@ def _keep_row(t0, t1, t2, y, q, cut2):
 
 
 # -- lattice --------------------------------------------------------------------
-@compiled
+@compiled(python=False)
 def _lattice_row(t, xb, gid, lookup, offsets, ambiguous, cut2, out):
     """Neighbours of particle ``t`` on the lattice, in stencil order, into ``out``
     (size 0: count only). Returns the count."""
@@ -172,7 +172,7 @@ def _span(dense, start, cell_keys, klo, khi):
     return start[_first_at_least(cell_keys, klo)], start[_first_at_least(cell_keys, khi + 1)]
 
 
-@compiled
+@compiled(python=False)
 def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2):
     """Neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
     columns in cell order, ``(4, N)``)."""
@@ -187,7 +187,7 @@ def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut
     return n
 
 
-@compiled
+@compiled(python=False)
 def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
     """:func:`_cell_count`, the neighbours' positions in cell order stored in ``out``.
 
@@ -241,7 +241,7 @@ def _store_row(r, t, n, cols, indptr, indices, self_pos):
             self_pos[r] = p0 + p
 
 
-@compiled
+@compiled(python=False)
 def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols, where):
     """Row ``r`` of the pattern by the cell list: its sorted columns (``indices``, and
     ``cols``) and self position.
@@ -263,7 +263,7 @@ def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols
     return n
 
 
-@compiled
+@compiled(python=False)
 def fill_lattice_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols, where):
     """:func:`fill_cell_row` by the lattice stencil (``where``: positions in the packed
     particles, which are the columns)."""
