@@ -16,8 +16,8 @@ three axes, which adds exact zeros), so every search gives the same pattern.
 
 A :class:`SearchPlan` runs the count pass and holds what the fill pass needs;
 the fill runs alone (:meth:`SearchPlan.fill`) or row by row inside the first
-assembly pass (:func:`fill_row`), which then reads each neighbour's coordinates
-from where the search has just read them.
+assembly pass (:data:`FILL_ROW`: :func:`fill_cell_row`, :func:`fill_lattice_row`),
+which then reads each neighbour's coordinates from where the search has just read them.
 
 Rows come out sorted without sorting when the particle numbering follows the
 cells' order (lattices, jittered lattices in C or Fortran order: the cell
@@ -407,7 +407,7 @@ class SearchPlan:
     """A neighbour search with its count pass done: the pattern's arrays, to be filled.
 
     Made by :func:`plan_search`. :meth:`fill` writes the columns (or the first
-    assembly pass does, row by row: :func:`fill_row`); :attr:`filled` says whether
+    assembly pass does, row by row: :data:`FILL_ROW`); :attr:`filled` says whether
     that has happened.
 
     Attributes
@@ -419,7 +419,7 @@ class SearchPlan:
     xb : (N, 4) float array
         The packed particles.
     arrays : tuple
-        The search's arrays, in the order :func:`fill_row` takes them.
+        The search's arrays, as the row fills of :data:`FILL_ROW` take them.
     indptr, indices, self_positions : int arrays
         The pattern (``indptr`` final; the others once filled).
     filled : bool
@@ -502,7 +502,7 @@ SearchArrays = namedtuple("SearchArrays", [
 
 
 def _arrays(xb, cells=None, grid=None):
-    """The :data:`SearchArrays` of :func:`fill_row` (placeholders of the same types for the
+    """The :data:`SearchArrays` of the row fills (placeholders of the same types for the
     other search, or both)."""
     itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
     none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
