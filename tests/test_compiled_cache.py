@@ -69,3 +69,38 @@ def test_the_hash_covers_every_source():
     files = sorted(PACKAGE.rglob("*.py"))
     assert len(files) > 50
     assert len(h) == 16 and sparse_meshfree.jit.cache_directory().endswith(h)
+
+
+_TWO_KINDS = """
+import sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from sparse_meshfree._compiled.cache import compiled
+import twice
+a = np.array([1.5])
+assert twice.caller(a) == 3.0      # compiles (or loads) the compiled-only helper
+copy = compiled(twice.twice)       # a Python-callable copy of the same function
+print(copy(a))
+"""
+
+
+def test_compiled_only_code_is_cached_apart(tmp_path):
+    """A ``python=False`` function and a Python-callable copy of it (the tests make such
+    copies) keep separate cache files: numba's cache index is keyed on the signature
+    alone, and the copy used to load the code without a wrapper, and crash, when the
+    compiled-only one had been cached first. Both orders, an empty cache and a full one."""
+    import subprocess
+    import sys
+
+    (tmp_path / "twice.py").write_text(
+        "from sparse_meshfree._compiled.cache import compiled\n\n\n"
+        "def twice(a):\n    return 2.0 * a[0]\n\n\n"
+        "inner = compiled(python=False)(twice)\n\n\n"
+        "@compiled\ndef caller(a):\n    return inner(a)\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=str(ROOT))
+    for run in ("empty cache", "filled cache"):
+        out = subprocess.run([sys.executable, "-c", _TWO_KINDS, str(tmp_path)], env=env,
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0 and out.stdout.strip() == "3.0", (run, out.returncode,
+                                                                     out.stderr[-2000:])

@@ -176,17 +176,36 @@ class _Cache(FunctionCache):
                 super().save_overload(sig, data)
 
 
+class _CompiledOnlyLocator(_Locator):
+    """:class:`_Locator` of a ``python=False`` function: its own cache files. numba's cache
+    index is keyed on the signature, not on the options, so a Python-callable copy of the
+    same function would otherwise load the code without a CPython wrapper, and crash when
+    called."""
+
+    def get_disambiguator(self):
+        return f"{self._lineno}-compiled-only"
+
+
 # numba's implementation keeps its locator list on the class: ours alone.
 class _Impl(FunctionCache._impl_class):
     _locator_classes = (_Locator,)
 
 
+class _CompiledOnlyImpl(FunctionCache._impl_class):
+    _locator_classes = (_CompiledOnlyLocator,)
+
+
 _Cache._impl_class = _Impl
+
+
+class _CompiledOnlyCache(_Cache):
+    _impl_class = _CompiledOnlyImpl
 
 
 def _attach(dispatcher, py_func):
     if _directory():
-        dispatcher._cache = _Cache(py_func)
+        kind = _CompiledOnlyCache if isinstance(dispatcher, _CompiledOnly) else _Cache
+        dispatcher._cache = kind(py_func)
 
 
 class _CompiledOnly(CPUDispatcher):
