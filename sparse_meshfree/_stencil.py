@@ -8,8 +8,9 @@ particle numbering follows the grid's C order (as :func:`~sparse_meshfree.lattic
 makes it), the offsets sorted by their linear index give sorted CSR rows
 directly.
 
-The compiled count and fill passes over this grid are
-:func:`sparse_meshfree._compiled.search.lattice_search`. The result is exactly
+The compiled count and fill passes over this grid are those of
+:func:`sparse_meshfree._compiled.search.plan_search` with ``grid=`` (the row fill
+:func:`~sparse_meshfree._compiled.search.fill_lattice_row`). The result is exactly
 the pattern of the general search: an offset is kept without a distance
 computation only when the measured deviation of the points from the grid (plus
 rounding) cannot move the pair across the cut-off; pairs at the few offsets
