@@ -26,7 +26,7 @@ from scipy import sparse
 from . import coordinates, pairs
 from ._compiled._threads import run_rows, threads
 from ._compiled.kernels import kernel_scales
-from ._compiled.layout import block_index_arrays, row_chunks
+from ._compiled.layout import block_index_arrays, even_chunks, row_chunks
 from ._compiled.pairs import pack
 from ._compiled.rows import SCRATCH_ROWS
 from ._compiled.search import STORED, SearchPlan, no_fill, read_only
@@ -323,9 +323,9 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     if pending.any():  # rows whose systems fall back: their own pass, on the stored pattern
         redo = np.flatnonzero(pending).astype(np.int64)
         fallback = correction.row_pass(want, STORED, fallback=True)
-        chunks = np.unique(np.r_[np.arange(0, len(redo), FALLBACK_ROWS), len(redo)])
-        for flags in run_rows(fallback, chunks.astype(np.int64), pat, xb, prm, outs,
-                              no_fill(xb, pattern.indices.dtype), tables, redo, pending):
+        stored = no_fill(xb, pattern.indices.dtype) if fused else fill
+        for flags in run_rows(fallback, even_chunks(len(redo), FALLBACK_ROWS), pat, xb, prm,
+                              outs, stored, tables, redo, pending):
             bad |= flags
     if fused:
         pattern.filled = True

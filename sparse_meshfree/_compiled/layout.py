@@ -13,7 +13,8 @@ import numpy as np
 from ._threads import run_rows
 from .cache import compiled
 
-__all__ = ["allocate_pattern", "block_index_arrays", "index_dtype", "pattern_indptr", "row_chunks"]
+__all__ = ["allocate_pattern", "block_index_arrays", "even_chunks", "index_dtype",
+           "pattern_indptr", "row_chunks"]
 
 
 def index_dtype(*maxima: int) -> type:
@@ -57,6 +58,22 @@ def pattern_indptr(counts: np.ndarray, n: int) -> np.ndarray:
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
     return indptr
+
+
+def even_chunks(m: int, rows: int) -> np.ndarray:
+    """Bounds ``(C + 1,)`` of contiguous chunks of ``rows`` rows of ``m`` (the last shorter).
+
+    Parameters
+    ----------
+    m : int
+    rows : int
+
+    Returns
+    -------
+    (C + 1,) int64 array
+        Starts with 0, ends with ``m``.
+    """
+    return np.unique(np.r_[np.arange(0, m, rows), m]).astype(np.int64)
 
 
 def row_chunks(indptr: np.ndarray, pairs: int) -> np.ndarray:

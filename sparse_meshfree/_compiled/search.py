@@ -35,7 +35,7 @@ import numpy as np
 
 from ._threads import run_rows
 from .cache import compiled
-from .layout import pattern_indptr, row_chunks
+from .layout import even_chunks, pattern_indptr, row_chunks
 
 __all__ = ["FILL_ROW", "CellList", "SearchPlan", "lattice_counts", "no_fill", "plan_search",
            "read_only", "sort_pairs"]
@@ -399,10 +399,6 @@ def _columns(d, reach, size, cut, slack, strides):
     return (lead @ strides[:-1]).astype(np.int64), np.minimum(dz, reach).astype(np.int64)
 
 
-def _row_bounds(m: int) -> np.ndarray:
-    return np.unique(np.r_[np.arange(0, m, COUNT_ROWS), m]).astype(np.int64)
-
-
 class SearchPlan:
     """A neighbour search with its count pass done: the pattern's arrays, to be filled.
 
@@ -567,7 +563,8 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
         cells = CellList(xb, dim, math.sqrt(float(cuts.max())), spacing)
         method, source, arrays = "cells", CELLS, _arrays(xb, cells=cells)
     counts = np.empty(len(targets), dtype=np.int64)
-    run_rows(_COUNT_ROWS[source], _row_bounds(len(targets)), targets, xb, arrays, cuts, counts)
+    run_rows(_COUNT_ROWS[source], even_chunks(len(targets), COUNT_ROWS), targets, xb, arrays,
+             cuts, counts)
     return SearchPlan(method, source, targets, xb, arrays, cut_squared, counts)
 
 
@@ -584,6 +581,6 @@ def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float
     """
     targets = np.asarray(targets, dtype=np.int64)
     counts = np.empty(len(targets), dtype=np.int64)
-    run_rows(_count_lattice_rows, _row_bounds(len(targets)), targets, xb,
+    run_rows(_count_lattice_rows, even_chunks(len(targets), COUNT_ROWS), targets, xb,
              _arrays(xb, grid=grid), _cuts(cut_squared), counts)
     return counts
