@@ -224,7 +224,7 @@ class _CompiledOnly(CPUDispatcher):
                         "compiled code only (compiled(..., python=False))")
 
 
-def compiled(fn=None, *, python: bool = True, **options):
+def compiled(fn=None, *, python: bool = True, refcounts: bool | None = None, **options):
     """``numba.njit(nogil=True, **options)``, cached in :func:`cache_directory`.
 
     Parameters
@@ -235,6 +235,13 @@ def compiled(fn=None, *, python: bool = True, **options):
         Callable from Python (default). ``False``: called from compiled code only, which
         compiles no CPython wrapper (the helpers of the row passes; a call from Python
         raises ``TypeError``).
+    refcounts : bool, optional
+        Count the references of the arrays the function handles (numba's runtime).
+        Default: for a Python-callable function only. Without, the function may not
+        allocate or return a new array (numba refuses to compile it), and it pays no
+        atomic increment and decrement of each array argument per call: the row passes
+        and their helpers run once per row on every thread, where those increments of
+        shared arrays took 11 % of a Laplacian's time (``perf``, issue 21).
     **options
         More options of ``numba.njit`` (``inline``, ``fastmath``).
 
@@ -243,7 +250,11 @@ def compiled(fn=None, *, python: bool = True, **options):
     numba dispatcher, or a decorator
     """
     if fn is None:
-        return lambda f: compiled(f, python=python, **options)
+        return lambda f: compiled(f, python=python, refcounts=refcounts, **options)
+    if refcounts is None:
+        refcounts = python
+    if not refcounts:
+        options["_nrt"] = False
     if python:
         dispatcher = numba.njit(nogil=True, **options)(fn)
     else:

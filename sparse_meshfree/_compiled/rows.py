@@ -131,10 +131,20 @@ FALLBACK = False
 
 def _row_pass(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending):
     """Rows ``[r0, r1)`` of the requested operators, or rows ``rows[r0:r1]`` in the
-    fallback pass (the skeleton; see :func:`row_pass`)."""
-    nnz = pattern.indices.shape[0]
+    fallback pass (the skeleton's entry, which allocates the chunk's scratch; see
+    :func:`row_pass`)."""
     scratch = row_scratch(prm.max_count, prm.dim, pattern.indices)
     work = make_work(prm, tables)  # noqa: F821 - bound per correction by row_pass
+    return row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending,  # noqa: F821
+                    (scratch, work))
+
+
+def _row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending, scratch_work):
+    """The loop of :func:`_row_pass` over its rows, given the chunk's scratch and the
+    step's ``work``: compiled without reference counting (it allocates nothing; the
+    entry holds every array it reads)."""
+    scratch, work = scratch_work
+    nnz = pattern.indices.shape[0]
     bad = 0
     for i in range(r0, r1):
         r = rows[i] if FALLBACK else i
@@ -214,6 +224,8 @@ def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = F
     bound_work = _bound(make_work.py_func, flags, f"{name}_work_{tag}", inline="always")
     bound_pairs = _bound(row_pairs.py_func, {"SOURCE": source, "FILL": FILL_ROW.get(source)},
                          f"row_pairs_{tag}", inline="always")
-    return _bound(_row_pass, {"step": bound_step, "make_work": bound_work,
-                              "row_pairs": bound_pairs, "FALLBACK": bool(fallback),
-                              "write_row": _generated_write_row(systems)}, f"row_pass_{tag}")
+    loop = _bound(_row_loop, {"step": bound_step, "row_pairs": bound_pairs,
+                              "FALLBACK": bool(fallback),
+                              "write_row": _generated_write_row(systems)}, f"row_loop_{tag}",
+                  python=False)
+    return _bound(_row_pass, {"make_work": bound_work, "row_loop": loop}, f"row_pass_{tag}")

@@ -43,6 +43,12 @@ __all__ = ["FILL_ROW", "CellList", "SearchPlan", "lattice_counts", "no_fill", "p
 #: Rows per chunk of the count passes.
 COUNT_ROWS = 4096
 
+#: Rows of one block of the cell list's count pass: consecutive rows whose targets lie in
+#: one pencil of cells, within ``TILE`` cells, share one scan of their columns of cells
+#: (a column's range is entered once for the block, not once per row: 2x faster on a
+#: jittered lattice numbered along its grid, ``benchmarks/bench_profile.py``).
+TILE = 8
+
 #: Fill sources of the row passes: a stored pattern, the cell list, the lattice stencil.
 STORED, CELLS, LATTICE = 0, 1, 2
 
@@ -172,24 +178,61 @@ def _span(dense, start, cell_keys, klo, khi):
     return start[_first_at_least(cell_keys, klo)], start[_first_at_least(cell_keys, khi + 1)]
 
 
-@compiled(python=False)
-def _cell_count(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2):
-    """Neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
-    columns in cell order, ``(4, N)``)."""
-    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
-    kt = key[t]
-    n = 0
-    for c in range(col_off.shape[0]):
-        mid = kt + col_off[c]
-        lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
+@compiled(inline="always")
+def _pencil_block(i, r1, targets, key, pencil):
+    """The rows ``[i, i + b)`` (``b <= TILE``, ``i + b <= r1``) whose targets lie in one
+    pencil of cells (one column along the fastest axis) within ``TILE`` cells of each
+    other: ``(b, kmin, kmax)``, the least and greatest of their cell keys."""
+    kmin = kmax = key[targets[i]]
+    col = kmin // pencil
+    b = 1
+    while b < TILE and i + b < r1:
+        k = key[targets[i + b]]
+        if k // pencil != col or max(kmax, k) - min(kmin, k) >= TILE:
+            break
+        kmin, kmax = min(kmin, k), max(kmax, k)
+        b += 1
+    return b, kmin, kmax
+
+
+@compiled(inline="always")
+def _count_block(i, b, kmin, kmax, targets, xb, a, cut2s, lanes, nn, counts):
+    """Neighbours of the rows ``[i, i + b)`` of one :func:`_pencil_block`, by the cell list,
+    into ``counts``: every candidate of the block's columns is tested against each of its
+    ``b`` targets (``lanes``: ``(4, TILE)`` scratch of their coordinates and cuts, ``nn``
+    ``(TILE,)`` of their counts; both allocated by the caller, which this is inlined into,
+    so that the compiler sees them apart from ``counts``).
+
+    The block's cells, in each column of cells, are one contiguous range of the sorted
+    particles, which holds each target's own range (a pencil's keys stay in the pencil:
+    the cell table pads each axis by the reach), so a pair within the cut is counted
+    once whichever block its row falls in.
+    """
+    xs = a.xs
+    for j in range(b):
+        t = targets[i + j]
+        lanes[0, j], lanes[1, j], lanes[2, j] = xb[t, 0], xb[t, 1], xb[t, 2]
+        lanes[3, j] = cut2s[i + j if cut2s.shape[0] > 1 else 0]
+        nn[j] = 0
+    for c in range(a.col_off.shape[0]):
+        lo, hi = _span(a.dense[0], a.start, a.cell_keys, kmin + a.col_off[c] - a.col_reach[c],
+                       kmax + a.col_off[c] + a.col_reach[c])
         for q in range(lo, hi):
-            n += _keep(t0, t1, t2, xs, q, cut2)
-    return n
+            y0, y1, y2 = xs[0, q], xs[1, q], xs[2, q]
+            for j in range(b):
+                v0 = lanes[0, j] - y0
+                v1 = lanes[1, j] - y1
+                v2 = lanes[2, j] - y2
+                nn[j] += v0 * v0 + v1 * v1 + v2 * v2 < lanes[3, j]
+    for j in range(b):
+        counts[i + j] = nn[j]
 
 
 @compiled(python=False)
 def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
-    """:func:`_cell_count`, the neighbours' positions in cell order stored in ``out``.
+    """The neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
+    columns in cell order, ``(4, N)``): their positions in cell order stored in ``out``,
+    and their count returned.
 
     Every candidate is stored and kept by advancing the count (no unpredictable
     branch); ``out`` needs one spare slot.
@@ -209,19 +252,25 @@ def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2
 # -- both -----------------------------------------------------------------------------
 @compiled
 def _count_cell_rows(r0, r1, targets, xb, arrays, cut2s, counts):
-    """Neighbours of the rows ``[r0, r1)`` by the cell list (self included); ``cut2s``: the
-    squared cut of each row (``(M,)``), or of all (``(1,)``)."""
+    """Neighbours of the rows ``[r0, r1)`` by the cell list (self included), a pencil
+    block of rows at a time (:func:`_pencil_block`); ``cut2s``: the squared cut of each
+    row (``(M,)``), or of all (``(1,)``)."""
     a = arrays
-    for r in range(r0, r1):
-        counts[r] = _cell_count(targets[r], xb, a.xs, a.key, a.dense[0], a.start, a.cell_keys,
-                                a.col_off, a.col_reach, cut2s[r if cut2s.shape[0] > 1 else 0])
+    lanes = np.empty((4, TILE))
+    nn = np.empty(TILE, dtype=np.int64)
+    key, pencil = a.key, a.pencil[0]
+    i = r0
+    while i < r1:
+        b, kmin, kmax = _pencil_block(i, r1, targets, key, pencil)
+        _count_block(i, b, kmin, kmax, targets, xb, a, cut2s, lanes, nn, counts)
+        i += b
 
 
-@compiled
+@compiled(refcounts=False)
 def _count_lattice_rows(r0, r1, targets, xb, arrays, cut2s, counts):
     """:func:`_count_cell_rows` by the lattice stencil (one cut, ``cut2s`` ``(1,)``)."""
     a = arrays
-    empty = np.empty(0, dtype=a.order.dtype)
+    empty = a.order[:0]  # count only (a view: this pass allocates nothing)
     for r in range(r0, r1):
         counts[r] = _lattice_row(targets[r], xb, a.gid, a.lookup, a.offsets, a.ambiguous,
                                  cut2s[0], empty)
@@ -327,6 +376,9 @@ class CellList:
     column_offsets, column_reach : (K,) int64 arrays
         Key offset of each column of cells along the fastest axis and how many
         cells it reaches each way.
+    pencil : int
+        Cells along the fastest axis (padded): the keys of one column of cells are
+        ``[c pencil, (c + 1) pencil)``.
     """
 
     def __init__(self, xb: np.ndarray, dim: int, cut: float, spacing=None):
@@ -348,6 +400,7 @@ class CellList:
         for a in range(d - 2, -1, -1):
             strides[a] = strides[a + 1] * shape[a + 1]
         cell += reach
+        self.pencil = int(shape[-1])
         self.key = cell @ strides
         del cell
         itype = np.int32 if n < 2**31 - 1 else np.int64
@@ -490,10 +543,11 @@ class SearchPlan:
 #: The arrays of both searches, as the compiled passes take them (the other search's are
 #: placeholders of the same types): the cell list's ``order`` (particles sorted by cell),
 #: ``xs`` (their packed columns, ``(4, N)``), ``key``, ``dense``, ``start``, ``cell_keys``,
-#: ``col_off``, ``col_reach``; the lattice's ``gid``, ``lookup``, ``offsets``,
-#: ``ambiguous`` and ``monotone`` (rows come out sorted).
+#: ``col_off``, ``col_reach``, ``pencil`` (cells along the fastest axis, ``(1,)``); the
+#: lattice's ``gid``, ``lookup``, ``offsets``, ``ambiguous`` and ``monotone`` (rows come out
+#: sorted).
 SearchArrays = namedtuple("SearchArrays", [
-    "order", "xs", "key", "dense", "start", "cell_keys", "col_off", "col_reach", "gid",
+    "order", "xs", "key", "dense", "start", "cell_keys", "col_off", "col_reach", "pencil", "gid",
     "lookup", "offsets", "ambiguous", "monotone"])
 
 
@@ -503,12 +557,14 @@ def _arrays(xb, cells=None, grid=None):
     itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
     none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
     out = [none_i, np.empty((4, 0)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
-           none_k, none_i, none_k, np.empty(0, dtype=np.bool_), np.array([True])]
+           np.ones(1, dtype=np.int64), none_k, none_i, none_k, np.empty(0, dtype=np.bool_),
+           np.array([True])]
     if cells is not None:
-        out[:8] = (cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
-                   cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach)
+        out[:9] = (cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
+                   cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach,
+                   np.array([cells.pencil], dtype=np.int64))
     if grid is not None:
-        out[8:] = (grid.gid, grid.lookup.astype(itype, copy=False), grid.offsets,
+        out[9:] = (grid.gid, grid.lookup.astype(itype, copy=False), grid.offsets,
                    np.asarray(grid.ambiguous, dtype=np.bool_), np.array([bool(grid.monotone)]))
     return SearchArrays(*out)
 
