@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._compiled.pairs import column_bounds
+
 __all__ = ["LatticeGrid", "detect_lattice"]
 
 _EPS = np.finfo(np.float64).eps
@@ -81,6 +83,12 @@ class LatticeGrid:
 SAMPLE = 4096
 
 
+def _column_abs_max(a: np.ndarray) -> np.ndarray:
+    """``np.abs(a).max(axis=0)``, a column at a time."""
+    lo, hi = column_bounds(a)
+    return np.maximum(-lo, hi)
+
+
 def detect_lattice(points: np.ndarray, spacing, cut_squared: float) -> LatticeGrid | None:
     """The lattice of ``points`` with spacing ``spacing``, or None if they are not on one.
 
@@ -102,18 +110,18 @@ def detect_lattice(points: np.ndarray, spacing, cut_squared: float) -> LatticeGr
     h = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (d,)).copy()
     if not (np.isfinite(h).all() and (h > 0).all()):
         return None
-    origin = points.min(axis=0)
+    origin = column_bounds(points)[0]
     # the first points first: an irregular cloud fails there, without (N, d) temporaries
     # (the head's deviation and scale are at most the whole set's, so its test is implied)
     for part in (points[:SAMPLE], points):
         k = np.rint((part - origin) / h)
-        dev = np.abs(part - (origin + k * h)).max(axis=0)
-        scale = np.abs(part).max(axis=0)
+        dev = _column_abs_max(part - (origin + k * h))
+        scale = _column_abs_max(part)
         dev = dev + 4.0 * _EPS * (scale + h)  # the measured deviation is itself rounded
         if (dev > MAX_DEVIATION * h).any():
             return None
     k = k.astype(np.int64)
-    extent = k.max(axis=0) + 1
+    extent = column_bounds(k)[1] + 1
     reach = np.floor(np.sqrt(cut_squared) / h).astype(np.int64) + 1
     vectors, ambiguous = _stencil(h, dev, reach, cut_squared)
     if len(vectors) == 0:

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ._compiled.layout import allocate_pattern, index_dtype, row_chunks
-from ._compiled.pairs import pack
+from ._compiled.pairs import column_bounds, pack
 from ._compiled.search import SearchPlan, lattice_counts, plan_search
 from ._stencil import detect_lattice
 
@@ -400,7 +400,8 @@ def mean_neighbours(points: np.ndarray, radius: float) -> float:
     float
     """
     n, d = points.shape
-    ext = np.maximum(points.max(axis=0) - points.min(axis=0), 2.0 * radius)
+    lo, hi = column_bounds(points)
+    ext = np.maximum(hi - lo, 2.0 * radius)
     ball = {1: 2.0, 2: np.pi, 3: 4.0 / 3.0 * np.pi}.get(d, 1.0) * radius**d
     return float(min(n, n * ball / np.prod(ext)))
 
@@ -413,8 +414,8 @@ def _cell_count_estimate(points, targets, radius, sample, seed) -> int | None:
     """
     n, d = points.shape
     c = radius / _CELLS_PER_RADIUS
-    lo = points.min(axis=0)
-    shape = (np.floor((points.max(axis=0) - lo) / c).astype(np.int64) + 1)
+    lo, hi = column_bounds(points)
+    shape = (np.floor((hi - lo) / c).astype(np.int64) + 1)
     if float(np.prod(shape.astype(float))) > 4.0 * n + 4096:
         return None
     cell = np.minimum(((points - lo) / c).astype(np.int64), shape - 1)

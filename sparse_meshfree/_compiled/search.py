@@ -36,6 +36,7 @@ import numpy as np
 from ._threads import run_rows
 from .cache import compiled
 from .layout import even_chunks, pattern_indptr, row_chunks
+from .pairs import column_bounds
 
 __all__ = ["FILL_ROW", "CellList", "SearchPlan", "lattice_counts", "no_fill", "plan_search",
            "read_only", "sort_pairs"]
@@ -387,21 +388,26 @@ class CellList:
         size = cut / 3.0
         if spacing is not None and np.ndim(spacing) == 0 and cut / 4.0 <= spacing <= cut:
             size = float(spacing)
-        origin = x.min(axis=0) if n else np.zeros(d)
-        span = float((x.max(axis=0) - origin).max()) if n else 0.0
+        origin, top = column_bounds(x) if n else (np.zeros(d), np.zeros(d))
+        span = float((top - origin).max()) if n else 0.0
         # at most 2^(60/d) cells per axis, so that the linear keys fit int64 (a cut tiny
         # against the cloud's extent would overflow them); larger cells are still exact
         size = max(size, span / 2.0 ** (60 // d))
         reach = math.ceil(cut / size) + 1  # trimmed below to the cells within reach
         axes = _slowest_first(x)
-        cell = np.floor((x[:, axes] - origin[axes]) / size).astype(np.int64)
-        shape = cell.max(axis=0) + 1 + 2 * reach if n else np.ones(d, dtype=np.int64)
+        # the last cell along each axis is the top's (rounding and floor are monotone)
+        shape = (np.floor((top - origin) / size).astype(np.int64)[axes] + 1 + 2 * reach
+                 if n else np.ones(d, dtype=np.int64))
         strides = np.ones(d, dtype=np.int64)
         for a in range(d - 2, -1, -1):
             strides[a] = strides[a + 1] * shape[a + 1]
-        cell += reach
         self.pencil = int(shape[-1])
-        self.key = cell @ strides
+        self.key = np.zeros(n, dtype=np.int64)
+        for a, axis in enumerate(axes):  # a column at a time: no (N, d) temporaries
+            cell = np.floor((x[:, axis] - origin[axis]) / size).astype(np.int64)
+            cell += reach
+            cell *= strides[a]
+            self.key += cell
         del cell
         itype = np.int32 if n < 2**31 - 1 else np.int64
         n_cells = float(np.prod(shape.astype(np.float64)))
@@ -416,7 +422,8 @@ class CellList:
             self.cell_keys, first = np.unique(self.key[self.order], return_index=True)
             self.start = np.r_[first, n].astype(itype)
         self.sorted_xb = np.ascontiguousarray(xb[self.order].T)
-        slack = 8.0 * np.finfo(np.float64).eps * float(np.abs(x).max(initial=0.0) + 1e-300)
+        extent = float(np.maximum(-origin, top).max(initial=0.0))  # max |x|
+        slack = 8.0 * np.finfo(np.float64).eps * (extent + 1e-300)
         self.column_offsets, self.column_reach = _columns(d, reach, size, cut, slack, strides)
 
     @property
@@ -430,7 +437,8 @@ def _slowest_first(x: np.ndarray) -> np.ndarray:
     """Axes ordered by how slowly the coordinates change along the numbering."""
     if len(x) < 2:
         return np.arange(x.shape[1])
-    step = np.abs(np.diff(x[: min(len(x), 1 << 20)], axis=0)).mean(axis=0)
+    head = x[: min(len(x), 1 << 20)]
+    step = [np.abs(np.diff(head[:, a])).mean() for a in range(x.shape[1])]
     return np.argsort(step, kind="stable")
 
 
