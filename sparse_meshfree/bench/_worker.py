@@ -81,24 +81,34 @@ def cloud(spec):
         w = sm.Operators(warm_pts, warm_vol, h=warm_h, delta=delta, correction=corr)
         w.assemble("interpolation", "gradient", "divergence", "laplacian")
         w.dissipation(1.0)
-    if spec.get("kdtree"):
-        out["kdtree"] = _median(lambda: cKDTree(pts).query_pairs(
-            2 * delta * h, output_type="ndarray"), reps)
+    # rounds side by side (query_pairs, then each thread count): the machine's speed
+    # drifts between seconds, so each ratio is taken within a round, then its median
+    kd = lambda: cKDTree(pts).query_pairs(2 * delta * h, output_type="ndarray")  # noqa: E731
     for corr in spec.get("corrections", [0]):
-        for threads in spec.get("threads", [None]):
-            _set_threads(threads)
-            holder = {}
+        holder = {}
 
-            def lap(corr=corr, holder=holder):
-                holder.clear()
-                gc.collect()
-                holder["L"] = sm.Operators(pts, vol, h=h, delta=delta,
-                                           correction=corr).laplacian()
-
-            out[f"laplacian c{corr} t{threads}"] = _median(lap, reps)
-            out["nnz"] = int(holder["L"].nnz)
+        def lap(corr=corr, holder=holder):
             holder.clear()
-        _set_threads(None)
+            gc.collect()
+            holder["L"] = sm.Operators(pts, vol, h=h, delta=delta,
+                                       correction=corr).laplacian()
+
+        rounds = {}
+        for _ in range(reps):
+            if spec.get("kdtree") and corr == spec.get("corrections", [0])[0]:
+                rounds.setdefault("kdtree", []).append(_median(kd, 1))
+            for threads in spec.get("threads", [None]):
+                _set_threads(threads)
+                rounds.setdefault(f"laplacian c{corr} t{threads}", []).append(_median(lap, 1))
+            _set_threads(None)
+        out["nnz"] = int(holder["L"].nnz)
+        holder.clear()
+        for key, times in rounds.items():
+            out[key] = float(np.median(times))
+        base = f"laplacian c{corr} t{spec.get('threads', [None])[0]}"
+        for key, times in rounds.items():
+            if key != base:
+                out[f"{base} / {key}"] = float(np.median(np.divide(rounds[base], times)))
     if spec.get("four"):
         names = ("interpolation", "gradient", "divergence", "laplacian")
         holder = {}

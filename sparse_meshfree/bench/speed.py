@@ -3,15 +3,17 @@
 * the Laplacian (search included, 2 threads) over scipy's ``cKDTree.query_pairs`` of the
   same support (target <= 0.5);
 * 2 threads over 1, against the machine's two-process ceiling measured now: two
-  single-thread processes assembling the same Laplacian at once, against one alone
-  (target >= 0.9x the ceiling);
+  single-thread processes assembling the same Laplacian at once, against one alone just
+  before and one just after (target >= 0.9x the ceiling);
 * peak RSS of a process that builds the cloud and assembles the Laplacian, over the CSR
   it returns (target <= 1.3), and the memory the assembly adds over the CSR;
 * the same Laplacian and peak with the package of :data:`BEFORE_COMMIT` (the issue's base,
   a ``git archive`` export, or any checkout): the before/after table.
 
 Every figure is a median of ``repeat`` runs in fresh processes (``_worker.py``), the
-compile outside the timings. ``benchmarks/bench_speed.py`` and the ``speed`` section of
+compile outside the timings; a ratio of two timings of one process is the median of
+the ratios of its rounds, each round timing both side by side (the machine's speed
+drifts from one second to the next). ``benchmarks/bench_speed.py`` and the ``speed`` section of
 ``docs/performance.md`` run it.
 """
 
@@ -56,7 +58,8 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
              "corrections": [0]}
     say("speed: threads 2 and 1, and query_pairs")
     after = _worker({**cloud, "kdtree": True, "threads": [2, 1]}, _ROOT)
-    say("speed: two single-thread processes at once")
+    say("speed: two single-thread processes at once, between two alone")
+    alone = [_worker({**cloud, "threads": [1]}, _ROOT)]
     both = [None, None]
 
     def one(k):
@@ -67,9 +70,11 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
         w.start()
     for w in workers:
         w.join()
+    alone.append(_worker({**cloud, "threads": [1]}, _ROOT))
     say("speed: peak memory")
     peak = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, _ROOT)
-    res = {"after": after, "both": both, "peak": peak, "before": None, "before_peak": None,
+    res = {"after": after, "alone": alone, "both": both, "peak": peak, "before": None,
+           "before_peak": None,
            "before_path": None}
     path = before_checkout(before, BEFORE_COMMIT) if compare else None
     if path:
@@ -86,11 +91,15 @@ def markdown(res: dict) -> str:
     after, both, peak = res["after"], res["both"], res["peak"]
     t2, t1 = after["laplacian c0 t2"], after["laplacian c0 t1"]
     kd = after["kdtree"]
-    ceiling = 2 * t1 / max(b["laplacian c0 t1"] for b in both)
-    rows = [("Laplacian (search incl.), 2 threads / cKDTree.query_pairs", t2 / kd, "<= 0.5"),
-            ("2 threads / 1 thread (speed-up)", t1 / t2, ""),
+    # ratios within rounds (see _worker.cloud), medians over the rounds
+    over_kd = after["laplacian c0 t2 / kdtree"]
+    speedup = 1.0 / after["laplacian c0 t2 / laplacian c0 t1"]
+    alone = sum(a["laplacian c0 t1"] for a in res["alone"]) / len(res["alone"])
+    ceiling = 2 * alone / max(b["laplacian c0 t1"] for b in both)
+    rows = [("Laplacian (search incl.), 2 threads / cKDTree.query_pairs", over_kd, "<= 0.5"),
+            ("2 threads / 1 thread (speed-up)", speedup, ""),
             ("two processes at once / one alone (the ceiling)", ceiling, ""),
-            ("speed-up / ceiling", t1 / t2 / ceiling, ">= 0.9"),
+            ("speed-up / ceiling", speedup / ceiling, ">= 0.9"),
             ("peak RSS / returned CSR (whole process)", peak["peak_over_csr"], "<= 1.3"),
             ("memory the assembly adds / returned CSR", peak["added_over_csr"], ""),
             ("process before the assembly (interpreter, packages, loaded code, the "
@@ -98,8 +107,10 @@ def markdown(res: dict) -> str:
     pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
     lines = [f"3D jittered cloud (30 %), {after['N']:,} particles, delta = 1.5, "
              f"{after['nnz']:,} Laplacian nonzeros; Laplacian 2 threads {t2:.2f} s, 1 thread "
-             f"{t1:.2f} s, query_pairs {kd:.2f} s; two single-thread processes at once "
-             f"{pair} s.", "", "| target | value | threshold | met |", "|---|---|---|---|"]
+             f"{t1:.2f} s, query_pairs {kd:.2f} s (medians of the rounds; the ratios are "
+             f"medians of each round's); one single-thread process alone {alone:.2f} s (the "
+             f"mean of one just before and one just after), two at once {pair} s.", "",
+             "| target | value | threshold | met |", "|---|---|---|---|"]
     for name, value, threshold in rows:
         met = ""
         if threshold:
