@@ -105,6 +105,7 @@ def cloud(spec):
         holder.clear()
         for key, times in rounds.items():
             out[key] = float(np.median(times))
+            out[f"{key} rounds"] = times
         base = f"laplacian c{corr} t{spec.get('threads', [None])[0]}"
         for key, times in rounds.items():
             if key != base:
