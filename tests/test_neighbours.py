@@ -105,6 +105,29 @@ def test_cells_match_kdtree_on_clouds(dim, n):
     assert _same(ref, auto)
 
 
+@pytest.mark.parametrize("order", ["grid", "reversed", "shuffled in pencils"])
+@pytest.mark.parametrize("shape", [(3, 4, 5), (6, 5, 2), (2, 3, 40)])
+def test_cells_count_blocks_match_kdtree(order, shape):
+    """The count pass's pencil blocks (up to 8 consecutive rows in one column of cells):
+    rows numbered along the grid, backwards, or shuffled within a pencil; short pencils
+    (a block meets the pencil's end) and long ones; each row its own radius."""
+    rng = np.random.default_rng(sum(shape))
+    h = 0.1
+    grid = np.stack(np.meshgrid(*[np.arange(n) * h for n in shape], indexing="ij"), -1)
+    pts = grid.reshape(-1, 3) + rng.uniform(-0.3 * h, 0.3 * h, (grid[..., 0].size, 3))
+    tg = np.arange(len(pts))
+    if order == "reversed":
+        tg = tg[::-1].copy()
+    elif order == "shuffled in pencils":
+        tg = tg.reshape(-1, shape[-1])
+        tg = np.array([rng.permutation(row) for row in tg]).ravel()
+    radius = rng.uniform(1.5 * h, 3.0 * h, len(tg))
+    ref = find_neighbours(pts, tg, radius, method="kdtree")
+    cel = find_neighbours(pts, tg, radius, method="cells", spacing=h)
+    assert cel.method == "cells"
+    assert _same(ref, cel)
+
+
 def test_cells_sparse_cell_table():
     """Two far-apart clusters: the cell table is hashed instead of dense."""
     rng = np.random.default_rng(3)

@@ -8,9 +8,12 @@ and calls the writer of every requested operator (:func:`write_row`, generated
 from the registry: one line per operator with a row writer), which stores the
 row's entries straight into the final CSR data arrays.
 
-:func:`row_pass` makes the pass of one correction from the skeleton
-:func:`_row_pass` by binding its ``step`` and ``make_work`` (each correction's
-pass is compiled on its own, so a program compiles only what it uses). Every
+:func:`row_pass` makes the pass of one correction from the skeleton by binding its
+``step`` and ``make_work`` (each correction's pass is compiled on its own, so a
+program compiles only what it uses): an entry :func:`_row_pass` that allocates the
+chunk's scratch, and the loop over the rows :func:`_row_loop`, which allocates nothing
+and is compiled without reference counting (numba's atomic counts of the arrays of
+every call, on arrays all threads share, were 11 % of a Laplacian). Every
 pass releases the GIL, and :func:`~sparse_meshfree._compiled._threads.run_rows`
 calls it on contiguous ranges of rows on every thread; a row's entries depend
 only on the row, so the result does not depend on the thread count or the ranges.

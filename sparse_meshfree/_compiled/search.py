@@ -46,8 +46,8 @@ COUNT_ROWS = 4096
 
 #: Rows of one block of the cell list's count pass: consecutive rows whose targets lie in
 #: one pencil of cells, within ``TILE`` cells, share one scan of their columns of cells
-#: (a column's range is entered once for the block, not once per row: 2x faster on a
-#: jittered lattice numbered along its grid, ``benchmarks/bench_profile.py``).
+#: (a column's range is entered once for the block, not once per row: 1.8x faster on one
+#: thread on the 512k jittered lattice, numbered along its grid).
 TILE = 8
 
 #: Fill sources of the row passes: a stored pattern, the cell list, the lattice stencil.
