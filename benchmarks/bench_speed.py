@@ -6,6 +6,7 @@ the same with the issue's base commit (``--before PATH`` for another checkout): 
 ``sparse_meshfree/bench/speed.py``. The ``speed`` section of ``docs/performance.md``.
 
 Run:  python benchmarks/bench_speed.py [--cells 80] [--repeat 3] [--before PATH]
+      python benchmarks/bench_speed.py --peak-only --cells 80 126   (peak RSS / CSR alone)
 """
 
 from __future__ import annotations
@@ -23,12 +24,26 @@ def main(argv=None) -> int:
     from sparse_meshfree.bench import speed
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--cells", type=int, default=80, help="cells a side (80: 512k particles)")
+    ap.add_argument("--cells", type=int, nargs="+", default=[80],
+                    help="cells a side (80: 512k particles; several with --peak-only)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--before", default=None, help="a checkout to compare with (default: an "
                     f"export of {speed.BEFORE_COMMIT})")
+    ap.add_argument("--peak-only", action="store_true",
+                    help="only the whole-process peak RSS over the CSR, at each --cells")
     args = ap.parse_args(argv)
-    res = speed.run(args.cells, args.repeat, args.before,
+    if args.peak_only:
+        print("| particles | CSR [MB] | process before the assembly [MB] | peak [MB] | "
+              "peak / CSR | assembly adds / CSR |\n|---|---|---|---|---|---|")
+        for cells in args.cells:
+            r = speed.peak(cells)
+            print(f"| {r['N']:,} | {r['csr_bytes'] / 1e6:.0f} | {r['rss_with_points'] / 1e6:.0f} "
+                  f"| {r['peak_rss'] / 1e6:.0f} | {r['peak_over_csr']:.2f} | "
+                  f"{r['added_over_csr']:.2f} |")
+        return 0
+    if len(args.cells) > 1:
+        ap.error("several --cells only with --peak-only")
+    res = speed.run(args.cells[0], args.repeat, args.before,
                     progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(speed.markdown(res))
     return 0

@@ -77,7 +77,8 @@ def _target(preset, progress):
 
 def _speed(preset, progress):
     full = preset == "full"  # the small preset (about a minute) compares with nothing
-    res = speed.run(SPEED_CELLS[preset], 3 if full else 2, progress=progress, compare=full)
+    res = speed.run(SPEED_CELLS[preset], 3 if full else 2, progress=progress, compare=full,
+                    peak_cells=(100, 126) if full else ())
     return speed.markdown(res), res
 
 

@@ -23,14 +23,14 @@ import threading
 
 from .compiled import _ROOT, _worker, before_checkout
 
-__all__ = ["BEFORE_COMMIT", "markdown", "run"]
+__all__ = ["BEFORE_COMMIT", "markdown", "peak", "run"]
 
 #: The commit the issue measured (its "before").
 BEFORE_COMMIT = "7f6b654"
 
 
 def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=None, *,
-        compare: bool = True) -> dict:
+        compare: bool = True, peak_cells=()) -> dict:
     """Measure the targets (see the module docstring).
 
     Parameters
@@ -46,6 +46,9 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
         ``progress(message)``.
     compare : bool, optional
         Measure the before checkout (False: the targets alone).
+    peak_cells : iterable of int, optional
+        More sizes (cells a side) whose peak RSS over the CSR is measured
+        (:func:`peak`): how the whole process's fixed memory weighs against N.
 
     Returns
     -------
@@ -72,8 +75,10 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
         w.join()
     alone.append(_worker({**cloud, "threads": [1]}, _ROOT))
     say("speed: peak memory")
-    peak = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, _ROOT)
-    res = {"after": after, "alone": alone, "both": both, "peak": peak, "before": None,
+    peak_ = peak(cells)
+    peaks = [peak(c) for c in peak_cells]
+    res = {"after": after, "alone": alone, "both": both, "peak": peak_, "peaks": peaks,
+           "before": None,
            "before_peak": None,
            "before_path": None}
     path = before_checkout(before, BEFORE_COMMIT) if compare else None
@@ -84,6 +89,24 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
         res["before"] = _worker({**cloud, "threads": [2]}, path)
         res["before_peak"] = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, path)
     return res
+
+
+def peak(cells: int) -> dict:
+    """Peak RSS of a fresh process that builds the ``cells^3`` cloud and assembles its
+    Laplacian, over the CSR it returns (the worker's ``peak`` task).
+
+    Parameters
+    ----------
+    cells : int
+        Particles a side.
+
+    Returns
+    -------
+    dict
+        ``N``, ``nnz``, ``csr_bytes``, ``rss_start``, ``rss_with_points``, ``peak_rss``,
+        ``peak_over_csr`` and ``added_over_csr``, among others.
+    """
+    return _worker({"task": "peak", "cells": cells, "jitter": 0.3}, _ROOT)
 
 
 def markdown(res: dict) -> str:
@@ -124,6 +147,15 @@ def markdown(res: dict) -> str:
             met = "yes" if (value <= bound if threshold.startswith("<=") else value >= bound) \
                 else "**no**"
         lines.append(f"| {name} | {value:.2f} | {threshold} | {met} |")
+    if res.get("peaks"):
+        lines += ["", "Peak RSS against N (the process's fixed memory, about 135 MB after "
+                  "import, weighs less as the CSR grows):", "",
+                  "| particles | CSR [MB] | process before the assembly [MB] | peak / CSR | "
+                  "assembly adds / CSR |", "|---|---|---|---|---|"]
+        for r in [peak, *res["peaks"]]:
+            lines.append(f"| {r['N']:,} | {r['csr_bytes'] / 1e6:.0f} | "
+                         f"{r['rss_with_points'] / 1e6:.0f} | {r['peak_over_csr']:.2f} | "
+                         f"{r['added_over_csr']:.2f} |")
     if res["before"]:
         b, bp = res["before"]["laplacian c0 t2"], res["before_peak"]
         given = res.get("before_given")
