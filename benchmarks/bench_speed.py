@@ -33,13 +33,7 @@ def main(argv=None) -> int:
                     help="only the whole-process peak RSS over the CSR, at each --cells")
     args = ap.parse_args(argv)
     if args.peak_only:
-        print("| particles | CSR [MB] | process before the assembly [MB] | peak [MB] | "
-              "peak / CSR | assembly adds / CSR |\n|---|---|---|---|---|---|")
-        for cells in args.cells:
-            r = speed.peak(cells)
-            print(f"| {r['N']:,} | {r['csr_bytes'] / 1e6:.0f} | {r['rss_with_points'] / 1e6:.0f} "
-                  f"| {r['peak_rss'] / 1e6:.0f} | {r['peak_over_csr']:.2f} | "
-                  f"{r['added_over_csr']:.2f} |")
+        print(speed.peak_table([speed.peak(cells) for cells in args.cells]))
         return 0
     if len(args.cells) > 1:
         ap.error("several --cells only with --peak-only")

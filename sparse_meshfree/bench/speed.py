@@ -23,7 +23,7 @@ import threading
 
 from .compiled import _ROOT, _worker, before_checkout
 
-__all__ = ["BEFORE_COMMIT", "markdown", "peak", "run"]
+__all__ = ["BEFORE_COMMIT", "markdown", "peak", "peak_table", "run"]
 
 #: The commit the issue measured (its "before").
 BEFORE_COMMIT = "7f6b654"
@@ -78,20 +78,18 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
     peak_ = peak(cells)
     peaks = [peak(c) for c in peak_cells]
     res = {"after": after, "alone": alone, "both": both, "peak": peak_, "peaks": peaks,
-           "before": None,
-           "before_peak": None,
-           "before_path": None}
+           "before": None, "before_peak": None, "before_path": None}
     path = before_checkout(before, BEFORE_COMMIT) if compare else None
     if path:
         say(f"speed: before ({path})")
         res["before_path"] = path
         res["before_given"] = before  # None: the export of BEFORE_COMMIT
         res["before"] = _worker({**cloud, "threads": [2]}, path)
-        res["before_peak"] = _worker({"task": "peak", "cells": cells, "jitter": 0.3}, path)
+        res["before_peak"] = peak(cells, path)
     return res
 
 
-def peak(cells: int) -> dict:
+def peak(cells: int, root: str = _ROOT) -> dict:
     """Peak RSS of a fresh process that builds the ``cells^3`` cloud and assembles its
     Laplacian, over the CSR it returns (the worker's ``peak`` task).
 
@@ -99,6 +97,8 @@ def peak(cells: int) -> dict:
     ----------
     cells : int
         Particles a side.
+    root : str, optional
+        The checkout to measure (default this one).
 
     Returns
     -------
@@ -106,7 +106,17 @@ def peak(cells: int) -> dict:
         ``N``, ``nnz``, ``csr_bytes``, ``rss_start``, ``rss_with_points``, ``peak_rss``,
         ``peak_over_csr`` and ``added_over_csr``, among others.
     """
-    return _worker({"task": "peak", "cells": cells, "jitter": 0.3}, _ROOT)
+    return _worker({"task": "peak", "cells": cells, "jitter": 0.3}, root)
+
+
+def peak_table(peaks) -> str:
+    """The markdown table of :func:`peak` results, one row per size."""
+    lines = ["| particles | CSR [MB] | process before the assembly [MB] | peak [MB] | "
+             "peak / CSR | assembly adds / CSR |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r['N']:,} | {r['csr_bytes'] / 1e6:.0f} | {r['rss_with_points'] / 1e6:.0f} "
+              f"| {r['peak_rss'] / 1e6:.0f} | {r['peak_over_csr']:.2f} | "
+              f"{r['added_over_csr']:.2f} |" for r in peaks]
+    return "\n".join(lines)
 
 
 def markdown(res: dict) -> str:
@@ -149,13 +159,7 @@ def markdown(res: dict) -> str:
         lines.append(f"| {name} | {value:.2f} | {threshold} | {met} |")
     if res.get("peaks"):
         lines += ["", "Peak RSS against N (the process's fixed memory, about 135 MB after "
-                  "import, weighs less as the CSR grows):", "",
-                  "| particles | CSR [MB] | process before the assembly [MB] | peak / CSR | "
-                  "assembly adds / CSR |", "|---|---|---|---|---|"]
-        for r in [peak, *res["peaks"]]:
-            lines.append(f"| {r['N']:,} | {r['csr_bytes'] / 1e6:.0f} | "
-                         f"{r['rss_with_points'] / 1e6:.0f} | {r['peak_over_csr']:.2f} | "
-                         f"{r['added_over_csr']:.2f} |")
+                  "import, weighs less as the CSR grows):", "", peak_table([peak, *res["peaks"]])]
     if res["before"]:
         b, bp = res["before"]["laplacian c0 t2"], res["before_peak"]
         given = res.get("before_given")
