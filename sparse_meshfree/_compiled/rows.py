@@ -10,10 +10,10 @@ row's entries straight into the final CSR data arrays.
 
 :func:`row_pass` makes the pass of one correction from the skeleton by binding its
 ``step`` and ``make_work`` (each correction's pass is compiled on its own, so a
-program compiles only what it uses): an entry :func:`_row_pass` that allocates the
-chunk's scratch, and the loop over the rows :func:`_row_loop`, which allocates nothing
-and is compiled without reference counting (numba's atomic counts of the arrays of
-every call, on arrays all threads share, were 11 % of a Laplacian). Every
+program compiles only what it uses): the loop over the rows :func:`_row_loop`, which
+allocates nothing and is compiled without reference counting (numba's atomic counts of
+the arrays of every call, on arrays all threads share, were 11 % of a Laplacian), and a
+Python entry (:func:`_entry`) that allocates the chunk's scratch with numpy. Every
 pass releases the GIL, and :func:`~sparse_meshfree._compiled._threads.run_rows`
 calls it on contiguous ranges of rows on every thread; a row's entries depend
 only on the row, so the result does not depend on the thread count or the ranges.
@@ -42,7 +42,6 @@ __all__ = ["SCRATCH_ROWS", "row_pairs", "row_pass", "row_scratch", "write_row"]
 SCRATCH_ROWS = 3 + 4 + 4 + 1 + 2 + 2 * 9
 
 
-@compiled(inline="always")
 def row_scratch(maxc, d, indices):
     """One thread's :data:`~sparse_meshfree._compiled.structures.Scratch` of a row of at
     most ``maxc`` pairs: ``sep`` ``(3, maxc)``, ``r2, bv, w, f, vals, lap, tmp, rj``
@@ -132,20 +131,28 @@ write_row = _generated_write_row()
 FALLBACK = False
 
 
-def _row_pass(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending):
-    """Rows ``[r0, r1)`` of the requested operators, or rows ``rows[r0:r1]`` in the
-    fallback pass (the skeleton's entry, which allocates the chunk's scratch; see
-    :func:`row_pass`)."""
-    scratch = row_scratch(prm.max_count, prm.dim, pattern.indices)
-    work = make_work(prm, tables)  # noqa: F821 - bound per correction by row_pass
-    return row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending,  # noqa: F821
+def _entry(loop, make_work, qualname: str):
+    """The pass of :func:`row_pass`: a Python function that allocates the chunk's scratch
+    (:func:`row_scratch`) and the step's ``work`` with numpy and calls the compiled
+    ``loop`` over its rows. Not compiled: a compiled entry linked and optimised the whole
+    loop a second time, which was a fifth of a first call's compile (issue 21)."""
+
+    def row_pass(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending):
+        """Rows ``[r0, r1)`` of the requested operators, or rows ``rows[r0:r1]`` in the
+        fallback pass (see :func:`~sparse_meshfree._compiled.rows.row_pass`)."""
+        scratch = row_scratch(prm.max_count, prm.dim, pattern.indices)
+        work = make_work(prm, tables)
+        return loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending,
                     (scratch, work))
+
+    row_pass.__qualname__ = row_pass.__name__ = qualname
+    return row_pass
 
 
 def _row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending, scratch_work):
-    """The loop of :func:`_row_pass` over its rows, given the chunk's scratch and the
-    step's ``work``: compiled without reference counting (it allocates nothing; the
-    entry holds every array it reads)."""
+    """Rows ``[r0, r1)`` (or ``rows[r0:r1]`` in the fallback pass), given the chunk's
+    scratch and the step's ``work`` (see :func:`_entry`): compiled without reference
+    counting (it allocates nothing; the caller holds every array it reads)."""
     scratch, work = scratch_work
     nnz = pattern.indices.shape[0]
     bad = 0
@@ -159,13 +166,18 @@ def _row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending, scrat
     return bad
 
 
-def _bound(fn, constants: dict, qualname: str, **options):
-    """A compiled copy of the Python function ``fn`` with ``constants`` among its globals
-    (numba freezes globals at compile time: branches on them are pruned before typing)."""
+def _with_constants(fn, constants: dict, qualname: str):
+    """A copy of the Python function ``fn`` with ``constants`` among its globals."""
     copy = types.FunctionType(fn.__code__, {**fn.__globals__, **constants}, qualname)
     copy.__qualname__ = qualname
     copy.__doc__ = fn.__doc__
-    return compiled(copy, **options)
+    return copy
+
+
+def _bound(fn, constants: dict, qualname: str, **options):
+    """A compiled copy of the Python function ``fn`` with ``constants`` among its globals
+    (numba freezes globals at compile time: branches on them are pruned before typing)."""
+    return compiled(_with_constants(fn, constants, qualname), **options)
 
 
 def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = False,
@@ -224,11 +236,11 @@ def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = F
     tag = (f"{name}_" + "".join(k[0] for k, v in flags.items() if v)
            + ("", "_cells", "_lattice")[source])
     bound_step = _bound(step.py_func, flags, f"{name}_step_{tag}", inline="always")
-    bound_work = _bound(make_work.py_func, flags, f"{name}_work_{tag}", inline="always")
+    bound_work = _with_constants(make_work.py_func, flags, f"{name}_work_{tag}")
     bound_pairs = _bound(row_pairs.py_func, {"SOURCE": source, "FILL": FILL_ROW.get(source)},
                          f"row_pairs_{tag}", inline="always")
     loop = _bound(_row_loop, {"step": bound_step, "row_pairs": bound_pairs,
                               "FALLBACK": bool(fallback),
                               "write_row": _generated_write_row(systems)}, f"row_loop_{tag}",
-                  python=False)
-    return _bound(_row_pass, {"make_work": bound_work, "row_loop": loop}, f"row_pass_{tag}")
+                  refcounts=False)
+    return _entry(loop, bound_work, f"row_pass_{tag}")
