@@ -515,10 +515,14 @@ def test_cli_memory_default_operator(capsys):
 
 
 def test_cli_process_has_no_traceback(tmp_path):
-    """The real process: exit status 2, one line on stderr, no traceback."""
+    """The real process: exit status 2, one line on stderr, no traceback, also on a fresh
+    installation (an empty cache): the CLI compiles nothing before it reads its file (an
+    import-time kernel evaluation in ``paper/evidence.py`` once compiled the kernel and
+    wrote the compile note first)."""
     out = subprocess.run([sys.executable, "-m", "sparse_meshfree", "run",
                           str(tmp_path / "missing.toml")], capture_output=True, text=True,
-                         cwd=str(tmp_path), env={"PYTHONPATH": str(_repo_root())})
+                         cwd=str(tmp_path), env={"PYTHONPATH": str(_repo_root()),
+                                                 "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
     assert out.returncode == 2
     assert out.stderr.count("\n") == 1 and "Traceback" not in out.stderr, out.stderr
     assert "missing.toml" in out.stderr

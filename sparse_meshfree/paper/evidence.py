@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 
@@ -32,10 +33,8 @@ from .tables import TABLES
 
 __all__ = [
     "DIFFERENCES",
-    "EXPLANATIONS",
     "NEAR",
     "REPRODUCED",
-    "SECTION_TITLES",
     "Check",
     "GhostRule",
     "LambdaRow",
@@ -46,9 +45,11 @@ __all__ = [
     "closure_max",
     "delta_matches",
     "deviation",
+    "explanations",
     "ghost_rule",
     "lambda_rules",
     "reproduced_orders",
+    "section_titles",
     "table4_evidence",
     "table6_evidence",
     "table_verdicts",
@@ -63,19 +64,37 @@ NEAR = 0.03
 #: The report's section on the differences from the print (a ``##`` heading).
 DIFFERENCES = "Where our figures differ from the paper's, and why"
 
-#: Its subsections (``###`` headings), one per table: what explains the rows that differ.
-SECTION_TITLES = {
-    1: "1. The 1D Laplacian rows: the ghost values beyond x = 0",
-    2: "2. The 2D derivative rows: the lattice moment "
-       f"{lattice_moments(2, TABLES[2].deltas[0])['gradient']:.4f} at δ = "
-       f"{TABLES[2].deltas[0]:g}",
-    3: "3. Table 6: the curl at δ = 2.5 and the finest columns",
-}
+@cache
+def section_titles() -> dict[int, str]:
+    """Its subsections (``###`` headings), one per table: what explains the rows that differ.
 
-#: Where the report explains the rows of each table that do not match (by heading, as the
-#: summary of ``reproduce`` names them).
-EXPLANATIONS = {d: f'verification.md, section "{title}" (under "{DIFFERENCES}")'
-                for d, title in SECTION_TITLES.items()}
+    A function, not a constant: the 2D title quotes a lattice moment, which evaluates the
+    kernel (compiling it on an empty cache), so importing this module computes nothing.
+
+    Returns
+    -------
+    dict of int to str
+        ``{1: ..., 2: ..., 3: ...}`` (1D, 2D, Table 6).
+    """
+    delta = TABLES[2].deltas[0]
+    return {
+        1: "1. The 1D Laplacian rows: the ghost values beyond x = 0",
+        2: "2. The 2D derivative rows: the lattice moment "
+           f"{lattice_moments(2, delta)['gradient']:.4f} at δ = {delta:g}",
+        3: "3. Table 6: the curl at δ = 2.5 and the finest columns",
+    }
+
+
+def explanations() -> dict[int, str]:
+    """Where the report explains the rows of each table that do not match (by heading, as
+    the summary of ``reproduce`` names them).
+
+    Returns
+    -------
+    dict of int to str
+    """
+    return {d: f'verification.md, section "{title}" (under "{DIFFERENCES}")'
+            for d, title in section_titles().items()}
 
 
 @dataclass(frozen=True)
@@ -137,7 +156,7 @@ def table_verdicts(rep: Reproduction) -> list[TableVerdict]:
                 else:
                     unmatched.append((NAMES[r.operator], min(ratios), max(ratios)))
             out.append(TableVerdict(f"Table {t.number} ({dim}D, {label})", matched, near,
-                                    unmatched, ours, EXPLANATIONS[dim] if unmatched else None))
+                                    unmatched, ours, explanations()[dim] if unmatched else None))
     return out
 
 

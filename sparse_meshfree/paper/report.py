@@ -21,13 +21,13 @@ from .comparison import NAMES, compare, markdown_table
 from .evidence import (
     DIFFERENCES,
     REPRODUCED,
-    SECTION_TITLES,
     Check,
     checks,
     deviation,
     ghost_rule,
     lambda_rules,
     reproduced_orders,
+    section_titles,
     table4_evidence,
     table6_evidence,
 )
@@ -216,7 +216,7 @@ def _lambda_verdict(groups):
 
 
 def _gap_1d(rep, lines):
-    lines += [f"### {SECTION_TITLES[1]}", ""]
+    lines += [f"### {section_titles()[1]}", ""]
     ev = ghost_rule(rep)
     if ev is None:
         lines += ["(Variants not run: `reproduce --no-variants`.)", ""]
@@ -282,7 +282,7 @@ def _gap_2d(rep, lines):
     if ev is None:
         return
     rows, m, cross, m3 = ev.rows, ev.moment, ev.crossing, ev.moment_3d
-    lines += [f"### {SECTION_TITLES[2]}", "",
+    lines += [f"### {section_titles()[2]}", "",
               "Printed/ours (Cartesian, paper's set-up), per level h = 0.02, 0.01, 1/150, 0.005:",
               ""]
     lines += [f"* {NAMES[o]}: {_ratios(list(rows.values()), o)}" for o in rows
@@ -374,7 +374,7 @@ def _gap_2d(rep, lines):
 def _gap_3d(rep, lines):
     t = TABLES[3]
     ev = table6_evidence(rep)
-    lines += [f"### {SECTION_TITLES[3]}", "",
+    lines += [f"### {section_titles()[3]}", "",
               "The divergence and curl of the 3D test field (plane waves along face diagonals, "
               "Eqs. 51-53) share one lattice symbol, so on a ghosted lattice "
               "‖ε_div‖ / ‖ε_curl‖ is a constant of the lattice for any kernel, δ or correction "
