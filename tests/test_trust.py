@@ -1036,7 +1036,7 @@ def test_corrupted_cache_recompiles_with_one_warning(filled_cache, tmp_path, dam
     base, _, _ = filled_cache
     copy = tmp_path / "cache"
     shutil.copytree(base, copy)
-    hit = [p for p in copy.rglob("*.nb[ic]") if "row_pass" in p.name]
+    hit = [p for p in copy.rglob("*.nb[ic]") if "row_loop" in p.name]
     assert hit
     for p in hit:
         data = p.read_bytes()
