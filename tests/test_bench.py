@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -135,6 +137,18 @@ def tiny(monkeypatch):
                                                      "repeat": 1})
 
 
+def test_timed_counts_the_page_faults_of_fresh_memory():
+    """``_timed``'s second figure is the system time: touching 256 MB of fresh memory
+    takes the kernel's page faults, computing on a small array does not."""
+    from sparse_meshfree.bench._worker import _timed
+
+    wall, kernel = _timed(lambda: np.ones(1 << 25))
+    assert 0.0 < kernel <= wall + 0.01
+    small = np.ones(1 << 10)
+    _, quiet = _timed(lambda: [small.sum() for _ in range(20000)])
+    assert quiet < 0.5 * kernel
+
+
 def test_bench_command_end_to_end(tiny, tmp_path, capsys):
     path = tmp_path / "performance.md"
     assert main(["bench", "--write", str(path)]) == 0
@@ -146,6 +160,8 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
                   "Accuracy against cost on irregular clouds"):
         assert title in printed and title in text
     assert "python -m sparse_meshfree bench --preset small --only spmv" in text
+    # the speed rounds carry the seconds spent in the operating system (page faults)
+    assert re.search(r"2 threads \d+\.\d\d \(\d+\.\d\d\)( / \d+\.\d\d \(\d+\.\d\d\))* s", text)
     assert "Pareto front in time" in text and "findiff" in text
     for img in ("scaling.png", "accuracy_time.png", "accuracy_memory.png",
                 "irregular_pareto.png"):

@@ -44,6 +44,19 @@ def _median(fn, repeats):
     return float(np.median(times))
 
 
+def _timed(fn):
+    """``(wall, kernel)`` seconds of one call of ``fn``: the wall clock, and the CPU time
+    the process spent in the operating system (all threads; on Linux mostly the page
+    faults of fresh memory: zeroing pages, and compacting memory for huge pages)."""
+    import resource
+
+    s0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
+    t = time.perf_counter()
+    fn()
+    wall = time.perf_counter() - t
+    return wall, resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0
+
+
 def _cloud(cells, jitter, seed=0):
     import numpy as np
 
@@ -93,19 +106,26 @@ def cloud(spec):
             holder["L"] = sm.Operators(pts, vol, h=h, delta=delta,
                                        correction=corr).laplacian()
 
-        rounds = {}
+        rounds, kernel = {}, {}
+
+        def one(key, fn, rounds=rounds, kernel=kernel):
+            wall, sys_s = _timed(fn)
+            rounds.setdefault(key, []).append(wall)
+            kernel.setdefault(key, []).append(sys_s)
+
         for _ in range(reps):
             if spec.get("kdtree") and corr == spec.get("corrections", [0])[0]:
-                rounds.setdefault("kdtree", []).append(_median(kd, 1))
+                one("kdtree", kd)
             for threads in spec.get("threads", [None]):
                 _set_threads(threads)
-                rounds.setdefault(f"laplacian c{corr} t{threads}", []).append(_median(lap, 1))
+                one(f"laplacian c{corr} t{threads}", lap)
             _set_threads(None)
         out["nnz"] = int(holder["L"].nnz)
         holder.clear()
         for key, times in rounds.items():
             out[key] = float(np.median(times))
             out[f"{key} rounds"] = times
+            out[f"{key} kernel rounds"] = kernel[key]
         base = f"laplacian c{corr} t{spec.get('threads', [None])[0]}"
         for key, times in rounds.items():
             if key != base:

@@ -140,15 +140,20 @@ def markdown(res: dict) -> str:
     pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
 
     def rounds(key):
-        return " / ".join(format(t, ".2f") for t in after.get(f"{key} rounds", []))
+        walls = after.get(f"{key} rounds", [])
+        kernel = after.get(f"{key} kernel rounds") or [None] * len(walls)
+        return " / ".join(format(t, ".2f") + ("" if k is None else f" ({k:.2f})")
+                          for t, k in zip(walls, kernel, strict=True))
 
     lines = [f"3D jittered cloud (30 %), {after['N']:,} particles, delta = 1.5, "
              f"{after['nnz']:,} Laplacian nonzeros; Laplacian 2 threads {t2:.2f} s, 1 thread "
              f"{t1:.2f} s, query_pairs {kd:.2f} s (medians of the rounds; the ratios are "
              f"medians of each round's); one single-thread process alone {alone:.2f} s (the "
-             f"mean of one just before and one just after), two at once {pair} s. Rounds: "
-             f"query_pairs {rounds('kdtree')} s, 2 threads {rounds('laplacian c0 t2')} s, "
-             f"1 thread {rounds('laplacian c0 t1')} s.", "",
+             f"mean of one just before and one just after), two at once {pair} s. Rounds, "
+             f"with the seconds the process spent in the operating system in brackets (the "
+             f"page faults of fresh memory; huge pages that need compacting make them "
+             f"vary): query_pairs {rounds('kdtree')} s, 2 threads "
+             f"{rounds('laplacian c0 t2')} s, 1 thread {rounds('laplacian c0 t1')} s.", "",
              "| target | value | threshold | met |", "|---|---|---|---|"]
     for name, value, threshold in rows:
         met = ""
