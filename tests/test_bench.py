@@ -160,6 +160,9 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
                   "Accuracy against cost on irregular clouds"):
         assert title in printed and title in text
     assert "python -m sparse_meshfree bench --preset small --only spmv" in text
+    # the process floor beside the peak: numpy, scipy and numba alone
+    assert re.search(r"numpy, scipy and numba only \(one cached numba function called\) / CSR \| "
+                     r"\d+\.\d\d", text)
     # the speed rounds carry the seconds spent in the operating system (page faults)
     assert re.search(r"2 threads \d+\.\d\d \(\d+\.\d\d\)( / \d+\.\d\d \(\d+\.\d\d\))* s", text)
     assert "Pareto front in time" in text and "findiff" in text

@@ -189,6 +189,29 @@ def peak(spec):
             "finite": bool(np.isfinite(lap.data[: 1 << 20]).all())}
 
 
+def _one_numba_function():
+    import numba
+
+    @numba.njit(cache=True)
+    def total(x):
+        return x.sum()
+
+    return total
+
+
+def floor(spec):
+    """RSS of a process with the package's dependencies and not the package: numpy,
+    scipy's sparse and spatial modules and numba imported, and one small numba function
+    called (from the cache when ``NUMBA_CACHE_DIR`` holds it): the least that a process
+    assembling with numba holds."""
+    import numpy as np
+    import scipy.sparse
+    import scipy.spatial  # noqa: F401
+
+    _one_numba_function()(np.ones(3))
+    return {"rss": _rss()}
+
+
 def compile_task(spec):
     """Seconds of the first calls of a process (compiled now or loaded from the cache)."""
     t0 = time.perf_counter()
@@ -208,7 +231,7 @@ def compile_task(spec):
             "dissipation": t4 - t3, "total": t4 - t0}
 
 
-TASKS = {"cloud": cloud, "peak": peak, "compile": compile_task}
+TASKS = {"cloud": cloud, "peak": peak, "compile": compile_task, "floor": floor}
 
 
 def main(argv=None) -> int:

@@ -19,11 +19,12 @@ drifts from one second to the next). ``benchmarks/bench_speed.py`` and the ``spe
 
 from __future__ import annotations
 
+import tempfile
 import threading
 
 from .compiled import _ROOT, _worker, before_checkout
 
-__all__ = ["BEFORE_COMMIT", "markdown", "peak", "peak_table", "run"]
+__all__ = ["BEFORE_COMMIT", "floor", "markdown", "peak", "peak_table", "run"]
 
 #: The commit the issue measured (its "before").
 BEFORE_COMMIT = "7f6b654"
@@ -78,7 +79,7 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
     peak_ = peak(cells)
     peaks = [peak(c) for c in peak_cells]
     res = {"after": after, "alone": alone, "both": both, "peak": peak_, "peaks": peaks,
-           "before": None, "before_peak": None, "before_path": None}
+           "floor": floor(), "before": None, "before_peak": None, "before_path": None}
     path = before_checkout(before, BEFORE_COMMIT) if compare else None
     if path:
         say(f"speed: before ({path})")
@@ -109,6 +110,15 @@ def peak(cells: int, root: str = _ROOT) -> dict:
     return _worker({"task": "peak", "cells": cells, "jitter": 0.3}, root)
 
 
+def floor() -> int:
+    """RSS in bytes of a fresh process holding only the package's dependencies: numpy,
+    scipy and numba imported, one small numba function loaded from its cache and called
+    (the worker's ``floor`` task, run twice on a temporary cache: the first compiles)."""
+    with tempfile.TemporaryDirectory() as cache:
+        _worker({"task": "floor"}, _ROOT, NUMBA_CACHE_DIR=cache)
+        return int(_worker({"task": "floor"}, _ROOT, NUMBA_CACHE_DIR=cache)["rss"])
+
+
 def peak_table(peaks) -> str:
     """The markdown table of :func:`peak` results, one row per size."""
     lines = ["| particles | CSR [MB] | process before the assembly [MB] | peak [MB] | "
@@ -137,6 +147,9 @@ def markdown(res: dict) -> str:
             ("memory the assembly adds / returned CSR", peak["added_over_csr"], ""),
             ("process before the assembly (interpreter, packages, loaded code, the "
              "cloud) / CSR", peak["rss_with_points"] / peak["csr_bytes"], "")]
+    if res.get("floor"):
+        rows.append(("a process with numpy, scipy and numba only (one cached numba "
+                     "function called) / CSR", res["floor"] / peak["csr_bytes"], ""))
     pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
 
     def rounds(key):
