@@ -33,28 +33,43 @@ def _rss() -> int:
     return 0  # pragma: no cover
 
 
-def _median(fn, repeats):
+def _median(fn, repeats, setup=None):
+    """The median seconds of ``repeats`` calls of ``fn``, each after ``setup()`` (untimed)."""
     import numpy as np
 
     times = []
     for _ in range(repeats):
+        if setup is not None:
+            setup()
         t = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t)
     return float(np.median(times))
 
 
-def _timed(fn):
-    """``(wall, kernel)`` seconds of one call of ``fn``: the wall clock, and the CPU time
-    the process spent in the operating system (all threads; on Linux mostly the page
-    faults of fresh memory: zeroing pages, and compacting memory for huge pages)."""
+def _timed(fn, setup=None):
+    """``(wall, kernel)`` seconds of one call of ``fn`` after ``setup()`` (untimed): the
+    wall clock, and the CPU time the process spent in the operating system (all threads;
+    on Linux mostly the page faults of fresh memory: zeroing pages, and compacting memory
+    for huge pages)."""
     import resource
 
+    if setup is not None:
+        setup()
     s0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
     t = time.perf_counter()
     fn()
     wall = time.perf_counter() - t
     return wall, resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0
+
+
+def _release(holder):
+    """Drop the previous run's results before the next one is timed (``gc.collect`` takes
+    60-80 ms in a process that has loaded numba: never inside a timing)."""
+    import gc
+
+    holder.clear()
+    gc.collect()
 
 
 def _cloud(cells, jitter, seed=0):
@@ -79,7 +94,6 @@ def _set_threads(n):
 
 def cloud(spec):
     """The timings of one cloud (see the module docstring)."""
-    import gc
 
     import numpy as np
     from scipy.spatial import cKDTree
@@ -101,15 +115,13 @@ def cloud(spec):
         holder = {}
 
         def lap(corr=corr, holder=holder):
-            holder.clear()
-            gc.collect()
             holder["L"] = sm.Operators(pts, vol, h=h, delta=delta,
                                        correction=corr).laplacian()
 
         rounds, kernel = {}, {}
 
-        def one(key, fn, rounds=rounds, kernel=kernel):
-            wall, sys_s = _timed(fn)
+        def one(key, fn, rounds=rounds, kernel=kernel, holder=holder):
+            wall, sys_s = _timed(fn, setup=lambda: _release(holder))
             rounds.setdefault(key, []).append(wall)
             kernel.setdefault(key, []).append(sys_s)
 
@@ -135,11 +147,9 @@ def cloud(spec):
         holder = {}
 
         def four(holder=holder):
-            holder.clear()
-            gc.collect()
             holder["m"] = sm.Operators(pts, vol, h=h, delta=delta).assemble(*names)
 
-        out["four"] = _median(four, reps)
+        out["four"] = _median(four, reps, setup=lambda: _release(holder))
         holder.clear()
     if spec.get("dissipation"):
         rng = np.random.default_rng(0)
@@ -147,12 +157,10 @@ def cloud(spec):
         holder = {}
 
         def full(holder=holder):
-            holder.clear()
-            gc.collect()
             holder["ops"] = sm.Operators(pts, vol, h=h, delta=delta)
             holder["D"] = holder["ops"].dissipation(lam1)
 
-        out["dissipation full"] = _median(full, reps)
+        out["dissipation full"] = _median(full, reps, setup=lambda: _release(holder))
         ops, d = holder["ops"], holder["D"]
         out["dissipation new"] = _median(lambda: ops.dissipation(lam2), 2 * reps + 1)
         out["dissipation out"] = _median(lambda: ops.dissipation(lam2, out=d), 2 * reps + 1)
