@@ -37,12 +37,22 @@ def test_every_compiled_function_uses_the_package_cache():
                 assert value._cache.cache_path == directory, value
                 seen.add(path.stem)
     assert {"rows", "steps", "high_order", "search", "writers", "linalg"} <= seen, seen
-    for path in sorted(PACKAGE.rglob("*.py")):  # nobody calls numba's decorators directly
-        for node in ast.walk(ast.parse(path.read_text())):
+    # nobody calls numba's decorators directly, except the benchmark worker's one function
+    # that measures a process with numba and without this package (its ``floor`` task)
+    floor = PACKAGE / "bench" / "_worker.py"
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        allowed = set()
+        if path == floor:
+            allowed = {id(node) for fn in ast.walk(tree) if isinstance(fn, ast.FunctionDef)
+                       and fn.name == "_one_numba_function" for node in ast.walk(fn)}
+            assert allowed, "the floor task's numba function moved: update this test"
+        for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and \
                     node.value.id == "numba" and node.attr in ("njit", "jit", "cfunc",
                                                                "vectorize"):
-                assert path.name == "cache.py", f"{path}: numba.{node.attr}"
+                assert path.name == "cache.py" or id(node) in allowed, \
+                    f"{path}: numba.{node.attr}"
 
 
 def test_empty_cache_fills_the_directory_not_the_package(filled_cache):
