@@ -50,8 +50,7 @@ def _median(fn, repeats, setup=None):
 def _timed(fn, setup=None):
     """``(wall, kernel)`` seconds of one call of ``fn`` after ``setup()`` (untimed): the
     wall clock, and the CPU time the process spent in the operating system (all threads;
-    on Linux mostly the page faults of fresh memory: zeroing pages, and compacting memory
-    for huge pages)."""
+    on Linux mostly the page faults of the first touch of fresh memory)."""
     import resource
 
     if setup is not None:

@@ -164,8 +164,9 @@ def markdown(res: dict) -> str:
              f"medians of each round's); one single-thread process alone {alone:.2f} s (the "
              f"mean of one just before and one just after), two at once {pair} s. Rounds, "
              f"with the seconds the process spent in the operating system in brackets (the "
-             f"page faults of fresh memory; huge pages that need compacting make them "
-             f"vary): query_pairs {rounds('kdtree')} s, 2 threads "
+             f"page faults of the first touch of fresh memory, which vary from round to "
+             f"round with the state of the machine's memory; see "
+             f"benchmarks/bench_first_touch.py): query_pairs {rounds('kdtree')} s, 2 threads "
              f"{rounds('laplacian c0 t2')} s, 1 thread {rounds('laplacian c0 t1')} s.", "",
              "| target | value | threshold | met |", "|---|---|---|---|"]
     for name, value, threshold in rows:
