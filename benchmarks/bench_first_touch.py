@@ -47,7 +47,8 @@ def main(argv=None) -> int:
     parser.add_argument("--no-huge-pages", action="store_true")
     args = parser.parse_args(argv)
     if args.no_huge_pages:
-        np._core.multiarray._set_madvise_hugepage(False)
+        core = getattr(np, "_core", None) or np.core  # numpy 2, numpy 1
+        core.multiarray._set_madvise_hugepage(False)
     h = 1.0 / args.cells
     p = sm.jittered_lattice([0.0] * 3, [1.0] * 3, h, 0.3, seed=0)
     sm.Operators(p.points[:1000], p.volumes[:1000], h=h, delta=1.5).laplacian()  # load code
