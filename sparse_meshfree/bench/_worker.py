@@ -33,20 +33,6 @@ def _rss() -> int:
     return 0  # pragma: no cover
 
 
-def _median(fn, repeats, setup=None):
-    """The median seconds of ``repeats`` calls of ``fn``, each after ``setup()`` (untimed)."""
-    import numpy as np
-
-    times = []
-    for _ in range(repeats):
-        if setup is not None:
-            setup()
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
-
-
 def _timed(fn, setup=None):
     """``(wall, kernel)`` seconds of one call of ``fn`` after ``setup()`` (untimed): the
     wall clock, and the CPU time the process spent in the operating system (all threads;
@@ -60,6 +46,13 @@ def _timed(fn, setup=None):
     fn()
     wall = time.perf_counter() - t
     return wall, resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0
+
+
+def _median(fn, repeats, setup=None):
+    """The median wall seconds of ``repeats`` calls of ``fn`` (:func:`_timed`)."""
+    import numpy as np
+
+    return float(np.median([_timed(fn, setup)[0] for _ in range(repeats)]))
 
 
 def _release(holder):

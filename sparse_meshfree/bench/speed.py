@@ -153,10 +153,8 @@ def markdown(res: dict) -> str:
     pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
 
     def rounds(key):
-        walls = after.get(f"{key} rounds", [])
-        kernel = after.get(f"{key} kernel rounds") or [None] * len(walls)
-        return " / ".join(format(t, ".2f") + ("" if k is None else f" ({k:.2f})")
-                          for t, k in zip(walls, kernel, strict=True))
+        return " / ".join(f"{t:.2f} ({k:.2f})" for t, k in
+                          zip(after[f"{key} rounds"], after[f"{key} kernel rounds"], strict=True))
 
     lines = [f"3D jittered cloud (30 %), {after['N']:,} particles, delta = 1.5, "
              f"{after['nnz']:,} Laplacian nonzeros; Laplacian 2 threads {t2:.2f} s, 1 thread "
