@@ -305,6 +305,7 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     outs = Outputs(*[np.empty(int(blocks[s].sum()) * nnz if s in blocks else 0, dtype=dtype)
                      for s in OPERATOR_SLOTS])
     tables = correction.row_tables(dim, m if correction.systems else 0)
+    main_tables = correction.deciding_tables(tables) if exact else tables
     rows = correction.row_pass(want, source)
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
@@ -315,17 +316,18 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     no_rows = np.empty(0, dtype=np.int64)
     for c0 in range(0, len(bounds) - 1, per_slab):
         c1 = min(c0 + per_slab, len(bounds) - 1)
-        for flags in run_rows(rows, bounds[c0:c1 + 1], pat, xb, prm, outs, fill, tables,
+        for flags in run_rows(rows, bounds[c0:c1 + 1], pat, xb, prm, outs, fill, main_tables,
                               no_rows, pending):
             bad |= flags
         if progress is not None:
             progress(int(bounds[c1]), m)
-    if pending.any():  # rows whose systems fall back: their own pass, on the stored pattern
+    if pending.any():  # rows that fall back, or that the bound left undecided: their own pass
         redo = np.flatnonzero(pending).astype(np.int64)
         fallback = correction.row_pass(want, STORED, fallback=True)
         stored = no_fill(xb, pattern.indices.dtype) if fused else fill
         for flags in run_rows(fallback, even_chunks(len(redo), FALLBACK_ROWS), pat, xb, prm,
-                              outs, stored, tables, redo, pending):
+                              outs, stored, correction.deciding_tables(tables), redo,
+                              pending):
             bad |= flags
     if fused:
         pattern.filled = True

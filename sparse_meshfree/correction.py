@@ -23,6 +23,7 @@ import numpy as np
 
 from ._compiled import high_order, steps
 from ._compiled.laplacians import least_squares_tables
+from ._compiled.linalg import symmetric_solver
 from ._compiled.rows import row_pass
 from ._compiled.search import STORED
 from .polynomials import basis_table, moment_index
@@ -137,6 +138,24 @@ class Correction:
             :data:`~sparse_meshfree._compiled.steps.PaperTables` here.
         """
         return steps.PaperTables(self.order == 0)
+
+    def deciding_tables(self, tables):
+        """The tables of :meth:`row_tables` for a pass whose solves decide every system
+        (the exact condition number where the bound does not certify it): the fallback
+        pass's, and the main pass's with exact condition numbers. The same records.
+
+        Parameters
+        ----------
+        tables : named tuple
+            Of :meth:`row_tables`.
+
+        Returns
+        -------
+        named tuple
+        """
+        if "solve" not in tables._fields:
+            return tables
+        return tables._replace(solve=symmetric_solver(decide=True))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -270,8 +289,12 @@ class FirstOrder(Correction):
 
     def row_tables(self, dim: int, n_rows: int):
         """:data:`~sparse_meshfree._compiled.steps.FirstOrderTables`: the least-squares
-        tables and fresh per-row records (see :meth:`Correction.row_tables`)."""
-        return steps.FirstOrderTables(*least_squares_tables(dim), *_records(n_rows))
+        tables, fresh per-row records and the solve that certifies only (see
+        :meth:`Correction.row_tables`): a row the bound cannot certify is decided in the
+        fallback pass (:meth:`~Correction.deciding_tables`), so the Jacobi iterations
+        compile only for a program that has such a row."""
+        return steps.FirstOrderTables(*least_squares_tables(dim), *_records(n_rows),
+                                      symmetric_solver(decide=False))
 
     def __repr__(self) -> str:
         return (f"FirstOrder(laplacian={self.laplacian!r}, max_condition={self.max_condition:g}, "
@@ -420,7 +443,8 @@ class HighOrder(Correction):
         degrees = np.array([self.order, qmax], dtype=np.int64)
         return high_order.HighOrderTables(table, moment_index(dim, qmax), sizes, degrees,
                                           *_records(n_rows),
-                                          np.zeros((3, n_rows), dtype=np.int8))
+                                          np.zeros((3, n_rows), dtype=np.int8),
+                                          symmetric_solver(decide=True))
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(laplacian_degree={self.laplacian_degree}, "

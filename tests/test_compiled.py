@@ -22,7 +22,8 @@ NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
 #: (``compiled(python=False)``: no CPython wrapper).
 sort_pairs = compiled(_sort_pairs.py_func)
 linalg = types.SimpleNamespace(**{name: compiled(getattr(_linalg, name).py_func) for name in (
-    "symmetric_condition", "general_condition", "solve_symmetric", "solve_general")})
+    "symmetric_condition", "general_condition", "solve_symmetric", "solve_general",
+    "certify_symmetric")})
 
 
 def _assemble(ops, names=NAMES, **kw):
@@ -189,6 +190,78 @@ def test_fallback_rows_have_their_own_pass(monkeypatch, correction):
     for other in runs[1:]:
         for name, mat in runs[0].items():
             assert np.array_equal(mat.data, other[name].data), name
+
+
+def test_certified_solve_is_the_deciding_one_where_it_solves():
+    """The main pass's solve (``certify_symmetric``) solves a system exactly as
+    ``solve_symmetric`` does where the bound certifies it, bit for bit, and elsewhere
+    returns ``(nan, False)`` with the solution untouched; a system it does not certify
+    occurs in the sample, and with ``exact`` it certifies nothing."""
+    rng = np.random.default_rng(4)
+    c, w = np.empty((11, 9)), np.empty((9, 9))
+    counts = {True: 0, False: 0}
+    for n in (3, 6, 9):
+        for _ in range(100):
+            a = _spd(n, rng, 10)
+            a = 0.5 * (a + a.T)
+            b = rng.normal(size=(n, 1))
+            want, got = np.zeros((9, 1)), np.full((9, 1), 7.0)
+            cond, ok = linalg.solve_symmetric(a, n, b, want, 1, 1e8, False, c, w)
+            cert, certified = linalg.certify_symmetric(a, n, b, got, 1, 1e8, False, c, w)
+            counts[bool(certified)] += 1
+            assert np.isnan(cert)
+            if certified:
+                assert ok and np.isnan(cond)
+                assert np.array_equal(got[:n], want[:n])
+            else:
+                assert np.all(got == 7.0)
+            assert not linalg.certify_symmetric(a, n, b, got, 1, 1e8, True, c, w)[1]
+    assert counts[True] and counts[False], counts
+
+
+def test_uncertified_rows_are_decided_in_the_fallback_pass(monkeypatch):
+    """correction=1's main pass solves only what the bound certifies, with the solve that
+    compiles no Jacobi iteration; a row it leaves undecided goes to the fallback pass,
+    which decides it by the exact rule. The matrices and usable rows are those of exact
+    condition numbers everywhere, bit for bit, on any thread count, and a call whose rows
+    the bound certifies never asks for the deciding solve."""
+    import sparse_meshfree.correction as corr_module
+
+    asked = []
+    real = corr_module.symmetric_solver
+    monkeypatch.setattr(corr_module, "symmetric_solver",
+                        lambda decide=True: asked.append(decide) or real(decide))
+    p = sm.jittered_lattice([0.0] * 2, [1.0] * 2, 1 / 12, 0.3, seed=3)
+    sm.Operators(p.points, p.volumes, h=1 / 12, delta=2.0, correction=1).assemble(*NAMES)
+    assert asked and not any(asked), "certified rows asked for the deciding solve"
+    exact = _assemble(sm.Operators(p.points, p.volumes, h=1 / 12, delta=2.0,
+                                   correction=sm.FirstOrder(on_singular="fallback")),
+                      exact=True)[1]
+    # a max_condition among the rows' exact numbers: some rows are usable, some not, and
+    # some usable ones lie between their number and their bound
+    limit = float(np.quantile(exact.condition["gradient"], 0.5))
+    corr = sm.FirstOrder(max_condition=limit, on_singular="fallback")
+    runs = []
+    for threads in ("1", "2", "3"):
+        monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+        ops = sm.Operators(p.points, p.volumes, h=1 / 12, delta=2.0, correction=corr)
+        runs.append((*_assemble(ops), _assemble(ops, exact=True)))
+    mats, systems, (want, want_systems) = runs[0]
+    decided = np.isfinite(systems.condition["gradient"]) & systems.ok["gradient"]
+    assert decided.any(), "no row was left undecided by the bound and usable"
+    assert not systems.ok["gradient"].all()
+    for name in mats:
+        assert np.array_equal(mats[name].data, want[name].data), name
+    for s in systems.ok:
+        assert np.array_equal(systems.ok[s], want_systems.ok[s]), s
+        known = ~np.isnan(systems.condition[s])
+        assert np.array_equal(systems.condition[s][known], want_systems.condition[s][known]), s
+    for other, other_systems, _ in runs[1:]:
+        for name in mats:
+            assert np.array_equal(mats[name].data, other[name].data), name
+        for s in systems.ok:
+            assert np.array_equal(systems.condition[s], other_systems.condition[s],
+                                  equal_nan=True), s
 
 
 def test_compiled_only_helpers_refuse_a_python_call():

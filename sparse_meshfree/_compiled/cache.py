@@ -36,6 +36,7 @@ import warnings
 import numba
 from numba.core import event
 from numba.core.caching import FunctionCache, _CacheLocator
+from numba.core.ccallback import CFunc
 from numba.core.registry import CPUDispatcher
 
 __all__ = ["ANNOUNCEMENT", "CacheWarning", "cache_directory", "compile_seconds", "compiled",
@@ -176,35 +177,40 @@ class _Cache(FunctionCache):
                 super().save_overload(sig, data)
 
 
-class _CompiledOnlyLocator(_Locator):
-    """:class:`_Locator` of a ``python=False`` function: its own cache files. numba's cache
-    index is keyed on the signature, not on the options, so a Python-callable copy of the
-    same function would otherwise load the code without a CPython wrapper, and crash when
-    called."""
-
-    def get_disambiguator(self):
-        return f"{self._lineno}-compiled-only"
-
-
 # numba's implementation keeps its locator list on the class: ours alone.
 class _Impl(FunctionCache._impl_class):
     _locator_classes = (_Locator,)
 
 
-class _CompiledOnlyImpl(FunctionCache._impl_class):
-    _locator_classes = (_CompiledOnlyLocator,)
-
-
 _Cache._impl_class = _Impl
 
 
-class _CompiledOnlyCache(_Cache):
-    _impl_class = _CompiledOnlyImpl
+def _cache_of_kind(suffix: str):
+    """A :class:`_Cache` whose files carry ``suffix`` after the line number: the code of one
+    kind of compiled function (``python=False``, a callback, without reference counts)
+    gets its own files. numba's cache index is keyed on the signature, not on the options,
+    so a Python-callable copy of the same function would otherwise load, say, the code
+    without a CPython wrapper, and crash when called."""
+
+    class Locator(_Locator):
+        def get_disambiguator(self):
+            return f"{self._lineno}-{suffix}"
+
+    class Impl(FunctionCache._impl_class):
+        _locator_classes = (Locator,)
+
+    return type(f"_Cache_{suffix.replace('-', '_')}", (_Cache,), {"_impl_class": Impl})
 
 
-def _attach(dispatcher, py_func):
+_CompiledOnlyCache = _cache_of_kind("compiled-only")
+_CALLBACK_CACHES = {True: _cache_of_kind("callback"),
+                    False: _cache_of_kind("callback-no-refcounts")}
+
+
+def _attach(dispatcher, py_func, kind=None):
     if _directory():
-        kind = _CompiledOnlyCache if isinstance(dispatcher, _CompiledOnly) else _Cache
+        if kind is None:
+            kind = _CompiledOnlyCache if isinstance(dispatcher, _CompiledOnly) else _Cache
         dispatcher._cache = kind(py_func)
 
 
@@ -265,7 +271,7 @@ def compiled(fn=None, *, python: bool = True, refcounts: bool | None = None, **o
     return dispatcher
 
 
-def compiled_callback(fn, signature):
+def compiled_callback(fn, signature, *, refcounts: bool = True):
     """A C callback (``numba.cfunc``) of ``fn`` with ``signature``, compiled now and cached
     in :func:`cache_directory`.
 
@@ -273,6 +279,9 @@ def compiled_callback(fn, signature):
     ----------
     fn : callable
     signature : numba signature
+    refcounts : bool, optional
+        Count the references of the arrays it handles (see :func:`compiled`); False for
+        callbacks that allocate nothing and take arrays their callers hold.
 
     Returns
     -------
@@ -280,17 +289,27 @@ def compiled_callback(fn, signature):
         Passed to compiled functions as a first-class function of that signature.
     """
     from numba.core import sigutils
-    from numba.core.ccallback import CFunc
 
-    res = CFunc(fn, sigutils.normalize_signature(signature), locals={},
-                options={"nogil": True})
-    _attach(res, fn)
-    t0 = time.perf_counter()
+    options = {"nogil": True} if refcounts else {"nogil": True, "_nrt": False}
+    res = _Callback(fn, sigutils.normalize_signature(signature), locals={}, options=options)
+    _attach(res, fn, _CALLBACK_CACHES[bool(refcounts)])
     res.compile()
-    if getattr(res._cache, "missed", True):
-        with _lock:
-            _state["seconds"] += time.perf_counter() - t0
     return res
+
+
+class _Callback(CFunc):
+    """numba's ``CFunc`` whose compile (a cache miss) is one of numba's compile events, as a
+    dispatcher's is: announced, counted in :func:`compile_seconds` once with the functions
+    it compiles, and listed by ``benchmarks/bench_compile.py``."""
+
+    @property
+    def py_func(self):
+        return self._pyfunc
+
+    def _compile_uncached(self):
+        data = {"dispatcher": self, "args": self._sig.args, "return_type": self._sig.return_type}
+        with event.trigger_event("numba:compile", data=data):
+            return super()._compile_uncached()
 
 
 def compile_seconds() -> float:

@@ -12,7 +12,6 @@ number of coordinates; ``sep`` holds ``r_ij = x_i - x_j`` (``d_ij = -r_ij``).
 from __future__ import annotations
 
 from .cache import compiled
-from .linalg import solve_symmetric
 from .pairs import dot, total
 
 __all__ = ["brookshaw_weights", "first_order_gradients", "first_order_values",
@@ -82,10 +81,11 @@ def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
 
 
 @compiled(python=False)
-def first_order_values(row, prm, work):
+def first_order_values(row, prm, tables, work):
     """Linear RKPM ``b_j W_ij p(d_ij) . M_i^-1 e_0`` (``p(d) = [1, d / l]``) into ``row.vals``.
 
-    ``work`` is the :data:`FirstOrderWork` scratch. Returns ``(condition, ok)`` of the
+    ``work`` is the :data:`FirstOrderWork` scratch, ``tables.solve`` the symmetric solve
+    (:func:`~sparse_meshfree._compiled.linalg.symmetric_solver`). Returns ``(condition, ok)`` of the
     moment matrix ``M_i = sum_j b_j W_ij p p^T``; ``vals`` is written only where ok.
     """
     cnt, d, sep, bv, w, tmp, vals = row.cnt, prm.dim, row.sep, row.bv, row.w, row.tmp, row.vals
@@ -109,7 +109,7 @@ def first_order_values(row, prm, work):
     for u in range(n):
         rhs[u, 0] = 0.0
     rhs[0, 0] = 1.0
-    cond, ok = solve_symmetric(m, n, rhs, coef, 1, prm.max_condition, prm.exact, c, wk)
+    cond, ok = tables.solve(m, n, rhs, coef, 1, prm.max_condition, prm.exact, c, wk)
     if ok:
         for p in range(cnt):
             tmp[p] = coef[0, 0]
@@ -123,7 +123,7 @@ def first_order_values(row, prm, work):
 
 
 @compiled(python=False)
-def first_order_gradients(row, prm, work):
+def first_order_gradients(row, prm, tables, work):
     """Bonet-Lok ``grad_i W^R_ij = B_i^-1 grad_i W_ij`` in difference form, times ``b_j``.
 
     ``B_i = sum_j b_j grad_i W_ij (x_j - x_i)^T``; the self pair (local index
@@ -139,7 +139,7 @@ def first_order_gradients(row, prm, work):
             tmp[p] = -(bv[p] * (f[p] * sep[u, p]))
         for v in range(u, d):
             b[u, v] = b[v, u] = dot(tmp, sep[v], cnt)
-    cond, ok = solve_symmetric(b, d, eye, inv, d, prm.max_condition, prm.exact, c, wk)
+    cond, ok = tables.solve(b, d, eye, inv, d, prm.max_condition, prm.exact, c, wk)
     if not ok:
         return cond, ok
     for u in range(d):

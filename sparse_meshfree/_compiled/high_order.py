@@ -23,7 +23,6 @@ import numpy as np
 from .cache import compiled
 from .corrections import shepard_gradients, shepard_values
 from .laplacians import shepard_laplacian
-from .linalg import solve_symmetric
 from .metric import axis_factor, hoop
 from .pairs import dot, shepard_sums, total
 
@@ -37,9 +36,12 @@ __all__ = ["HighOrderTables", "HighOrderWork", "high_order_step", "high_order_wo
 #: ``moment_of`` (:func:`~sparse_meshfree.polynomials.moment_index`), ``sizes``
 #: (``sizes[q]``: monomials of degree ``<= q``), ``degrees = (p, Laplacian degree)``, and
 #: per row and system (interpolation, gradient, Laplacian) ``cond``, ``ok`` and
-#: ``reached``, ``(3, M)``.
+#: ``reached``, ``(3, M)``, and the symmetric ``solve``
+#: (:func:`~sparse_meshfree._compiled.linalg.symmetric_solver`; one that decides every
+#: system, also in the main pass: a lower degree is tried only when the exact rule
+#: rejects the higher one).
 HighOrderTables = namedtuple("HighOrderTables", ["table", "moment_of", "sizes", "degrees",
-                                                 "cond", "ok", "reached"])
+                                                 "cond", "ok", "reached", "solve"])
 
 #: One thread's scratch: ``omega``, the monomials ``ext`` and weighted basis ``wb``, the
 #: distinct ``moments``, the moment matrix ``mom`` and its difference block ``sub``, the
@@ -83,20 +85,23 @@ def _combine(cnt, lo, n, wb, coef, col, scale, out):
 
 
 @compiled(python=False)
-def _values(cnt, degree, sizes, mom, wb, max_cond, exact, rhs, coef, c, wk, vals):
-    """RKPM values of the highest usable degree ``<= degree``;
+def _values(row, prm, tables, work, degree):
+    """RKPM values of the highest usable degree ``<= degree`` into ``row.vals``;
     ``(condition at degree, reached)``."""
+    cnt, sizes, mom, wb, rhs, coef = (row.cnt, tables.sizes, work.mom, work.wb, work.rhs,
+                                      work.coef)
     first = np.nan
     for q in range(degree, 0, -1):
         n = sizes[q]
         for u in range(n):
             rhs[u, 0] = 0.0
         rhs[0, 0] = 1.0
-        cond, good = solve_symmetric(mom, n, rhs, coef, 1, max_cond, exact, c, wk)
+        cond, good = tables.solve(mom, n, rhs, coef, 1, prm.max_condition, prm.exact, work.c,
+                                  work.wk)
         if q == degree:
             first = cond
         if good:
-            _combine(cnt, 0, n, wb, coef, 0, 1.0, vals)
+            _combine(cnt, 0, n, wb, coef, 0, 1.0, row.vals)
             return first, q
     return first, 0
 
@@ -139,8 +144,8 @@ def _gradients(row, prm, tables, work, degree):
         for u in range(n - 1):
             for a in range(d):
                 rhs[u, a] = 1.0 if u == a else 0.0  # monomials 1..d are d_a / l
-        cond, good = solve_symmetric(sub, n - 1, rhs, coef, d, prm.max_condition, prm.exact,
-                                     work.c, work.wk)
+        cond, good = tables.solve(sub, n - 1, rhs, coef, d, prm.max_condition, prm.exact,
+                                  work.c, work.wk)
         if q == degree:
             first = cond
         if good:
@@ -171,8 +176,8 @@ def _laplacian(row, prm, tables, work, degree, hoop_l, axis_f):
             if sq >= 0:
                 t = 2.0 * axis_f if sq == 0 else 2.0
             rhs[u - 1, 0] = t
-        cond, good = solve_symmetric(sub, n - 1, rhs, coef, 1, prm.max_condition, prm.exact,
-                                     work.c, work.wk)
+        cond, good = tables.solve(sub, n - 1, rhs, coef, 1, prm.max_condition, prm.exact,
+                                  work.c, work.wk)
         if q == degree:
             first = cond
         if good:
@@ -217,8 +222,7 @@ def high_order_step(r, row, prm, tables, work):
         _difference_system(work.nb, work.mom, work.sub)
     inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
     if VALUES:
-        cv, q = _values(cnt, p_deg, tables.sizes, work.mom, work.wb, prm.max_condition,
-                        prm.exact, work.rhs, work.coef, work.c, work.wk, row.vals)
+        cv, q = _values(row, prm, tables, work, p_deg)
         cond[0, r], ok[0, r], reached[0, r] = cv, q == p_deg, q
         if q == 0:
             if not FALLBACK:

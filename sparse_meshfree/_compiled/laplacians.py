@@ -15,7 +15,7 @@ import numpy as np
 from ..second_derivatives import quadratic_monomials
 from .cache import compiled
 from .corrections import brookshaw_weights
-from .linalg import solve_general, solve_symmetric
+from .linalg import solve_general
 from .metric import brookshaw_factor, ratio
 from .pairs import dot, shepard_sums
 
@@ -120,7 +120,7 @@ def least_squares(row, prm, tables, work, hoop_l, axis_f):
     if radial:
         rhs[0, 0] = hoop_l
     _second_targets(mono, axis_f, rhs[d:], 0)
-    cond, ok = solve_symmetric(a, n, rhs, coef, 1, prm.max_condition, prm.exact, c, wk)
+    cond, ok = tables.solve(a, n, rhs, coef, 1, prm.max_condition, prm.exact, c, wk)
     if ok:
         # kappa_ij (p_ij . coef) / l^2 = kbasis_ij . coef / l^2, the nine terms in one pass
         # (rows of kbasis and entries of coef beyond n are zero)

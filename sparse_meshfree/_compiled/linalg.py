@@ -13,18 +13,29 @@ upper bound from its factorisation (``max(tr A, 1) tr A^-1`` for a symmetric
 positive definite ``A``, ``max(|A|_F, 1) |A^-1|_F`` otherwise: at most ``n^2``,
 resp. ``n`` times the condition number); only rows the bound cannot certify
 get the exact number, so the decision is the exact rule's in every row.
+
+The row passes call the symmetric solve through a callback
+(:func:`symmetric_solver`), a first-class function argument of the correction's
+tables: one compiled copy serves every pass, instead of its code being linked,
+optimised and emitted again into each caller (issue 21). A pass may take the
+solve that certifies only (:func:`certify_symmetric`): a row whose system the
+bound cannot certify is then left to the pass that decides it
+(:func:`solve_symmetric`), and a program whose rows the bound certifies never
+compiles the Jacobi iterations.
 """
 
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
+from numba import types
 
-from .cache import compiled
+from .cache import compiled, compiled_callback
 
-__all__ = ["general_condition", "lu_factor", "lu_solve", "solve_general", "solve_symmetric",
-           "symmetric_condition"]
+__all__ = ["SYMMETRIC_SOLVE", "certify_symmetric", "general_condition", "lu_factor", "lu_solve",
+           "solve_general", "solve_symmetric", "symmetric_condition", "symmetric_solver"]
 
 _EPS = np.finfo(np.float64).eps
 
@@ -196,6 +207,24 @@ def _cholesky_solve(c, n, inv, scale, b, x, m):
             x[i, r] *= scale[i]
 
 
+@compiled(inline="always")
+def _factor_certify(a, n, b, x, m, max_condition, exact, c, w):
+    """Factor ``a[:n, :n]`` into ``c`` and, unless ``exact``, solve it where the bound of the
+    factor certifies it: 0 (not positive definite), 1 (factored, not certified) or 2
+    (certified; ``x`` solved). Arguments as :func:`solve_symmetric`. Inlined: as a
+    function of its own it took as long to compile as the two solves, and made the
+    compile of its callees three times as slow (issue 21)."""
+    if c.shape[0] < n + 2:
+        raise ValueError("solve_symmetric needs a factor scratch of n + 2 rows")
+    inv, scale = c[n], c[n + 1]
+    if not _cholesky(a, n, c, inv, scale):
+        return 0
+    if not exact and _cholesky_bound(a, n, c, inv, scale, w[0]) <= max_condition:
+        _cholesky_solve(c, n, inv, scale, b, x, m)
+        return 2
+    return 1
+
+
 @compiled(python=False)
 def solve_symmetric(a, n, b, x, m, max_condition, exact, c, w):
     """Solve a symmetric positive semi-definite ``a[:n, :n] x = b`` if it is usable.
@@ -224,21 +253,55 @@ def solve_symmetric(a, n, b, x, m, max_condition, exact, c, w):
         The condition number of ``a`` (NaN where the row was certified by the bound only).
     ok : bool
     """
-    if c.shape[0] < n + 2:
-        raise ValueError("solve_symmetric needs a factor scratch of n + 2 rows")
-    inv, scale = c[n], c[n + 1]
-    factored = _cholesky(a, n, c, inv, scale)
-    if factored and not exact:
-        if _cholesky_bound(a, n, c, inv, scale, w[0]) <= max_condition:
-            _cholesky_solve(c, n, inv, scale, b, x, m)
-            return np.nan, True
+    state = _factor_certify(a, n, b, x, m, max_condition, exact, c, w)
+    if state == 2:
+        return np.nan, True
     cond = symmetric_condition(a, n, w)
-    if not factored:  # not positive definite in floating point: singular in practice
+    if state == 0:  # not positive definite in floating point: singular in practice
         return (cond if cond > max_condition else np.inf), False
     if cond <= max_condition:
-        _cholesky_solve(c, n, inv, scale, b, x, m)
+        _cholesky_solve(c, n, c[n], c[n + 1], b, x, m)
         return cond, True
     return cond, False
+
+
+@compiled(python=False)
+def certify_symmetric(a, n, b, x, m, max_condition, exact, c, w):
+    """:func:`solve_symmetric` where the bound certifies ``a[:n, :n]`` (``(nan, True)``, the
+    same solution), else ``(nan, False)`` with ``x`` untouched: not decided, the system is
+    left to :func:`solve_symmetric` (the fallback pass). Nothing is certified when
+    ``exact``. Arguments as :func:`solve_symmetric`."""
+    return np.nan, _factor_certify(a, n, b, x, m, max_condition, exact, c, w) == 2
+
+
+_A = types.Array(types.float64, 2, "C")
+
+#: The signature of the symmetric solves as callbacks (:func:`symmetric_solver`): the
+#: arguments and results of :func:`solve_symmetric`, C-contiguous float64 matrices.
+SYMMETRIC_SOLVE = types.Tuple((types.float64, types.boolean))(
+    _A, types.int64, _A, _A, types.int64, types.float64, types.boolean, _A, _A)
+
+
+@cache
+def symmetric_solver(decide: bool = True):
+    """The symmetric solve as a compiled callback of :data:`SYMMETRIC_SOLVE` (once per
+    process; cached like every compiled function).
+
+    Parameters
+    ----------
+    decide : bool, optional
+        :func:`solve_symmetric`, which decides every system (the exact condition number
+        where the bound does not certify it); False: :func:`certify_symmetric`, which
+        solves only what the bound certifies and compiles no Jacobi iteration.
+
+    Returns
+    -------
+    numba CFunc
+        Called by the row steps as ``tables.solve(a, n, b, x, m, max_condition, exact, c,
+        w)``.
+    """
+    fn = solve_symmetric if decide else certify_symmetric
+    return compiled_callback(fn.py_func, SYMMETRIC_SOLVE, refcounts=False)
 
 
 @compiled(python=False)

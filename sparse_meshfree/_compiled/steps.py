@@ -46,8 +46,11 @@ PaperTables = namedtuple("PaperTables", ["shepard"])
 
 #: ``correction=1``: the least-squares Laplacian's tables ``mono, moment_of, first``
 #: (:func:`~sparse_meshfree._compiled.laplacians.least_squares_tables`) and per row and
-#: system (interpolation, gradient, Laplacian) ``cond`` and ``ok``, ``(3, M)``.
-FirstOrderTables = namedtuple("FirstOrderTables", ["mono", "moment_of", "first", "cond", "ok"])
+#: system (interpolation, gradient, Laplacian) ``cond`` and ``ok``, ``(3, M)``, and the
+#: symmetric ``solve`` (:func:`~sparse_meshfree._compiled.linalg.symmetric_solver`: the
+#: main pass's certifies only, and a row it leaves undecided goes to the fallback pass).
+FirstOrderTables = namedtuple("FirstOrderTables", ["mono", "moment_of", "first", "cond", "ok",
+                                                   "solve"])
 
 #: ``correction=1``'s scratch of one thread.
 FirstOrderWork = namedtuple("FirstOrderWork", ["kappa", "gt", "basis", "kbasis", "a", "c",
@@ -125,7 +128,7 @@ def first_order_step(r, row, prm, tables, work):
     cond, ok = tables.cond, tables.ok
     inv_s = 0.0  # the Shepard sums, computed for the first fallback of the row
     if VALUES:
-        cv, good = first_order_values(row, prm, work)
+        cv, good = first_order_values(row, prm, tables, work)
         cond[0, r], ok[0, r] = cv, good
         if not good:
             if not FALLBACK:
@@ -134,7 +137,7 @@ def first_order_step(r, row, prm, tables, work):
             shepard_values(cnt, bv, w, inv_s, row.vals)
     grad_ok = True
     if GRADIENTS:
-        cg, grad_ok = first_order_gradients(row, prm, work)
+        cg, grad_ok = first_order_gradients(row, prm, tables, work)
         cond[1, r], ok[1, r] = cg, grad_ok
         if not grad_ok:
             if not FALLBACK:
