@@ -10,6 +10,13 @@ the same load; the table gives medians over ``--repeat`` rounds and the ratio, a
 functions whose compile dominates (exclusive seconds, from numba's compile events).
 
 Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--top 5] [--json out]
+
+``--against DIR`` compares this checkout with another one (``DIR``: its root, e.g. a
+``git worktree`` of an older commit) instead: each round starts both first calls at the
+same moment, each on its own empty cache, so that both see the same load (on a shared
+machine the speed of the compile moves by 20 % or more between minutes, and two runs side
+by side differ by far less). It prints this checkout's time over the other's, per round
+and the median; the loop is not run.
 """
 
 from __future__ import annotations
@@ -97,6 +104,40 @@ def measure(corrections, repeat: int) -> dict:
     return results
 
 
+def paired(other: Path, corrections, repeat: int) -> dict:
+    """``{correction: [(this, other), ...]}``: first calls of this checkout and of ``other``
+    started together, each in a fresh process on its own empty cache."""
+    results = {c: [] for c in corrections}
+    for k in range(repeat):
+        for c in corrections:
+            with tempfile.TemporaryDirectory(prefix="sm-compile-") as a, \
+                    tempfile.TemporaryDirectory(prefix="sm-compile-") as b:
+                runs = [subprocess.Popen(
+                    [sys.executable, "-c", WORKER, str(c)], cwd=root, text=True,
+                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                    env=dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(root),
+                             NUMBA_CACHE_DIR=cache))
+                    for root, cache in ((ROOT, a), (other, b))]
+                outs = [run.communicate()[0] for run in runs]
+                if any(run.returncode for run in runs):
+                    raise RuntimeError(f"a first call failed (correction={c})")
+                this, that = (json.loads(out.strip().splitlines()[-1])["total"] for out in outs)
+            results[c].append((this, that))
+            print(f"round {k + 1}/{repeat} correction={c}: this {this:.1f} s, other {that:.1f} s "
+                  f"({this / that:.2f})", file=sys.stderr, flush=True)
+    return results
+
+
+def paired_table(results: dict, other: Path) -> str:
+    """Markdown: per correction the ratio this / other in each round and their median."""
+    lines = [f"| correction | this / {other} per round | median |", "|---|---|---|"]
+    for c, pairs in results.items():
+        ratios = [a / b for a, b in pairs]
+        lines.append(f"| {c} | {', '.join(f'{r:.2f}' for r in ratios)} | "
+                     f"{statistics.median(ratios):.2f} |")
+    return "\n".join(lines)
+
+
 def table(results: dict, top: int = 5) -> str:
     """Markdown: medians, ratio to the loop, the target, and the ``top`` compiles that
     dominate (all of them, and their sum, with ``top=0``)."""
@@ -122,8 +163,20 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write the raw figures here")
     ap.add_argument("--top", type=int, default=5,
                     help="compiles listed per correction (0: all of them)")
+    ap.add_argument("--against", type=Path,
+                    help="root of another checkout: first calls side by side with it")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.against is not None:
+        if not (args.against / "sparse_meshfree" / "__init__.py").is_file():
+            ap.error(f"--against: {args.against} is not the root of a checkout of this "
+                     "repository (no sparse_meshfree/__init__.py)")
+        results = paired(args.against.resolve(), args.corrections, args.repeat)
+        print(paired_table(results, args.against))
+        print(f"\n({time.perf_counter() - t0:.0f} s)")
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=1))
+        return 0
     results = measure(args.corrections, args.repeat)
     print(table(results, args.top))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
