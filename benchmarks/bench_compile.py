@@ -9,7 +9,8 @@ then the same with the filled cache (loading). Loop and compiles alternate, so b
 the same load; the table gives medians over ``--repeat`` rounds and the ratio, and the
 functions whose compile dominates (exclusive seconds, from numba's compile events).
 
-Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--top 5] [--json out]
+Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--top 5] [--stored]
+      [--json out]
 
 ``--against DIR`` compares this checkout with another one (``DIR``: its root, e.g. a
 ``git worktree`` of an older commit) instead: each round starts both first calls at the
@@ -60,6 +61,7 @@ class Exclusive(event.Listener):
 rec = Exclusive()
 event.register("numba:compile", rec)
 corr = int(sys.argv[1])
+stored = sys.argv[2:] == ["stored"]
 t0 = time.perf_counter()
 import numpy as np
 import sparse_meshfree as sm
@@ -69,6 +71,8 @@ rng = np.random.default_rng(0)
 x = rng.uniform(0.0, 1.0, (400, 2))
 delta = sm.correction.get_correction(corr).recommended_delta(2) if corr >= 2 else 1.5
 ops = sm.Operators(x, 1 / 400, h=0.05, delta=delta, correction=corr)
+if stored:
+    ops.pattern  # the search's own fill pass: the row pass then reads a stored pattern
 ops.laplacian()
 t2 = time.perf_counter()
 top = sorted(rec.seconds.items(), key=lambda kv: -kv[1])
@@ -83,7 +87,7 @@ def _run(code: str, *args: str, env: dict | None = None) -> str:
     return out.stdout.strip().splitlines()[-1]
 
 
-def measure(corrections, repeat: int) -> dict:
+def measure(corrections, repeat: int, stored: bool = False) -> dict:
     """``{correction: {"loop": [...], "first": [...], "cached": [...], "top": [...]}}``."""
     results = {c: {"loop": [], "first": [], "cached": [], "top": None} for c in corrections}
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(ROOT))
@@ -92,8 +96,9 @@ def measure(corrections, repeat: int) -> dict:
             with tempfile.TemporaryDirectory(prefix="sm-compile-") as cache:
                 run_env = dict(env, NUMBA_CACHE_DIR=cache)
                 loop = float(_run(LOOP))
-                first = json.loads(_run(WORKER, str(c), env=run_env))
-                cached = json.loads(_run(WORKER, str(c), env=run_env))
+                how = ["stored"] if stored else []
+                first = json.loads(_run(WORKER, str(c), *how, env=run_env))
+                cached = json.loads(_run(WORKER, str(c), *how, env=run_env))
             results[c]["loop"].append(loop)
             results[c]["first"].append(first["total"])
             results[c]["cached"].append(cached["total"])
@@ -163,6 +168,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write the raw figures here")
     ap.add_argument("--top", type=int, default=5,
                     help="compiles listed per correction (0: all of them)")
+    ap.add_argument("--stored", action="store_true",
+                    help="the first call assembles from a stored pattern (the search's own "
+                         "fill pass first) instead of filling it in the row pass")
     ap.add_argument("--against", type=Path,
                     help="root of another checkout: first calls side by side with it")
     args = ap.parse_args(argv)
@@ -177,7 +185,7 @@ def main(argv=None) -> int:
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=1))
         return 0
-    results = measure(args.corrections, args.repeat)
+    results = measure(args.corrections, args.repeat, args.stored)
     print(table(results, args.top))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     if args.json:
