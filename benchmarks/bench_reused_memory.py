@@ -1,0 +1,108 @@
+"""Issue 21's speed ratios without the first touch of fresh memory.
+
+On this virtual machine the first write to a fresh page is expensive (the host backs it),
+and a 512k Laplacian writes a fresh 660 MB CSR: 0.1-1.7 s of system time per call, which
+moves the ``speed`` section's ratios from round to round (``bench_first_touch.py``). This
+script takes that cost out, to show what the computation alone gives. It runs itself again
+with glibc's allocator told to keep freed memory in the process (``MALLOC_MMAP_MAX_=0``, no
+``mmap`` for large blocks, and ``MALLOC_TRIM_THRESHOLD_`` beyond any size, nothing given
+back), so that after a first, fresh round every call reuses pages the process has
+already touched. It then times, in one process, ``--rounds`` rounds of
+``cKDTree.query_pairs`` at the support radius and the Laplacian (search included) on 2 and
+1 threads, as the ``speed`` section does. It prints each call with its system seconds
+(about 0 once the memory is reused), and the medians of each round's ratios.
+
+This is a diagnostic, not the issue's measurement: a user's first assembly in a process
+pays for its pages, and the ``speed`` section measures exactly that.
+
+Run:  python benchmarks/bench_reused_memory.py [--cells 80] [--rounds 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+#: glibc's settings that keep freed memory in the process for the next allocation.
+KEEP = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": str(1 << 46)}
+
+
+def _timed(fn) -> tuple[float, float]:
+    s0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
+    t0 = time.perf_counter()
+    out = fn()
+    wall = time.perf_counter() - t0
+    del out
+    return wall, resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0
+
+
+def measure(cells: int, rounds: int) -> dict:
+    """``{"query_pairs": [...], "2 threads": [...], "1 thread": [...]}``: ``(wall, system)``
+    seconds per round, the first (fresh) round left out."""
+    from scipy.spatial import cKDTree
+
+    import sparse_meshfree as sm
+
+    h, delta = 1.0 / cells, 1.5
+    cloud = sm.jittered_lattice([0.0] * 3, [1.0] * 3, h, 0.3, seed=0)
+    warm = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 8, 0.3, seed=0)
+    sm.Operators(warm.points, warm.volumes, h=1 / 8, delta=delta).laplacian()  # compile/load
+    calls = {
+        "query_pairs": lambda: cKDTree(cloud.points).query_pairs(2 * delta * h,
+                                                                 output_type="ndarray"),
+        "2 threads": lambda: sm.Operators(cloud.points, cloud.volumes, h=h,
+                                          delta=delta).laplacian(),
+        "1 thread": lambda: sm.Operators(cloud.points, cloud.volumes, h=h,
+                                         delta=delta).laplacian(),
+    }
+    out = {key: [] for key in calls}
+    print(f"{len(cloud.points):,} particles, rounds after a first fresh one; wall (system) s:")
+    for k in range(rounds + 1):
+        row = []
+        for key, fn in calls.items():
+            os.environ["SPARSE_MESHFREE_THREADS"] = "1" if key == "1 thread" else "2"
+            wall, system = _timed(fn)
+            row.append(f"{key} {wall:.2f} ({system:.2f})")
+            if k:
+                out[key].append((wall, system))
+        print(("fresh: " if k == 0 else f"round {k}: ") + ", ".join(row), flush=True)
+    return out
+
+
+def summary(out: dict) -> str:
+    """The medians of the per-round ratios."""
+    kd = [w for w, _ in out["query_pairs"]]
+    two = [w for w, _ in out["2 threads"]]
+    one = [w for w, _ in out["1 thread"]]
+    lap_kd = statistics.median(a / b for a, b in zip(two, kd, strict=True))
+    speedup = statistics.median(b / a for a, b in zip(two, one, strict=True))
+    return (f"Laplacian (2 threads) / query_pairs: {lap_kd:.2f} (target <= 0.5); "
+            f"2 threads / 1 thread: {speedup:.2f} (compare with the ceiling of the speed "
+            f"section, two processes at once / one alone)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cells", type=int, default=80, help="particles per axis (80: 512k)")
+    ap.add_argument("--rounds", type=int, default=4)
+    args = ap.parse_args(argv)
+    if args.cells < 8 or args.rounds < 1:
+        ap.error(f"--cells must be >= 8 and --rounds >= 1, got {args.cells} and {args.rounds}")
+    if any(os.environ.get(k) != v for k, v in KEEP.items()):
+        env = dict(os.environ, **KEEP)
+        cmd = [sys.executable, os.path.abspath(__file__), "--cells", str(args.cells),
+               "--rounds", str(args.rounds)]
+        return subprocess.run(cmd, env=env, check=False).returncode
+    print(summary(measure(args.cells, args.rounds)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
