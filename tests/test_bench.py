@@ -195,3 +195,40 @@ def test_bench_rejects_bad_preset():
         report.run_all("huge")
     with pytest.raises(ValueError, match="unknown section"):
         report.run_all("small", only=["everything"])
+
+
+def _load_benchmark(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, path
+
+
+def test_reused_memory_benchmark_runs_without_system_time():
+    """benchmarks/bench_reused_memory.py runs itself again with glibc keeping freed memory
+    and prints each round with its system seconds and the ratios (a tiny cloud)."""
+    import subprocess
+    import sys
+
+    _, path = _load_benchmark("bench_reused_memory")
+    out = subprocess.run([sys.executable, str(path), "--cells", "10", "--rounds", "2"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "1,000 particles" in out and "round 2: query_pairs" in out
+    assert re.search(r"Laplacian \(2 threads\) / query_pairs: \d+\.\d\d", out)
+    assert re.search(r"2 threads / 1 thread: \d+\.\d\d", out)
+
+
+def test_compile_benchmark_pairs_and_refuses_a_non_checkout(tmp_path):
+    """bench_compile.py --against: per-round ratios and their median; a directory that is
+    not a checkout is refused by name."""
+    from pathlib import Path
+
+    bench, _ = _load_benchmark("bench_compile")
+    text = bench.paired_table({1: [(1.0, 2.0), (3.0, 3.0), (2.0, 1.0)]}, Path("old"))
+    assert "| 1 | 0.50, 1.00, 2.00 | 1.00 |" in text
+    with pytest.raises(SystemExit):
+        bench.main(["--against", str(tmp_path)])
