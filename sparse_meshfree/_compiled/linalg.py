@@ -212,8 +212,8 @@ def _factor_certify(a, n, b, x, m, max_condition, exact, c, w):
     """Factor ``a[:n, :n]`` into ``c`` and, unless ``exact``, solve it where the bound of the
     factor certifies it: 0 (not positive definite), 1 (factored, not certified) or 2
     (certified; ``x`` solved). Arguments as :func:`solve_symmetric`. Inlined: as a
-    function of its own it took as long to compile as the two solves, and made the
-    compile of its callees three times as slow (issue 21)."""
+    compiled function of its own it made the compiles of its callees 2-3x slower in
+    paired runs, for a reason not found (issue 21)."""
     if c.shape[0] < n + 2:
         raise ValueError("solve_symmetric needs a factor scratch of n + 2 rows")
     inv, scale = c[n], c[n + 1]
