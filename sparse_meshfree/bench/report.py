@@ -350,6 +350,8 @@ Reading notes:
   to run with the host's state, is paid by every fresh allocation (the CSR arrays of an
   assembly, a new dissipation matrix) and, where large, exceeds the computation:
   `dissipation(lam, out=D)` reuses an earlier matrix's memory.
+  `python benchmarks/bench_reused_memory.py` gives the issue-21 speed ratios with it taken
+  out (an allocator that keeps freed memory, rounds in one process).
 * **Compiled.** Every hot loop is compiled with numba (a required dependency since 0.2):
   the searches (a count and a fill pass), the assembly (one row pass for every requested
   operator), the new-lambda dissipation and the CSR product run over chunks of rows on
