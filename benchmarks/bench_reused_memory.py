@@ -22,11 +22,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import statistics
 import subprocess
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -34,44 +32,39 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 KEEP = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": str(1 << 46)}
 
 
-def _timed(fn) -> tuple[float, float]:
-    s0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
-    t0 = time.perf_counter()
-    out = fn()
-    wall = time.perf_counter() - t0
-    del out
-    return wall, resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0
-
-
 def measure(cells: int, rounds: int) -> dict:
     """``{"query_pairs": [...], "2 threads": [...], "1 thread": [...]}``: ``(wall, system)``
-    seconds per round, the first (fresh) round left out."""
+    seconds per round (the worker's :func:`~sparse_meshfree.bench._worker._timed`), the
+    first (fresh) round left out."""
     from scipy.spatial import cKDTree
 
     import sparse_meshfree as sm
+    from sparse_meshfree.bench._worker import _cloud, _set_threads, _timed
 
-    h, delta = 1.0 / cells, 1.5
-    cloud = sm.jittered_lattice([0.0] * 3, [1.0] * 3, h, 0.3, seed=0)
-    warm = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 8, 0.3, seed=0)
-    sm.Operators(warm.points, warm.volumes, h=1 / 8, delta=delta).laplacian()  # compile/load
-    calls = {
-        "query_pairs": lambda: cKDTree(cloud.points).query_pairs(2 * delta * h,
-                                                                 output_type="ndarray"),
-        "2 threads": lambda: sm.Operators(cloud.points, cloud.volumes, h=h,
-                                          delta=delta).laplacian(),
-        "1 thread": lambda: sm.Operators(cloud.points, cloud.volumes, h=h,
-                                         delta=delta).laplacian(),
-    }
-    out = {key: [] for key in calls}
-    print(f"{len(cloud.points):,} particles, rounds after a first fresh one; wall (system) s:")
+    delta = 1.5
+    pts, vol, h = _cloud(cells, 0.3)
+    warm_pts, warm_vol, warm_h = _cloud(8, 0.3)
+    sm.Operators(warm_pts, warm_vol, h=warm_h, delta=delta).laplacian()  # compile or load
+
+    def query_pairs():
+        return cKDTree(pts).query_pairs(2 * delta * h, output_type="ndarray")
+
+    def laplacian():
+        return sm.Operators(pts, vol, h=h, delta=delta).laplacian()
+
+    calls = (("query_pairs", None, query_pairs), ("2 threads", 2, laplacian),
+             ("1 thread", 1, laplacian))
+    out = {key: [] for key, _, _ in calls}
+    print(f"{len(pts):,} particles, rounds after a first fresh one; wall (system) s:")
     for k in range(rounds + 1):
         row = []
-        for key, fn in calls.items():
-            os.environ["SPARSE_MESHFREE_THREADS"] = "1" if key == "1 thread" else "2"
+        for key, threads, fn in calls:
+            _set_threads(threads)
             wall, system = _timed(fn)
             row.append(f"{key} {wall:.2f} ({system:.2f})")
             if k:
                 out[key].append((wall, system))
+        _set_threads(None)
         print(("fresh: " if k == 0 else f"round {k}: ") + ", ".join(row), flush=True)
     return out
 
