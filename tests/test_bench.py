@@ -11,6 +11,7 @@ import sparse_meshfree as sm
 from sparse_meshfree import jit
 from sparse_meshfree.bench import (
     accuracy,
+    compiled,
     dissipation,
     evaluation,
     irregular,
@@ -135,6 +136,18 @@ def tiny(monkeypatch):
     monkeypatch.setitem(report.SPEED_CELLS, "small", 6)
     monkeypatch.setitem(irregular.PRESETS, "small", {"h": [1 / 8, 1 / 16], "jitter": [0.0, 0.3],
                                                      "repeat": 1})
+    monkeypatch.setitem(compiled.SIZES, "small", {"cloud": 8, "scaling": [6, 8], "big": None,
+                                                  "peak": 8})
+    # the first-call measurement loads from the suite's compile cache instead of compiling
+    # into an empty one (25 s); tests/test_compiled_cache.py checks an empty cache
+    real_worker = compiled._worker
+
+    def warm_worker(spec, root, **env):
+        if spec["task"] == "compile":
+            env.pop("NUMBA_CACHE_DIR", None)
+        return real_worker(spec, root, **env)
+
+    monkeypatch.setattr(compiled, "_worker", warm_worker)
 
 
 def test_timed_counts_the_page_faults_of_fresh_memory():
