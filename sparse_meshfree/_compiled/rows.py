@@ -32,7 +32,7 @@ from .kernels import kernel_values
 from .metric import on_axis
 from .pairs import gather
 from .search import CELLS, FILL_ROW, LATTICE, STORED
-from .structures import OPERATOR_SLOTS, SYSTEMS, Row, Scratch
+from .structures import OPERATOR_SLOTS, SYSTEMS, Outputs, Row, Scratch, outputs_of
 
 __all__ = ["SCRATCH_ROWS", "row_pairs", "row_pass", "row_scratch", "write_row"]
 
@@ -109,9 +109,14 @@ def _write_row_source(names=OPERATOR_SLOTS) -> str:
     return "\n".join([*lines, "    return bad", ""])
 
 
+def _written(systems=SYSTEMS) -> list:
+    """The operators whose writers read ``systems``, in registry order."""
+    return [n for n in OPERATOR_SLOTS if OPERATORS[n].system in systems]
+
+
 def _generated_write_row(systems=SYSTEMS):
     """The compiled :func:`write_row` of the operators whose writers read ``systems``."""
-    names = [n for n in OPERATOR_SLOTS if OPERATORS[n].system in systems]
+    names = _written(systems)
     tag = "".join(name[0] for name in names)
     namespace = {"__name__": __name__, "math": math, **{f"write_{name}": OPERATORS[name].writer
                                                        for name in OPERATOR_SLOTS}}
@@ -131,18 +136,21 @@ write_row = _generated_write_row()
 FALLBACK = False
 
 
-def _entry(loop, make_work, qualname: str):
+def _entry(loop, make_work, qualname: str, outputs=Outputs):
     """The pass of :func:`row_pass`: a Python function that allocates the chunk's scratch
     (:func:`row_scratch`) and the step's ``work`` with numpy and calls the compiled
-    ``loop`` over its rows. Not compiled: a compiled entry linked and optimised the whole
-    loop a second time, which was a fifth of a first call's compile (issue 21)."""
+    ``loop`` over its rows, handing it the fields ``outputs`` of the
+    :data:`~sparse_meshfree._compiled.structures.Outputs` (those the pass writes). Not
+    compiled: a compiled entry linked and optimised the whole loop a second time, which was
+    a fifth of a first call's compile (issue 21)."""
 
     def row_pass(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending):
         """Rows ``[r0, r1)`` of the requested operators, or rows ``rows[r0:r1]`` in the
         fallback pass (see :func:`~sparse_meshfree._compiled.rows.row_pass`)."""
         scratch = row_scratch(prm.max_count, prm.dim, pattern.indices)
         work = make_work(prm, tables)
-        return loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending,
+        written = outputs(*(getattr(outs, name) for name in outputs._fields))
+        return loop(r0, r1, pattern, xb, prm, written, fill, tables, rows, pending,
                     (scratch, work))
 
     row_pass.__qualname__ = row_pass.__name__ = qualname
@@ -243,4 +251,4 @@ def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = F
                               "FALLBACK": bool(fallback),
                               "write_row": _generated_write_row(systems)}, f"row_loop_{tag}",
                   refcounts=False)
-    return _entry(loop, bound_work, f"row_pass_{tag}")
+    return _entry(loop, bound_work, f"row_pass_{tag}", outputs_of(_written(systems)))

@@ -38,8 +38,8 @@ from .cache import compiled
 from .layout import even_chunks, pattern_indptr, row_chunks
 from .pairs import column_bounds
 
-__all__ = ["FILL_ROW", "CellList", "SearchPlan", "lattice_counts", "no_fill", "plan_search",
-           "read_only", "sort_pairs"]
+__all__ = ["FILL_ROW", "CellArrays", "CellList", "LatticeArrays", "NoSearch", "SearchPlan",
+           "lattice_counts", "no_fill", "plan_search", "read_only", "sort_pairs"]
 
 #: Rows per chunk of the count passes.
 COUNT_ROWS = 4096
@@ -273,7 +273,7 @@ def _count_cell_rows(r0, r1, targets, xb, arrays, cut2s, counts):
 def _count_lattice_rows(r0, r1, targets, xb, arrays, cut2s, counts):
     """:func:`_count_cell_rows` by the lattice stencil (one cut, ``cut2s`` ``(1,)``)."""
     a = arrays
-    empty = a.order[:0]  # count only (a view: this pass allocates nothing)
+    empty = a.lookup[:0]  # count only (a view: this pass allocates nothing)
     for r in range(r0, r1):
         counts[r] = _lattice_row(targets[r], xb, a.gid, a.lookup, a.offsets, a.ambiguous,
                                  cut2s[0], empty)
@@ -477,8 +477,8 @@ class SearchPlan:
         :data:`LATTICE` or :data:`CELLS` (the fill source of the row passes).
     xb : (N, 4) float array
         The packed particles.
-    arrays : tuple
-        The search's arrays, as the row fills of :data:`FILL_ROW` take them.
+    arrays : CellArrays or LatticeArrays
+        The search's arrays, as its count pass and row fill take them.
     indptr, indices, self_positions : int arrays
         The pattern (``indptr`` final; the others once filled).
     filled : bool
@@ -550,39 +550,46 @@ class SearchPlan:
             self.filled = True
 
 
-#: The arrays of both searches, as the compiled passes take them (the other search's are
-#: placeholders of the same types): the cell list's ``order`` (particles sorted by cell),
-#: ``xs`` (their packed columns, ``(4, N)``), ``key``, ``dense``, ``start``, ``cell_keys``,
-#: ``col_off``, ``col_reach``, ``pencil`` (cells along the fastest axis, ``(1,)``); the
-#: lattice's ``gid``, ``lookup``, ``offsets``, ``ambiguous`` and ``monotone`` (rows come out
-#: sorted).
-SearchArrays = namedtuple("SearchArrays", [
-    "order", "xs", "key", "dense", "start", "cell_keys", "col_off", "col_reach", "pencil", "gid",
-    "lookup", "offsets", "ambiguous", "monotone"])
+#: The cell list's arrays, as its count pass and row fill take them: ``order`` (particles
+#: sorted by cell), ``xs`` (their packed columns, ``(4, N)``), ``key``, ``dense`` (``(1,)``),
+#: ``start``, ``cell_keys``, ``col_off``, ``col_reach`` and ``pencil`` (cells along the
+#: fastest axis, ``(1,)``).
+CellArrays = namedtuple("CellArrays", ["order", "xs", "key", "dense", "start", "cell_keys",
+                                       "col_off", "col_reach", "pencil"])
+
+#: The lattice stencil's arrays: ``xs`` (empty, ``(4, 0)``: the row passes read each
+#: neighbour from the packed particles), ``gid``, ``lookup``, ``offsets``, ``ambiguous`` and
+#: ``monotone`` (rows come out sorted, ``(1,)``).
+LatticeArrays = namedtuple("LatticeArrays", ["xs", "gid", "lookup", "offsets", "ambiguous",
+                                             "monotone"])
+
+#: No search (a stored pattern): ``xs`` empty, as :data:`LatticeArrays`'s.
+NoSearch = namedtuple("NoSearch", ["xs"])
+
+# Each search hands the passes its own arrays only: numba's compile of a function grows
+# faster than the number of array arguments it takes (benchmarks/bench_compile_arguments.py),
+# and a pass compiles one search's fill.
 
 
-def _arrays(xb, cells=None, grid=None):
-    """The :data:`SearchArrays` of the row fills (placeholders of the same types for the
-    other search, or both)."""
+def _cell_arrays(cells: CellList) -> CellArrays:
+    """The :data:`CellArrays` of ``cells``."""
+    return CellArrays(cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
+                      cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach,
+                      np.array([cells.pencil], dtype=np.int64))
+
+
+def _lattice_arrays(xb: np.ndarray, grid) -> LatticeArrays:
+    """The :data:`LatticeArrays` of ``grid`` (lookup in the index dtype of ``xb``'s size)."""
     itype = np.int32 if len(xb) < 2**31 - 1 else np.int64
-    none_i, none_k = np.empty(0, dtype=itype), np.empty(0, dtype=np.int64)
-    out = [none_i, np.empty((4, 0)), none_k, np.array([True]), none_i, none_k, none_k, none_k,
-           np.ones(1, dtype=np.int64), none_k, none_i, none_k, np.empty(0, dtype=np.bool_),
-           np.array([True])]
-    if cells is not None:
-        out[:9] = (cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
-                   cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach,
-                   np.array([cells.pencil], dtype=np.int64))
-    if grid is not None:
-        out[9:] = (grid.gid, grid.lookup.astype(itype, copy=False), grid.offsets,
-                   np.asarray(grid.ambiguous, dtype=np.bool_), np.array([bool(grid.monotone)]))
-    return SearchArrays(*out)
+    return LatticeArrays(np.empty((4, 0)), grid.gid, grid.lookup.astype(itype, copy=False),
+                         grid.offsets, np.asarray(grid.ambiguous, dtype=np.bool_),
+                         np.array([bool(grid.monotone)]))
 
 
 def no_fill(xb: np.ndarray, itype) -> tuple:
     """The ``fill`` argument of the row passes when the pattern is given (no search)."""
     none = np.zeros(1, dtype=itype)
-    return (_arrays(xb), np.zeros(1), none, none)
+    return (NoSearch(np.empty((4, 0))), np.zeros(1), none, none)
 
 
 def _cuts(cut_squared) -> np.ndarray:
@@ -624,10 +631,10 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
     if grid is not None:
         if len(cuts) > 1:
             raise ValueError("the lattice search needs one cut for every row")
-        method, source, arrays = "lattice", LATTICE, _arrays(xb, grid=grid)
+        method, source, arrays = "lattice", LATTICE, _lattice_arrays(xb, grid)
     else:
         cells = CellList(xb, dim, math.sqrt(float(cuts.max())), spacing)
-        method, source, arrays = "cells", CELLS, _arrays(xb, cells=cells)
+        method, source, arrays = "cells", CELLS, _cell_arrays(cells)
     counts = np.empty(len(targets), dtype=np.int64)
     run_rows(_COUNT_ROWS[source], even_chunks(len(targets), COUNT_ROWS), targets, xb, arrays,
              cuts, counts)
@@ -648,5 +655,5 @@ def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float
     targets = np.asarray(targets, dtype=np.int64)
     counts = np.empty(len(targets), dtype=np.int64)
     run_rows(_count_lattice_rows, even_chunks(len(targets), COUNT_ROWS), targets, xb,
-             _arrays(xb, grid=grid), _cuts(cut_squared), counts)
+             _lattice_arrays(xb, grid), _cuts(cut_squared), counts)
     return counts

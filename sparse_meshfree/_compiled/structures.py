@@ -11,7 +11,8 @@ from collections import namedtuple
 
 from ..registry import OPERATORS
 
-__all__ = ["OPERATOR_SLOTS", "SYSTEMS", "Outputs", "Pass", "Pattern", "Row", "Scratch"]
+__all__ = ["OPERATOR_SLOTS", "SYSTEMS", "Outputs", "Pass", "Pattern", "Row", "Scratch",
+           "outputs_of"]
 
 #: The corrected quantities of a row (and the correction systems that give them): values
 #: ``b_j W^R_ij``, gradients ``b_j grad_i W^R_ij``, the Laplacian's pair weights.
@@ -58,3 +59,34 @@ OPERATOR_SLOTS = tuple(name for name, spec in OPERATORS.items() if spec.writer i
 
 #: The CSR data arrays of the operators with a row writer (size 0: not requested).
 Outputs = namedtuple("Outputs", OPERATOR_SLOTS)
+
+
+def outputs_of(names) -> type:
+    """The named tuple of the :data:`Outputs` fields ``names`` (those a row pass writes: a
+    pass takes only the arrays it reads, since numba's compile grows faster than the
+    number of array arguments, ``benchmarks/bench_compile_arguments.py``).
+
+    Made once per process and kept in this module under its name, so that numba's cache,
+    which names argument types by module and name, finds it again in the next process.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Fields of :data:`Outputs`, in its order.
+
+    Returns
+    -------
+    type
+        ``Outputs_<names joined by _>`` (``Outputs`` itself for every field).
+    """
+    names = tuple(names)
+    if names == OPERATOR_SLOTS:
+        return Outputs
+    if not set(names) <= set(OPERATOR_SLOTS):
+        raise ValueError(f"not fields of Outputs: {sorted(set(names) - set(OPERATOR_SLOTS))}")
+    label = "_".join(("Outputs", *names))
+    cls = globals().get(label)
+    if cls is None:
+        cls = namedtuple(label, names, module=__name__)
+        globals()[label] = cls
+    return cls
