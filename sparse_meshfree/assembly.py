@@ -35,7 +35,7 @@ from .neighbours import index_dtype
 from .polynomials import basis_size
 from .registry import OPERATOR_NAMES, OPERATORS
 
-__all__ = ["DEFAULT_BLOCK_PAIRS", "OPERATOR_NAMES", "SLAB_PAIRS", "SYSTEMS", "RowSystems",
+__all__ = ["DEFAULT_BLOCK_PAIRS", "GROUP_PAIRS", "OPERATOR_NAMES", "SYSTEMS", "RowSystems",
            "assemble", "check_finite", "run_pass", "workspace_bytes"]
 
 log = logging.getLogger(__name__)
@@ -44,8 +44,9 @@ log = logging.getLogger(__name__)
 #: threads dynamically).
 DEFAULT_BLOCK_PAIRS = 1 << 16
 
-#: Pairs per parallel call (``progress`` is called after each).
-SLAB_PAIRS = 1 << 22
+#: Pairs per call of a row pass (a group of chunks, one thread's at a time; ``progress`` is
+#: called after each, in row order).
+GROUP_PAIRS = 1 << 19
 
 #: Rows per chunk of the fallback pass (the rows whose systems fall back to the paper's
 #: Shepard kernel, computed after the main pass).
@@ -254,7 +255,8 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     max_block_pairs : int, optional
         Pairs per chunk of rows (one chunk is one thread's unit of work).
     progress : callable, optional
-        ``progress(rows_done, rows_total)``, called after each slab of chunks.
+        ``progress(rows_done, rows_total)``, called after each group of chunks
+        (:data:`GROUP_PAIRS`), in row order.
     systems : iterable of str, optional
         For ``correction=1``: also solve these correction systems
         (``"interpolation"``, ``"gradient"``, ``"laplacian"``) when their operator is
@@ -309,18 +311,19 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     rows = correction.row_pass(want, source)
     bounds = row_chunks(pattern.indptr, max_block_pairs)
     bad = 0
-    per_slab = max(1, SLAB_PAIRS // max(int(max_block_pairs), 1))
     pat = Pattern(read_only(pattern.indptr), read_only(pattern.indices),
                   read_only(pattern.self_positions), read_only(pattern.targets))
     pending = np.zeros(m, dtype=np.bool_)
     no_rows = np.empty(0, dtype=np.int64)
-    for c0 in range(0, len(bounds) - 1, per_slab):
-        c1 = min(c0 + per_slab, len(bounds) - 1)
-        for flags in run_rows(rows, bounds[c0:c1 + 1], pat, xb, prm, outs, fill, main_tables,
-                              no_rows, pending):
-            bad |= flags
-        if progress is not None:
-            progress(int(bounds[c1]), m)
+    # groups of GROUP_PAIRS pairs, handed to the threads as they come free: the pass waits
+    # for its threads once (a wait per slab of rows left a thread idle 2-9 % of the time)
+    # (at least 8 groups per thread, so that the last group leaves the others idle briefly)
+    group_pairs = min(GROUP_PAIRS, nnz // (8 * threads()))
+    group = max(1, group_pairs // max(int(max_block_pairs), 1))
+    for flags in run_rows(rows, bounds, pat, xb, prm, outs, fill, main_tables, no_rows, pending,
+                          group_chunks=group,
+                          progress=None if progress is None else lambda r1: progress(r1, m)):
+        bad |= flags
     if pending.any():  # rows that fall back, or that the bound left undecided: their own pass
         redo = np.flatnonzero(pending).astype(np.int64)
         fallback = correction.row_pass(want, STORED, fallback=True)

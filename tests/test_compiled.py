@@ -113,6 +113,31 @@ def test_independent_of_threads(monkeypatch, correction):
             assert np.array_equal(mat.indices, other[name].indices), name
 
 
+@pytest.mark.parametrize("threads", ["1", "2", "3"])
+def test_pass_reports_its_groups_in_row_order(monkeypatch, threads):
+    """A pass reports ``progress(rows_done, rows)`` after each group of chunks, rows done
+    rising to every row, whatever thread finishes first; the groups cover the rows."""
+    from sparse_meshfree import assembly
+    from sparse_meshfree._compiled._threads import run_rows
+
+    monkeypatch.setenv("SPARSE_MESHFREE_THREADS", threads)
+    p = sm.jittered_lattice([0.0] * 3, [1.0] * 3, 1 / 10, 0.3, seed=3)
+    ops = sm.Operators(p.points, p.volumes, h=1 / 10, delta=1.5)
+    monkeypatch.setattr(assembly, "GROUP_PAIRS", 4096)
+    seen = []
+    _assemble(ops, ["laplacian"], max_block_pairs=1024,
+              progress=lambda done, total: seen.append((done, total)))
+    m = ops.pattern.shape[0]
+    assert len(seen) >= ops.pattern.nnz // 4096 - 1
+    assert [d for d, _ in seen] == sorted({d for d, _ in seen}) and seen[-1] == (m, m)
+    assert all(total == m for _, total in seen)
+    # run_rows: one call per group of chunks, results and progress in row order
+    bounds = np.arange(0, 101, 10)
+    ends = []
+    got = run_rows(lambda r0, r1: (r0, r1), bounds, group_chunks=3, progress=ends.append)
+    assert got == [(0, 30), (30, 60), (60, 90), (90, 100)] and ends == [30, 60, 90, 100]
+
+
 def _same_pattern(a, b):
     return all(np.array_equal(getattr(a, k), getattr(b, k))
                for k in ("indptr", "indices", "self_positions", "targets"))

@@ -61,7 +61,8 @@ def _executor(n: int) -> ThreadPoolExecutor:
         return _pool
 
 
-def run_rows(fn, bounds: np.ndarray, *args, n_threads: int | None = None) -> list:
+def run_rows(fn, bounds: np.ndarray, *args, n_threads: int | None = None,
+             group_chunks: int | None = None, progress=None) -> list:
     """Call ``fn(r0, r1, *args)`` over the row chunks ``bounds`` on every thread.
 
     Parameters
@@ -75,6 +76,13 @@ def run_rows(fn, bounds: np.ndarray, *args, n_threads: int | None = None) -> lis
         The rest of ``fn``'s arguments.
     n_threads : int, optional
         Default :func:`threads`.
+    group_chunks : int, optional
+        Chunks per group (one call of ``fn``); the pool hands the groups to the threads
+        as they come free, so a long pass waits for its threads once, at its end. Default:
+        :data:`GROUPS_PER_THREAD` groups per thread.
+    progress : callable, optional
+        ``progress(r1)``: called in the calling thread after each group, in row order, with
+        the end of the rows done so far.
 
     Returns
     -------
@@ -83,12 +91,22 @@ def run_rows(fn, bounds: np.ndarray, *args, n_threads: int | None = None) -> lis
     """
     nt = threads() if n_threads is None else max(1, int(n_threads))
     chunks = len(bounds) - 1
-    groups = min(chunks, nt * GROUPS_PER_THREAD) if nt > 1 else 1
-    if groups <= 1:
-        return [fn(int(bounds[0]), int(bounds[-1]), *args)] if chunks > 0 else []
-    cuts = np.linspace(0, chunks, groups + 1).round().astype(np.int64)
-    cuts = np.unique(cuts)
-    pool = _executor(nt)
-    futures = [pool.submit(fn, int(bounds[a]), int(bounds[b]), *args)
-               for a, b in itertools.pairwise(cuts)]
-    return [f.result() for f in futures]
+    if chunks <= 0:
+        return []
+    if group_chunks is not None:
+        cuts = np.r_[np.arange(0, chunks, max(1, int(group_chunks))), chunks]
+    else:
+        groups = min(chunks, nt * GROUPS_PER_THREAD) if nt > 1 else 1
+        cuts = np.unique(np.linspace(0, chunks, groups + 1).round().astype(np.int64))
+    spans = [(int(bounds[a]), int(bounds[b])) for a, b in itertools.pairwise(cuts)]
+    if nt == 1 or len(spans) == 1:
+        calls = (lambda r0=r0, r1=r1: fn(r0, r1, *args) for r0, r1 in spans)
+    else:
+        pool = _executor(nt)
+        calls = [pool.submit(fn, r0, r1, *args).result for r0, r1 in spans]
+    out = []
+    for (_, r1), call in zip(spans, calls, strict=True):
+        out.append(call())
+        if progress is not None:
+            progress(r1)
+    return out
