@@ -257,3 +257,17 @@ def test_compile_arguments_benchmark_sees_the_row_pass_arguments():
     assert 20 <= by_pass[0]["arrays"] <= 60 and by_pass[0]["seconds"][0] > 0
     text = bench.table(by_count, by_pass)
     assert f"| 0 | {by_pass[0]['arrays']} |" in text and "| 4 |" in text
+
+
+def test_thread_busy_benchmark_prints_the_idle_share():
+    """bench_thread_busy.py: per call the parallel calls' wall time, each thread's busy
+    seconds and the idle share (in a subprocess: it wraps the assembly's run_rows)."""
+    import subprocess
+    import sys
+
+    _, path = _load_benchmark("bench_thread_busy")
+    out = subprocess.run([sys.executable, str(path), "--cells", "10", "--repeat", "2"],
+                         capture_output=True, text=True, check=True).stdout
+    assert re.search(r"call 2: \d+\.\d\d s, in \d+ parallel calls \d+\.\d\d s, busy per "
+                     r"thread [\d., ]+ s, idle -?\d+\.\d %", out)
+    assert re.search(r"median of the later calls: -?\d+\.\d %", out)
