@@ -271,3 +271,31 @@ def test_thread_busy_benchmark_prints_the_idle_share():
     assert re.search(r"call 2: \d+\.\d\d s, in \d+ parallel calls \d+\.\d\d s, busy per "
                      r"thread [\d., ]+ s, idle -?\d+\.\d %", out)
     assert re.search(r"median of the later calls: -?\d+\.\d %", out)
+
+
+def _speed_result(alone, both):
+    """A ``speed.run`` result with the given single-thread times (alone, two at once)."""
+    rounds = {f"{k} {kind}": [1.0] for k in ("kdtree", "laplacian c0 t2", "laplacian c0 t1")
+              for kind in ("rounds", "kernel rounds")}
+    after = {"laplacian c0 t2": 1.0, "laplacian c0 t1": 1.8, "kdtree": 2.0, "N": 1000,
+             "nnz": 10_000, "laplacian c0 t2 / kdtree": 0.5,
+             "laplacian c0 t2 / laplacian c0 t1": 1 / 1.8, **rounds}
+    peak = {"peak_over_csr": 1.2, "added_over_csr": 1.0, "rss_with_points": 1e8,
+            "csr_bytes": 1e9}
+    return {"after": after, "alone": [{"laplacian c0 t1": t} for t in alone],
+            "both": [{"laplacian c0 t1": t} for t in both], "peak": peak, "before": None}
+
+
+def test_speed_section_flags_a_ceiling_the_machine_cannot_give():
+    """Two single-thread processes at once faster than one alone (a ceiling above 2), or the
+    two lone runs 20 % apart: the section says its ceiling row is not a measurement."""
+    from sparse_meshfree.bench import speed
+
+    steady = speed.markdown(_speed_result([2.0, 2.02], [2.2, 2.1]))
+    assert "| two processes at once / one alone (the ceiling) | 1.83 |" in steady
+    assert "not a measurement" not in steady
+    above = speed.markdown(_speed_result([3.2, 3.3], [3.1, 3.0]))
+    assert "| two processes at once / one alone (the ceiling) | 2.10 |" in above
+    assert "a ceiling above 2" in above and "3.20 and 3.30 s" in above
+    drift = speed.markdown(_speed_result([2.0, 2.6], [2.4, 2.5]))
+    assert "not a measurement" in drift and "a ceiling above 2" not in drift

@@ -174,6 +174,14 @@ def markdown(res: dict) -> str:
             met = "yes" if (value <= bound if threshold.startswith("<=") else value >= bound) \
                 else "**no**"
         lines.append(f"| {name} | {value:.2f} | {threshold} | {met} |")
+    singles = [a["laplacian c0 t1"] for a in res["alone"]]
+    if ceiling > 2.0 or max(singles) > 1.2 * min(singles):
+        lines += ["", f"**This run's ceiling is not a measurement of the machine**: "
+                  f"{'a ceiling above 2, which two cores cannot give, ' if ceiling > 2 else ''}"
+                  f"one single-thread process took {' and '.join(f'{t:.2f}' for t in singles)} s "
+                  f"before and after the two at once: the machine's speed changed between "
+                  f"them (another load on the host), so the speed-up / ceiling row does not "
+                  f"say how the assembly scales. Rerun on a quieter minute."]
     if res.get("peaks"):
         lines += ["", "Peak RSS against N (the process's fixed memory, about 135 MB after "
                   "import, weighs less as the CSR grows):", "", peak_table([peak, *res["peaks"]])]
