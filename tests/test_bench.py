@@ -251,12 +251,15 @@ def test_compile_arguments_benchmark_sees_the_row_pass_arguments():
     """bench_compile_arguments.py: a compile per count of arrays, and the arrays a row pass
     is handed, captured from the pass's real entry (so the script follows ``rows._entry``)."""
     bench, _ = _load_benchmark("bench_compile_arguments")
-    by_count, by_pass = bench.measure([4], [0], 1)
+    by_count, by_pass = bench.measure([4], [0], 1, views=[3])
     assert len(by_count[4]) == 1 and by_count[4][0] > 0
+    assert by_count["view 3"][0] > 0 and by_count["carray 3"][0] > 0
     # the pattern, particles, parameters, outputs, search, tables and the chunk's scratch
     assert 20 <= by_pass[0]["arrays"] <= 60 and by_pass[0]["seconds"][0] > 0
     text = bench.table(by_count, by_pass)
-    assert f"| 0 | {by_pass[0]['arrays']} |" in text and "| 4 |" in text
+    assert f"| 0 | {by_pass[0]['arrays']} |" in text and "| 4 arguments |" in text
+    assert "| 3 views by an intrinsic (of 2 arguments) |" in text
+    assert "| 3 numba.carray views (of 2 arguments) |" in text
 
 
 def test_thread_busy_benchmark_prints_the_idle_share():
