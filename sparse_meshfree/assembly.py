@@ -315,9 +315,9 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
                   read_only(pattern.self_positions), read_only(pattern.targets))
     pending = np.zeros(m, dtype=np.bool_)
     no_rows = np.empty(0, dtype=np.int64)
-    # groups of GROUP_PAIRS pairs, handed to the threads as they come free: the pass waits
-    # for its threads once (a wait per slab of rows left a thread idle 2-9 % of the time)
-    # (at least 8 groups per thread, so that the last group leaves the others idle briefly)
+    # groups of at most GROUP_PAIRS pairs and at least 8 per thread, handed to the threads
+    # as they come free: the pass waits for its threads once, and its last group briefly
+    # (a wait per slab of rows left a thread idle 5-9 % of the time)
     group_pairs = min(GROUP_PAIRS, nnz // (8 * threads()))
     group = max(1, group_pairs // max(int(max_block_pairs), 1))
     for flags in run_rows(rows, bounds, pat, xb, prm, outs, fill, main_tables, no_rows, pending,

@@ -10,6 +10,7 @@ on the number of threads, bit for bit.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import threading
@@ -100,7 +101,7 @@ def run_rows(fn, bounds: np.ndarray, *args, n_threads: int | None = None,
         cuts = np.unique(np.linspace(0, chunks, groups + 1).round().astype(np.int64))
     spans = [(int(bounds[a]), int(bounds[b])) for a, b in itertools.pairwise(cuts)]
     if nt == 1 or len(spans) == 1:
-        calls = (lambda r0=r0, r1=r1: fn(r0, r1, *args) for r0, r1 in spans)
+        calls = (functools.partial(fn, r0, r1, *args) for r0, r1 in spans)
     else:
         pool = _executor(nt)
         calls = [pool.submit(fn, r0, r1, *args).result for r0, r1 in spans]
