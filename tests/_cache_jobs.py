@@ -2,7 +2,7 @@
 and the cache cases of ``tests/test_trust.py``), and what it checks.
 
 The job assembles the correction=0 and correction=3 Laplacians of ``x^2 + y^2`` on a
-jittered cloud and prints their errors; the first run fills an empty cache, the others
+jittered cloud and prints their errors, and finds a pattern by each search on its own; the first run fills an empty cache, the others
 start from copies of it, so only what they break is compiled again.
 """
 
@@ -24,6 +24,10 @@ for corr, delta in ((0, 1.5), (3, 1.75)):
     ops = sm.Operators.from_particles(p, delta=delta, correction=corr)
     lap = ops.laplacian() @ (x**2 + y**2)
     print(corr, float(np.abs(lap - 4.0).max()))
+# a pattern found on its own (the fill pass outside an assembly), by each search
+sm.find_neighbours(p.points, np.arange(p.n), 0.25)
+q = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 12)
+sm.find_neighbours(q.points, np.arange(q.n), 0.25, spacing=1 / 12)
 """
 
 

@@ -31,6 +31,7 @@ import sys
 import tempfile
 import threading
 import time
+import types
 import warnings
 
 import numba
@@ -269,6 +270,33 @@ def compiled(fn=None, *, python: bool = True, refcounts: bool | None = None, **o
             "no_cfunc_wrapper": True, **options})
     _attach(dispatcher, dispatcher.py_func)
     return dispatcher
+
+
+def with_constants(fn, constants: dict, qualname: str):
+    """A copy of the Python function ``fn`` with ``constants`` among its globals.
+
+    Numba freezes a compiled function's globals at compile time (branches on them are
+    pruned before typing, a global compiled function is called directly), so a copy per
+    set of constants is a specialisation that the cache keeps under ``qualname``. A
+    compiled function taken as an argument instead is not: numba cannot cache a function
+    of such an argument, and compiles it again in every process.
+
+    Parameters
+    ----------
+    fn : function
+    constants : dict
+        Global names of ``fn`` and their values in the copy.
+    qualname : str
+        The copy's qualified name (its cache entries carry it).
+
+    Returns
+    -------
+    function
+    """
+    copy = types.FunctionType(fn.__code__, {**fn.__globals__, **constants}, qualname)
+    copy.__qualname__ = qualname
+    copy.__doc__ = fn.__doc__
+    return copy
 
 
 def compiled_callback(fn, signature, *, refcounts: bool = True):

@@ -22,12 +22,11 @@ only on the row, so the result does not depend on the thread count or the ranges
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
 
 from ..registry import OPERATORS
-from .cache import compiled
+from .cache import compiled, with_constants
 from .kernels import kernel_values
 from .metric import on_axis
 from .pairs import gather
@@ -174,18 +173,10 @@ def _row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending, scrat
     return bad
 
 
-def _with_constants(fn, constants: dict, qualname: str):
-    """A copy of the Python function ``fn`` with ``constants`` among its globals."""
-    copy = types.FunctionType(fn.__code__, {**fn.__globals__, **constants}, qualname)
-    copy.__qualname__ = qualname
-    copy.__doc__ = fn.__doc__
-    return copy
-
-
 def _bound(fn, constants: dict, qualname: str, **options):
     """A compiled copy of the Python function ``fn`` with ``constants`` among its globals
     (numba freezes globals at compile time: branches on them are pruned before typing)."""
-    return compiled(_with_constants(fn, constants, qualname), **options)
+    return compiled(with_constants(fn, constants, qualname), **options)
 
 
 def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = False,
@@ -244,7 +235,7 @@ def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = F
     tag = (f"{name}_" + "".join(k[0] for k, v in flags.items() if v)
            + ("", "_cells", "_lattice")[source])
     bound_step = _bound(step.py_func, flags, f"{name}_step_{tag}", inline="always")
-    bound_work = _with_constants(make_work.py_func, flags, f"{name}_work_{tag}")
+    bound_work = with_constants(make_work.py_func, flags, f"{name}_work_{tag}")
     bound_pairs = _bound(row_pairs.py_func, {"SOURCE": source, "FILL": FILL_ROW.get(source)},
                          f"row_pairs_{tag}", inline="always")
     loop = _bound(_row_loop, {"step": bound_step, "row_pairs": bound_pairs,

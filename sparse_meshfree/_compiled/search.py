@@ -34,7 +34,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._threads import run_rows
-from .cache import compiled
+from .cache import compiled, with_constants
 from .layout import even_chunks, pattern_indptr, row_chunks
 from .pairs import column_bounds
 
@@ -334,16 +334,26 @@ def fill_lattice_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, c
 FILL_ROW = {CELLS: fill_cell_row, LATTICE: fill_lattice_row}
 
 
-@compiled
-def _fill_rows(r0, r1, fill, targets, xb, arrays, cut2, indptr, indices, self_pos):
-    """Rows ``[r0, r1)`` of the pattern by ``fill`` (one of :data:`FILL_ROW`)."""
+def _fill_rows(r0, r1, targets, xb, arrays, cut2, indptr, indices, self_pos):
+    """Rows ``[r0, r1)`` of the pattern by ``FILL`` (one of :data:`FILL_ROW`, bound per
+    search: :data:`_FILL_ROWS`)."""
     width = 1
     for r in range(r0, r1):
         width = max(width, indptr[r + 1] - indptr[r])
     cols = np.empty(width + 1, dtype=indices.dtype)
     where = np.empty(width + 1, dtype=indices.dtype)
     for r in range(r0, r1):
-        fill(r, targets, xb, arrays, cut2, indptr, indices, self_pos, cols, where)
+        FILL(r, targets, xb, arrays, cut2, indptr, indices, self_pos, cols,  # noqa: F821
+             where)
+
+
+#: The fill pass of each search, its row fill a compile-time constant: taken as an
+#: argument, it kept numba from caching the pass, which compiled again (0.6 s) in every
+#: process that filled a pattern on its own (``Operators.pattern``, ``find_neighbours``).
+_FILL_ROWS = {source: compiled(with_constants(_fill_rows, {"FILL": fill},
+                                              f"_fill_rows_{name}"))
+              for source, fill, name in ((CELLS, fill_cell_row, "cells"),
+                                         (LATTICE, fill_lattice_row, "lattice"))}
 
 
 class CellList:
@@ -543,8 +553,7 @@ class SearchPlan:
     def fill(self, pairs: int = 1 << 16) -> None:
         """Write the pattern's columns and self positions (the fill pass, every core)."""
         if not self.filled:
-            run_rows(_fill_rows, row_chunks(self.indptr, pairs), FILL_ROW[self.source],
-                     self.targets,
+            run_rows(_FILL_ROWS[self.source], row_chunks(self.indptr, pairs), self.targets,
                      self.xb, self.arrays, self.cut_squared, self.indptr, self.indices,
                      self.self_positions)
             self.filled = True
