@@ -2,8 +2,9 @@
 and the cache cases of ``tests/test_trust.py``), and what it checks.
 
 The job assembles the correction=0 and correction=3 Laplacians of ``x^2 + y^2`` on a
-jittered cloud and prints their errors, and finds a pattern by each search on its own; the first run fills an empty cache, the others
-start from copies of it, so only what they break is compiled again.
+jittered cloud and prints their errors, and finds a pattern by each search on its own;
+the first run fills an empty cache, the others start from copies of it, so only what
+they break is compiled again.
 """
 
 from __future__ import annotations

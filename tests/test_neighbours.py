@@ -11,6 +11,7 @@ import sparse_meshfree as sm
 from sparse_meshfree._stencil import detect_lattice
 from sparse_meshfree.neighbours import (
     EDGE_TOLERANCE,
+    _cut_squared,
     estimate_pair_count,
     find_neighbours,
     search_workspace_bytes,
@@ -126,6 +127,41 @@ def test_cells_count_blocks_match_kdtree(order, shape):
     cel = find_neighbours(pts, tg, radius, method="cells", spacing=h)
     assert cel.method == "cells"
     assert _same(ref, cel)
+
+
+def _brute_counts(pts, radius):
+    """Neighbours of every point by the searches' own criterion, pair by pair:
+    ``|r_ij|^2 < cut^2``, ``r_ij`` summed axis by axis on coordinates padded to three."""
+    x = np.zeros((len(pts), 3))
+    x[:, :pts.shape[1]] = pts
+    v = [x[:, None, a] - x[None, :, a] for a in range(3)]
+    return ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) < _cut_squared(radius)).sum(axis=1)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("offset", [0.0, -0.37, 1.25e6])
+@pytest.mark.parametrize("reach", [1.0, 2.0, 5**0.5, 2.5, 3.0])
+def test_cells_trimmed_runs_keep_every_pair(dim, offset, reach):
+    """The fill scans only the cells a target's class reaches (``CellList.runs``): on a
+    lattice whose points sit on the cells' faces and at the cut from each other
+    (``reach`` spacings, cells one spacing wide; the cut a hair below and above), also
+    far from the origin, and on that lattice shaken by 1e-9 of a spacing, every row has
+    the neighbours of a brute-force test of every pair (the k-d tree's ``<=`` would
+    differ at exactly the cut)."""
+    rng = np.random.default_rng(dim)
+    h = 1.0 / 6
+    for shake in (0.0, 1e-9):
+        pts, _, _, _ = _lattice(dim, 6, 1.5, ghosts=2)
+        pts = pts + offset + rng.uniform(-shake, shake, pts.shape) * h
+        tg = np.arange(len(pts))
+        for radius in (reach * h, reach * h * (1 + 1e-12), reach * h * (1 + 3e-12)):
+            cel = find_neighbours(pts, tg, radius, method="cells", spacing=h)
+            assert cel.method == "cells"
+            assert np.array_equal(cel.counts, _brute_counts(pts, radius)), (shake, radius)
+            ref = find_neighbours(pts, tg, radius, method="kdtree")
+            if not np.array_equal(ref.counts, cel.counts):  # only pairs at exactly the cut
+                continue
+            assert _same(ref, cel), (shake, radius)
 
 
 def test_cells_sparse_cell_table():

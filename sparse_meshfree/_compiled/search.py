@@ -53,6 +53,11 @@ TILE = 8
 #: Fill sources of the row passes: a stored pattern, the cell list, the lattice stencil.
 STORED, CELLS, LATTICE = 0, 1, 2
 
+#: Classes of targets along each axis, by where they lie in their cell: a class scans
+#: only the cells its support reaches from there (:func:`_class_runs`: 233 candidates a
+#: row instead of 364 on the 512k jittered lattice, 107 of them neighbours).
+BINS = 4
+
 #: Dense cell table only while it is at most this many cells per particle.
 MAX_CELLS_PER_POINT = 8.0
 
@@ -232,20 +237,23 @@ def _count_block(i, b, kmin, kmax, targets, xb, a, cut2s, lanes, nn, counts):
 
 
 @compiled(python=False)
-def _cell_fill(t, xb, xs, key, dense, start, cell_keys, col_off, col_reach, cut2, out):
-    """The neighbours of particle ``t`` by the cell list (``xs``: the packed particles'
-    columns in cell order, ``(4, N)``): their positions in cell order stored in ``out``,
-    and their count returned.
+def _cell_fill(t, xb, a, cut2, out):
+    """The neighbours of particle ``t`` by the cell list ``a`` (:data:`CellArrays`):
+    their positions in cell order stored in ``out``, and their count returned.
 
-    Every candidate is stored and kept by advancing the count (no unpredictable
-    branch); ``out`` needs one spare slot.
+    The cells scanned are the runs of ``t``'s class (where it lies in its cell:
+    :attr:`CellList.runs`). Every candidate is stored and kept by advancing the count
+    (no unpredictable branch); ``out`` needs one spare slot.
     """
     t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
-    kt = key[t]
+    runs, c, kt = a.runs, a.klass[t], a.key[t]
+    xs, dense = a.xs, a.dense[0]
     n = 0
-    for c in range(col_off.shape[0]):
-        mid = kt + col_off[c]
-        lo, hi = _span(dense, start, cell_keys, mid - col_reach[c], mid + col_reach[c])
+    for j in range(runs.shape[1]):
+        klo, khi = runs[c, j, 0], runs[c, j, 1]
+        if klo > khi:  # the class's runs end
+            break
+        lo, hi = _span(dense, a.start, a.cell_keys, kt + klo, kt + khi)
         for q in range(lo, hi):
             out[n] = q
             n += _keep(t0, t1, t2, xs, q, cut2)
@@ -306,8 +314,7 @@ def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols
     a = arrays
     t = targets[r]
     cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
-    n = _cell_fill(t, xb, a.xs, a.key, a.dense[0], a.start, a.cell_keys, a.col_off,
-                   a.col_reach, cut2, where)
+    n = _cell_fill(t, xb, a, cut2, where)
     for p in range(n):
         cols[p] = a.order[where[p]]
     sort_pairs(cols, where, n)
@@ -389,6 +396,11 @@ class CellList:
     column_offsets, column_reach : (K,) int64 arrays
         Key offset of each column of cells along the fastest axis and how many
         cells it reaches each way.
+    klass : (N,) uint8 array
+        Where each particle lies in its cell: :data:`BINS` classes along each axis.
+    runs : (BINS^d, K + 1, 2) int64 array
+        The runs of cells the fill scans for a target of each class, as key offsets
+        ``[lo, hi]`` from its cell (then ``lo > hi``).
     pencil : int
         Cells along the fastest axis (padded): the keys of one column of cells are
         ``[c pencil, (c + 1) pencil)``.
@@ -415,12 +427,20 @@ class CellList:
             strides[a] = strides[a + 1] * shape[a + 1]
         self.pencil = int(shape[-1])
         self.key = np.zeros(n, dtype=np.int64)
+        self.klass = np.zeros(n, dtype=np.uint8)
         for a, axis in enumerate(axes):  # a column at a time: no (N, d) temporaries
-            cell = np.floor((x[:, axis] - origin[axis]) / size).astype(np.int64)
+            u = x[:, axis] - origin[axis]
+            u /= size
+            cell = np.floor(u)
+            u -= cell  # where the particle lies in its cell, in [0, 1): BINS classes
+            u *= BINS  # (exact: BINS is a power of two)
+            self.klass *= BINS
+            self.klass += np.floor(u).astype(np.uint8)
+            cell = cell.astype(np.int64)
             cell += reach
             cell *= strides[a]
             self.key += cell
-        del cell
+        del cell, u
         itype = np.int32 if n < 2**31 - 1 else np.int64
         n_cells = float(np.prod(shape.astype(np.float64)))
         self.dense = n_cells <= max(MAX_CELLS_PER_POINT * n, 4096.0)
@@ -436,13 +456,19 @@ class CellList:
         self.sorted_xb = np.ascontiguousarray(xb[self.order].T)
         extent = float(np.maximum(-origin, top).max(initial=0.0))  # max |x|
         slack = 8.0 * np.finfo(np.float64).eps * (extent + 1e-300)
-        self.column_offsets, self.column_reach = _columns(d, reach, size, cut, slack, strides)
+        self.column_offsets, self.column_reach, lead = _columns(d, reach, size, cut, slack,
+                                                                strides)
+        # the binning's and the cut test's rounding, in cells
+        slack_cells = 64.0 * np.finfo(np.float64).eps * (extent + cut) / size
+        self.runs = _class_runs(d, cut / size, slack_cells, lead, self.column_offsets,
+                                self.column_reach)
 
     @property
     def nbytes(self) -> int:
         """Bytes of the arrays held."""
         return sum(a.nbytes for a in (self.key, self.order, self.start, self.cell_keys,
-                                      self.sorted_xb, self.column_offsets, self.column_reach))
+                                      self.sorted_xb, self.column_offsets, self.column_reach,
+                                      self.klass, self.runs))
 
 
 def _slowest_first(x: np.ndarray) -> np.ndarray:
@@ -455,7 +481,8 @@ def _slowest_first(x: np.ndarray) -> np.ndarray:
 
 
 def _columns(d, reach, size, cut, slack, strides):
-    """Columns of cells (offsets along the leading axes) and their reach along the last.
+    """Columns of cells: their key offsets, their reach along the last axis and their
+    offsets along the leading axes (``(K, d - 1)``, in cells).
 
     A cell ``v`` cells away along an axis is at least ``(|v| - 1) size`` away; the
     gaps are shrunk by ``slack`` (the rounding of the binning) so that no pair within
@@ -469,7 +496,38 @@ def _columns(d, reach, size, cut, slack, strides):
     lead, room = lead[keep], room[keep]
     # |dz| cells reach along the last axis while (|dz| - 1) size - slack < sqrt(room)
     dz = np.floor((np.sqrt(room) + slack) / size).astype(np.int64) + 1
-    return (lead @ strides[:-1]).astype(np.int64), np.minimum(dz, reach).astype(np.int64)
+    return ((lead @ strides[:-1]).astype(np.int64), np.minimum(dz, reach).astype(np.int64),
+            lead.astype(np.float64))
+
+
+def _class_runs(d, rc, slack, lead, offsets, reach):
+    """The runs of cells each class of targets scans: ``(BINS^d, K + 1, 2)`` int64.
+
+    A class is where its targets lie in their cell: ``[b / BINS, (b + 1) / BINS)``
+    along each axis. A column ``lead`` cells away along the leading axes is at least
+    ``g`` cells from any of them, and their support (``rc`` cells) reaches
+    ``sqrt(rc^2 - g^2)`` cells along the last axis from where they lie: the column's
+    run is those cells, as key offsets ``[lo, hi]`` from the target's cell, within
+    the column's ``reach``. Every distance is widened by ``slack`` cells, so that no
+    pair within the cut is missed. A class lists its runs in the columns' order (rows
+    stay sorted where the numbering follows the cells), then ``lo > hi``.
+    """
+    bins = np.array(np.meshgrid(*[np.arange(BINS)] * d, indexing="ij")).reshape(d, -1).T
+    flo, fhi = bins / BINS, (bins + 1) / BINS  # (C, d): the class index is row-major
+    gap = np.maximum(np.maximum(lead[None] - fhi[:, None, :-1],
+                                flo[:, None, :-1] - lead[None] - 1.0) - slack, 0.0)
+    room = rc * rc - (gap * gap).sum(axis=2)  # (C, K)
+    s = np.sqrt(np.maximum(room, 0.0)) + slack
+    lo = np.maximum(np.floor(flo[:, -1:] - s), -reach).astype(np.int64)
+    hi = np.minimum(np.floor(fhi[:, -1:] + s), reach).astype(np.int64)
+    keep = (room > 0.0) & (lo <= hi)
+    runs = np.empty((len(bins), len(offsets) + 1, 2), dtype=np.int64)
+    runs[..., 0], runs[..., 1] = 1, 0
+    for c in range(len(bins)):
+        k = np.flatnonzero(keep[c])
+        runs[c, :len(k), 0] = offsets[k] + lo[c, k]
+        runs[c, :len(k), 1] = offsets[k] + hi[c, k]
+    return runs
 
 
 class SearchPlan:
@@ -562,9 +620,10 @@ class SearchPlan:
 #: The cell list's arrays, as its count pass and row fill take them: ``order`` (particles
 #: sorted by cell), ``xs`` (their packed columns, ``(4, N)``), ``key``, ``dense`` (``(1,)``),
 #: ``start``, ``cell_keys``, ``col_off``, ``col_reach`` and ``pencil`` (cells along the
-#: fastest axis, ``(1,)``).
+#: fastest axis, ``(1,)``), and for the fill ``klass`` and ``runs`` (:attr:`CellList.klass`,
+#: :attr:`CellList.runs`).
 CellArrays = namedtuple("CellArrays", ["order", "xs", "key", "dense", "start", "cell_keys",
-                                       "col_off", "col_reach", "pencil"])
+                                       "col_off", "col_reach", "pencil", "klass", "runs"])
 
 #: The lattice stencil's arrays: ``xs`` (empty, ``(4, 0)``: the row passes read each
 #: neighbour from the packed particles), ``gid``, ``lookup``, ``offsets``, ``ambiguous`` and
@@ -584,7 +643,7 @@ def _cell_arrays(cells: CellList) -> CellArrays:
     """The :data:`CellArrays` of ``cells``."""
     return CellArrays(cells.order, cells.sorted_xb, cells.key, np.array([cells.dense]),
                       cells.start, cells.cell_keys, cells.column_offsets, cells.column_reach,
-                      np.array([cells.pencil], dtype=np.int64))
+                      np.array([cells.pencil], dtype=np.int64), cells.klass, cells.runs)
 
 
 def _lattice_arrays(xb: np.ndarray, grid) -> LatticeArrays:
