@@ -302,3 +302,22 @@ def test_speed_section_flags_a_ceiling_the_machine_cannot_give():
     assert "a ceiling above 2" in above and "3.20 and 3.30 s" in above
     drift = speed.markdown(_speed_result([2.0, 2.6], [2.4, 2.5]))
     assert "not a measurement" in drift and "a ceiling above 2" not in drift
+
+
+def test_cell_runs_benchmark_compares_the_same_pattern():
+    """bench_cell_runs.py: the trimmed runs and whole columns give the same pattern and
+    Laplacian (the benchmark asserts it), and the whole-columns table scans more."""
+    bench, _ = _load_benchmark("bench_cell_runs")
+    from sparse_meshfree.bench._worker import _cloud
+
+    pts, vol, h = _cloud(10, 0.3)
+    assert set(bench.time_fill(pts, vol, h, 1)) == {"trimmed", "whole columns"}
+    assert all(len(v) == 1 for v in bench.time_laplacian(pts, vol, h, 1).values())
+    from sparse_meshfree._compiled import search
+
+    assert bench.search._cell_arrays is search._cell_arrays  # restored
+    cells = search.CellList(np.c_[pts, vol], 3, 3 * h, spacing=h)
+    trimmed = search._cell_arrays(cells).runs
+    whole = bench.whole_columns(search._cell_arrays(cells)).runs
+    span = lambda r: np.where(r[..., 1] >= r[..., 0], r[..., 1] - r[..., 0] + 1, 0).sum()  # noqa: E731
+    assert span(trimmed) < span(whole)
