@@ -300,21 +300,35 @@ def _self_positions(indptr, indices, targets, block_rows: int = 1 << 15) -> np.n
 
 
 def _kdtree_search(points, targets, radius, block_rows) -> NeighbourPattern:
-    """The reference search: ``cKDTree.query_ball_point`` in blocks of rows."""
+    """The reference search: ``cKDTree.query_ball_point`` in blocks of rows, its
+    candidates (within a hair beyond the cut: the tree keeps ``<=`` by its own
+    arithmetic) kept by the compiled searches' test, ``|r_ij|^2 < cut^2`` with ``r_ij``
+    summed axis by axis, so that a pair at exactly the cut is decided alike."""
     n = points.shape[0]
     m = len(targets)
     tree = cKDTree(points)
-    r = np.asarray(radius) * (1.0 - EDGE_TOLERANCE)
+    cut2 = np.asarray(_cut_squared(radius))
+    wide = np.sqrt(cut2) * (1.0 + 4 * EDGE_TOLERANCE)
     counts = np.empty(m, dtype=np.int64)
     chunks = []
     for start in range(0, m, block_rows):
-        rows = tree.query_ball_point(points[targets[start:start + block_rows]],
-                                     r if r.ndim == 0 else r[start:start + block_rows],
+        block = targets[start:start + block_rows]
+        rows = tree.query_ball_point(points[block],
+                                     wide if wide.ndim == 0 else wide[start:start + len(block)],
                                      return_sorted=True)
         c = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
-        counts[start:start + len(rows)] = c
-        chunks.append(np.fromiter(itertools.chain.from_iterable(rows), dtype=np.int64,
-                                  count=int(c.sum())))
+        cols = np.fromiter(itertools.chain.from_iterable(rows), dtype=np.int64,
+                           count=int(c.sum()))
+        del rows
+        row = np.repeat(np.arange(len(block)), c)
+        owner = np.asarray(block, dtype=np.int64)[row]
+        d2 = np.zeros(len(cols))
+        for a in range(points.shape[1]):
+            v = points[owner, a] - points[cols, a]
+            d2 += v * v
+        keep = d2 < (cut2 if cut2.ndim == 0 else cut2[start:start + len(block)][row])
+        counts[start:start + len(block)] = np.bincount(row[keep], minlength=len(block))
+        chunks.append(cols[keep])
     indptr, indices, _ = allocate_pattern(counts, n)
     if chunks:
         np.concatenate(chunks, out=indices, casting="unsafe")
@@ -474,8 +488,9 @@ def search_workspace_bytes(method: str, n_points: int, n_targets: int, n_pairs: 
         # the grid: look-up table (at most 8 cells a particle, int32), grid indices and
         # coordinates; its detection's (N, d) temporaries; the counts
         return 32 * n + 8 * n + 24 * n + 3 * 24 * n + 8 * m + 4096
-    if method == "kdtree":  # the tree, and Python lists of one block of rows (~40 B a pair)
-        return 64 * n + 40 * int(n_pairs * min(1.0, 65536 / max(m, 1))) + 8 * n_pairs
+    if method == "kdtree":  # the tree; one block of rows: its Python lists (~40 B a pair) and
+        # candidates, then the exact test's arrays (~64 B a pair); the kept columns
+        return 64 * n + 64 * int(n_pairs * min(1.0, 65536 / max(m, 1))) + 8 * n_pairs
     # cells: keys, order, cell table (at most 8 cells a particle), coordinates sorted and
     # padded to 3 axes, the binning's (N, d) temporaries; the counts
     return 8 * n + 8 * n + 8 * 4 * n + 24 * n + 24 * n + 3 * 24 * n + 8 * m + 4096

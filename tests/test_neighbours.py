@@ -146,8 +146,9 @@ def test_cells_trimmed_runs_keep_every_pair(dim, offset, reach):
     lattice whose points sit on the cells' faces and at the cut from each other
     (``reach`` spacings, cells one spacing wide; the cut a hair below and above), also
     far from the origin, and on that lattice shaken by 1e-9 of a spacing, every row has
-    the neighbours of a brute-force test of every pair (the k-d tree's ``<=`` would
-    differ at exactly the cut)."""
+    the neighbours of a brute-force test of every pair, and the pattern is the k-d
+    tree's (which keeps its candidates by the same test: at exactly the cut its own
+    ``<=`` kept the pair that the compiled searches leave out)."""
     rng = np.random.default_rng(dim)
     h = 1.0 / 6
     for shake in (0.0, 1e-9):
@@ -158,10 +159,8 @@ def test_cells_trimmed_runs_keep_every_pair(dim, offset, reach):
             cel = find_neighbours(pts, tg, radius, method="cells", spacing=h)
             assert cel.method == "cells"
             assert np.array_equal(cel.counts, _brute_counts(pts, radius)), (shake, radius)
-            ref = find_neighbours(pts, tg, radius, method="kdtree")
-            if not np.array_equal(ref.counts, cel.counts):  # only pairs at exactly the cut
-                continue
-            assert _same(ref, cel), (shake, radius)
+            assert _same(find_neighbours(pts, tg, radius, method="kdtree"), cel), \
+                (shake, radius)
 
 
 def test_cells_sparse_cell_table():
