@@ -492,5 +492,7 @@ def search_workspace_bytes(method: str, n_points: int, n_targets: int, n_pairs: 
         # candidates, then the exact test's arrays (~64 B a pair); the kept columns
         return 64 * n + 64 * int(n_pairs * min(1.0, 65536 / max(m, 1))) + 8 * n_pairs
     # cells: keys, order, cell table (at most 8 cells a particle), coordinates sorted and
-    # padded to 3 axes, the binning's (N, d) temporaries; the counts
-    return 8 * n + 8 * n + 8 * 4 * n + 24 * n + 24 * n + 3 * 24 * n + 8 * m + 4096
+    # padded to 3 axes, the binning's (N, d) temporaries, the classes; the counts; the
+    # fill's runs (at most 4^3 classes of 11^2 + 1 runs of 16 B: a reach of 5 cells)
+    return 8 * n + 8 * n + 8 * 4 * n + 24 * n + 24 * n + 3 * 24 * n + n + 8 * m + 4096 \
+        + 64 * 122 * 16
