@@ -55,6 +55,41 @@ def test_every_compiled_function_uses_the_package_cache():
                     f"{path}: numba.{node.attr}"
 
 
+def test_no_compiled_function_takes_a_dispatcher():
+    """No compiled function of the package takes a compiled function as an argument: numba
+    types such an argument by the dispatcher itself and cannot cache the function, which
+    then compiles again in every process, silently (the fill pass did, 0.6 s a process,
+    until the eighth session of issue 21). It is bound as a global instead
+    (``cache.with_constants``). A kernel's row callback, a C callback of a fixed signature,
+    is a first-class function type, which numba caches. Checked on the signatures of
+    every dispatcher of the package compiled in this process after a small workload."""
+    import gc
+
+    import numpy as np
+    from numba.core import types
+
+    import sparse_meshfree as sm
+
+    p = sm.jittered_lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, 0.3, seed=1, ghost_layers=3)
+    q = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, ghost_layers=3)
+    for parts in (p, q):
+        sm.find_neighbours(parts.points, np.arange(parts.n), 0.25)
+        ops = sm.Operators.from_particles(parts, delta=1.5, correction=1)
+        ops.pattern  # noqa: B018 - the fill pass on its own, then a stored-pattern pass
+        ops.laplacian()
+        sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
+    seen, wrong = 0, []
+    for obj in gc.get_objects():
+        if isinstance(obj, numba.core.dispatcher.Dispatcher) and \
+                getattr(obj.py_func, "__module__", "").startswith("sparse_meshfree"):
+            for sig in obj.signatures:
+                seen += 1
+                wrong += [f"{obj.py_func.__qualname__}{sig}" for t in sig
+                          if isinstance(t, types.Dispatcher)]
+    assert seen > 10
+    assert not wrong, wrong
+
+
 def test_empty_cache_fills_the_directory_not_the_package(filled_cache):
     base, stderr, before = filled_cache
     files = list(base.rglob("*.nbi"))
