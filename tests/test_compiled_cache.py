@@ -62,7 +62,8 @@ def test_no_compiled_function_takes_a_dispatcher():
     until the eighth session of issue 21). It is bound as a global instead
     (``cache.with_constants``). A kernel's row callback, a C callback of a fixed signature,
     is a first-class function type, which numba caches. Checked on the signatures of
-    every dispatcher of the package compiled in this process after a small workload."""
+    every dispatcher of the package compiled or loaded in this process after a small
+    workload."""
     import gc
 
     import numpy as np
@@ -78,16 +79,18 @@ def test_no_compiled_function_takes_a_dispatcher():
         ops.pattern  # noqa: B018 - the fill pass on its own, then a stored-pattern pass
         ops.laplacian()
         sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
-    seen, wrong = 0, []
+    seen, wrong = set(), []
     for obj in gc.get_objects():
         if isinstance(obj, numba.core.dispatcher.Dispatcher) and \
                 getattr(obj.py_func, "__module__", "").startswith("sparse_meshfree"):
             for sig in obj.signatures:
-                seen += 1
+                seen.add(obj.py_func.__qualname__)
                 wrong += [f"{obj.py_func.__qualname__}{sig}" for t in sig
                           if isinstance(t, types.Dispatcher)]
-    assert seen > 10
     assert not wrong, wrong
+    # the functions called from Python have their signatures whether compiled or loaded
+    # (a compiled-only helper loaded inside its caller's code has none of its own)
+    assert {"_fill_rows_cells", "_fill_rows_lattice", "_count_cell_rows"} <= seen, seen
 
 
 def test_empty_cache_fills_the_directory_not_the_package(filled_cache):
