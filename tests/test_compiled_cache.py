@@ -80,8 +80,8 @@ def test_no_compiled_function_takes_a_dispatcher():
         ops.laplacian()
         sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
     seen, wrong = set(), []
-    for obj in gc.get_objects():
-        if isinstance(obj, numba.core.dispatcher.Dispatcher) and \
+    for obj in gc.get_objects():  # by type: isinstance fails on a dead weak proxy
+        if issubclass(type(obj), numba.core.dispatcher.Dispatcher) and \
                 getattr(obj.py_func, "__module__", "").startswith("sparse_meshfree"):
             for sig in obj.signatures:
                 seen.add(obj.py_func.__qualname__)
