@@ -299,6 +299,26 @@ def with_constants(fn, constants: dict, qualname: str):
     return copy
 
 
+def compiled_with(fn, constants: dict, qualname: str, **options):
+    """:func:`compiled` of the copy :func:`with_constants` makes of ``fn``.
+
+    Parameters
+    ----------
+    fn : function
+    constants : dict
+        Global names of ``fn`` and their values in the copy.
+    qualname : str
+        The copy's qualified name (its cache entries carry it).
+    **options
+        Options of :func:`compiled`.
+
+    Returns
+    -------
+    numba dispatcher
+    """
+    return compiled(with_constants(fn, constants, qualname), **options)
+
+
 def compiled_callback(fn, signature, *, refcounts: bool = True):
     """A C callback (``numba.cfunc``) of ``fn`` with ``signature``, compiled now and cached
     in :func:`cache_directory`.

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from ..registry import OPERATORS
-from .cache import compiled, with_constants
+from .cache import compiled, compiled_with, with_constants
 from .kernels import kernel_values
 from .metric import on_axis
 from .pairs import gather
@@ -173,12 +173,6 @@ def _row_loop(r0, r1, pattern, xb, prm, outs, fill, tables, rows, pending, scrat
     return bad
 
 
-def _bound(fn, constants: dict, qualname: str, **options):
-    """A compiled copy of the Python function ``fn`` with ``constants`` among its globals
-    (numba freezes globals at compile time: branches on them are pruned before typing)."""
-    return compiled(with_constants(fn, constants, qualname), **options)
-
-
 def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = False,
              source: int = STORED, fallback: bool = False):
     """The compiled row pass of one correction: the skeleton with its row step bound.
@@ -234,12 +228,13 @@ def row_pass(step, make_work, name: str, systems=SYSTEMS, renormalised: bool = F
         raise ValueError("the fallback pass reads the stored pattern (source=STORED)")
     tag = (f"{name}_" + "".join(k[0] for k, v in flags.items() if v)
            + ("", "_cells", "_lattice")[source])
-    bound_step = _bound(step.py_func, flags, f"{name}_step_{tag}", inline="always")
+    bound_step = compiled_with(step.py_func, flags, f"{name}_step_{tag}", inline="always")
     bound_work = with_constants(make_work.py_func, flags, f"{name}_work_{tag}")
-    bound_pairs = _bound(row_pairs.py_func, {"SOURCE": source, "FILL": FILL_ROW.get(source)},
-                         f"row_pairs_{tag}", inline="always")
-    loop = _bound(_row_loop, {"step": bound_step, "row_pairs": bound_pairs,
-                              "FALLBACK": bool(fallback),
-                              "write_row": _generated_write_row(systems)}, f"row_loop_{tag}",
-                  refcounts=False)
+    bound_pairs = compiled_with(row_pairs.py_func,
+                                {"SOURCE": source, "FILL": FILL_ROW.get(source)},
+                                f"row_pairs_{tag}", inline="always")
+    loop = compiled_with(_row_loop, {"step": bound_step, "row_pairs": bound_pairs,
+                                     "FALLBACK": bool(fallback),
+                                     "write_row": _generated_write_row(systems)},
+                         f"row_loop_{tag}", refcounts=False)
     return _entry(loop, bound_work, f"row_pass_{tag}", outputs_of(_written(systems)))

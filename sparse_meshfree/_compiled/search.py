@@ -34,7 +34,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._threads import run_rows
-from .cache import compiled, with_constants
+from .cache import compiled, compiled_with
 from .layout import even_chunks, pattern_indptr, row_chunks
 from .pairs import column_bounds
 
@@ -357,8 +357,7 @@ def _fill_rows(r0, r1, targets, xb, arrays, cut2, indptr, indices, self_pos):
 #: The fill pass of each search, its row fill a compile-time constant: taken as an
 #: argument, it kept numba from caching the pass, which compiled again (0.6 s) in every
 #: process that filled a pattern on its own (``Operators.pattern``, ``find_neighbours``).
-_FILL_ROWS = {source: compiled(with_constants(_fill_rows, {"FILL": fill},
-                                              f"_fill_rows_{name}"))
+_FILL_ROWS = {source: compiled_with(_fill_rows, {"FILL": fill}, f"_fill_rows_{name}")
               for source, fill, name in ((CELLS, fill_cell_row, "cells"),
                                          (LATTICE, fill_lattice_row, "lattice"))}
 
