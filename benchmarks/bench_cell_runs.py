@@ -29,9 +29,10 @@ import statistics
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
+# the benchmarks' shared helpers (_common also puts this checkout on the path)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np
+from _common import rerun_keeping_freed_memory
 
 import sparse_meshfree as sm
 from sparse_meshfree._compiled import search
@@ -40,8 +41,6 @@ from sparse_meshfree.bench._worker import _cloud
 
 DELTA = 1.5
 
-#: glibc's allocator keeps freed memory: no ``mmap`` for large blocks, no trimming.
-KEEP = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": str(1 << 46)}
 
 
 def whole_columns(arrays):
@@ -102,7 +101,7 @@ def time_laplacian(pts, vol, h, rounds):
     return out
 
 
-def main(argv=None) -> None:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=80)
     ap.add_argument("--rounds", type=int, default=8)
@@ -110,8 +109,10 @@ def main(argv=None) -> None:
     ap.add_argument("--reuse-memory", action="store_true",
                     help="glibc keeps freed memory (no first touch after the first round)")
     a = ap.parse_args(argv)
-    if a.reuse_memory and any(os.environ.get(k) != v for k, v in KEEP.items()):
-        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **KEEP})
+    if a.reuse_memory:
+        rc = rerun_keeping_freed_memory(__file__, argv)
+        if rc is not None:
+            return rc
     pts, vol, h = _cloud(a.cells, 0.3)
     warm_pts, warm_vol, warm_h = _cloud(8, 0.3)
     sm.Operators(warm_pts, warm_vol, h=warm_h, delta=DELTA).laplacian()  # compile / load
@@ -128,7 +129,8 @@ def main(argv=None) -> None:
               f"{statistics.median(t['whole columns']):.3f} s; ratio median "
               f"{statistics.median(ratios):.2f} (rounds "
               f"{', '.join(f'{r:.2f}' for r in ratios)})")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

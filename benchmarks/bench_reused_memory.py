@@ -23,13 +23,11 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-#: glibc's settings that keep freed memory in the process for the next allocation.
-KEEP = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": str(1 << 46)}
+# the benchmarks' shared helpers (_common also puts this checkout on the path)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import rerun_keeping_freed_memory
 
 
 def measure(cells: int, rounds: int) -> dict:
@@ -88,11 +86,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.cells < 8 or args.rounds < 1:
         ap.error(f"--cells must be >= 8 and --rounds >= 1, got {args.cells} and {args.rounds}")
-    if any(os.environ.get(k) != v for k, v in KEEP.items()):
-        env = dict(os.environ, **KEEP)
-        cmd = [sys.executable, os.path.abspath(__file__), "--cells", str(args.cells),
-               "--rounds", str(args.rounds)]
-        return subprocess.run(cmd, env=env, check=False).returncode
+    rc = rerun_keeping_freed_memory(__file__, ["--cells", str(args.cells),
+                                               "--rounds", str(args.rounds)])
+    if rc is not None:
+        return rc
     print(summary(measure(args.cells, args.rounds)))
     return 0
 
