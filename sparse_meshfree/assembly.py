@@ -291,7 +291,7 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
         xb, fill, source = pattern.xb, pattern.fill_args(), pattern.source
     else:
         xb = pack(x, np.broadcast_to(np.asarray(volumes, dtype=np.float64), (n,)))
-        fill, source = no_fill(xb, pattern.indices.dtype), STORED
+        fill, source = no_fill(pattern.indices.dtype), STORED
     want = _wanted_systems(correction, names, systems)
     lengths, value_scales, gradient_scales = _kernel_lengths(kernel, dim, smoothing_length, n)
     # module constants read at call time (tools/hard_cases_report.py switches the guards off)
@@ -327,7 +327,7 @@ def run_pass(pattern, points, volumes, kernel, smoothing_length, correction, coo
     if pending.any():  # rows that fall back, or that the bound left undecided: their own pass
         redo = np.flatnonzero(pending).astype(np.int64)
         fallback = correction.row_pass(want, STORED, fallback=True)
-        stored = no_fill(xb, pattern.indices.dtype) if fused else fill
+        stored = no_fill(pattern.indices.dtype) if fused else fill
         for flags in run_rows(fallback, even_chunks(len(redo), FALLBACK_ROWS), pat, xb, prm,
                               outs, stored, correction.deciding_tables(tables), redo,
                               pending):

@@ -653,7 +653,7 @@ def _lattice_arrays(xb: np.ndarray, grid) -> LatticeArrays:
                          np.array([bool(grid.monotone)]))
 
 
-def no_fill(xb: np.ndarray, itype) -> tuple:
+def no_fill(itype) -> tuple:
     """The ``fill`` argument of the row passes when the pattern is given (no search)."""
     none = np.zeros(1, dtype=itype)
     return (NoSearch(np.empty((4, 0))), np.zeros(1), none, none)
