@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 
 # One BLAS thread unless the caller says otherwise, set before numpy is first imported: the
@@ -15,26 +14,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-
-#: glibc's settings that keep freed memory in the process for the next allocation: no
-#: ``mmap`` for large blocks, and a trim threshold beyond any size (nothing given back).
-KEEP_FREED_MEMORY = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": str(1 << 46)}
-
-
-def rerun_keeping_freed_memory(script: str, argv=None):
-    """Run ``script`` again with ``argv`` (default: this process's) under
-    :data:`KEEP_FREED_MEMORY`, unless this process already runs so.
-
-    Returns
-    -------
-    int or None
-        The rerun's exit status, or ``None`` when this process keeps freed memory already.
-    """
-    if all(os.environ.get(k) == v for k, v in KEEP_FREED_MEMORY.items()):
-        return None
-    argv = sys.argv[1:] if argv is None else list(argv)
-    return subprocess.run([sys.executable, os.path.abspath(script), *argv],
-                          env=dict(os.environ, **KEEP_FREED_MEMORY), check=False).returncode
 
 
 def main(section: str | None, doc: str) -> int:

@@ -29,14 +29,13 @@ import statistics
 import sys
 import time
 
-# the benchmarks' shared helpers (_common also puts this checkout on the path)
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numpy as np
-from _common import rerun_keeping_freed_memory
 
 import sparse_meshfree as sm
 from sparse_meshfree._compiled import search
 from sparse_meshfree._compiled.pairs import pack
+from sparse_meshfree.bench._util import rerun_keeping_freed_memory
 from sparse_meshfree.bench._worker import _cloud
 
 DELTA = 1.5

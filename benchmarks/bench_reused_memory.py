@@ -25,9 +25,9 @@ import os
 import statistics
 import sys
 
-# the benchmarks' shared helpers (_common also puts this checkout on the path)
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import rerun_keeping_freed_memory
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from sparse_meshfree.bench._util import rerun_keeping_freed_memory
 
 
 def measure(cells: int, rounds: int) -> dict:

@@ -6,6 +6,8 @@ import contextlib
 import logging
 import os
 import platform
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -14,8 +16,12 @@ import scipy
 from .. import __version__, jit, lattice
 from ..kernels import get_kernel
 
-__all__ = ["environment", "ghost_layers", "logged_warnings", "markdown_table", "median_time",
-           "unit_lattice"]
+__all__ = ["KEEP_FREED_MEMORY", "environment", "ghost_layers", "logged_warnings",
+           "markdown_table", "median_time", "rerun_keeping_freed_memory", "unit_lattice"]
+
+#: glibc's settings that keep freed memory in the process for the next allocation: no
+#: ``mmap`` for large blocks, and a trim threshold beyond any size (nothing given back).
+KEEP_FREED_MEMORY = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": str(1 << 46)}
 
 
 class _Captured(logging.Handler):
@@ -114,3 +120,25 @@ def markdown_table(rows, columns) -> str:
     rule = "|" + "|".join(" --- " for _ in columns) + "|"
     body = ["| " + " | ".join(_fmt(r.get(k), f) for k, _, f in columns) + " |" for r in rows]
     return "\n".join([head, rule, *body])
+
+
+def rerun_keeping_freed_memory(script: str, argv=None):
+    """Run the Python ``script`` again with ``argv`` (default: this process's arguments)
+    under :data:`KEEP_FREED_MEMORY`, unless this process already runs so.
+
+    Parameters
+    ----------
+    script : str
+        Path of the script.
+    argv : list of str, optional
+
+    Returns
+    -------
+    int or None
+        The rerun's exit status, or ``None`` when this process keeps freed memory already.
+    """
+    if all(os.environ.get(k) == v for k, v in KEEP_FREED_MEMORY.items()):
+        return None
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return subprocess.run([sys.executable, os.path.abspath(script), *argv],
+                          env=dict(os.environ, **KEEP_FREED_MEMORY), check=False).returncode
