@@ -2,15 +2,20 @@
 
 Each measurement is its own fresh process: the loop ``for i in range(30_000_000): s += i``
 in a function (the machine's speed, the reference of the target: compile <= 5x the loop;
-see :data:`LOOP`), then for each
-correction a process with an empty ``NUMBA_CACHE_DIR`` that imports the package and
-assembles its first Laplacian on a small 2D cloud (compiling everything that call needs),
-then the same with the filled cache (loading). Loop and compiles alternate, so both see
-the same load; the table gives medians over ``--repeat`` rounds and the ratio, and the
-functions whose compile dominates (exclusive seconds, from numba's compile events).
+see :data:`LOOP`), then for each correction a process with an empty ``NUMBA_CACHE_DIR``
+that imports the package and assembles its first Laplacian on a small 2D cloud
+(compiling everything that call needs), then the same with the filled cache (loading).
+Loop and compiles alternate, so both see the same load; the table gives medians over
+``--repeat`` rounds and the ratio, and the functions whose compile dominates (exclusive
+seconds, from numba's compile events).
+
+The cloud is small (400 points, about 11k pairs), so ``search="auto"`` finds its pairs
+with scipy's k-d tree (:data:`~sparse_meshfree.neighbours.KDTREE_PAIRS`) and compiles no
+search. ``--search cells`` measures the first call of a problem large enough for the
+compiled search (the cell list, filled in the row pass), which compiles the search too.
 
 Run:  python benchmarks/bench_compile.py [--repeat 3] [--corrections 0 1 3] [--top 5] [--stored]
-      [--json out]
+      [--search auto|cells|lattice|kdtree] [--json out]
 
 ``--against DIR`` compares this checkout with another one (``DIR``: its root, e.g. a
 ``git worktree`` of an older commit) instead: each round starts both first calls at the
@@ -60,8 +65,8 @@ class Exclusive(event.Listener):
 
 rec = Exclusive()
 event.register("numba:compile", rec)
-corr = int(sys.argv[1])
-stored = sys.argv[2:] == ["stored"]
+corr, search = int(sys.argv[1]), sys.argv[2]
+stored = sys.argv[3:] == ["stored"]
 t0 = time.perf_counter()
 import numpy as np
 import sparse_meshfree as sm
@@ -70,7 +75,7 @@ t1 = time.perf_counter()
 rng = np.random.default_rng(0)
 x = rng.uniform(0.0, 1.0, (400, 2))
 delta = sm.correction.get_correction(corr).recommended_delta(2) if corr >= 2 else 1.5
-ops = sm.Operators(x, 1 / 400, h=0.05, delta=delta, correction=corr)
+ops = sm.Operators(x, 1 / 400, h=0.05, delta=delta, correction=corr, search=search)
 if stored:
     ops.pattern  # the search's own fill pass: the row pass then reads a stored pattern
 ops.laplacian()
@@ -87,7 +92,7 @@ def _run(code: str, *args: str, env: dict | None = None) -> str:
     return out.stdout.strip().splitlines()[-1]
 
 
-def measure(corrections, repeat: int, stored: bool = False) -> dict:
+def measure(corrections, repeat: int, stored: bool = False, search: str = "auto") -> dict:
     """``{correction: {"loop": [...], "first": [...], "cached": [...], "top": [...]}}``."""
     results = {c: {"loop": [], "first": [], "cached": [], "top": None} for c in corrections}
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(ROOT))
@@ -97,8 +102,8 @@ def measure(corrections, repeat: int, stored: bool = False) -> dict:
                 run_env = dict(env, NUMBA_CACHE_DIR=cache)
                 loop = float(_run(LOOP))
                 how = ["stored"] if stored else []
-                first = json.loads(_run(WORKER, str(c), *how, env=run_env))
-                cached = json.loads(_run(WORKER, str(c), *how, env=run_env))
+                first = json.loads(_run(WORKER, str(c), search, *how, env=run_env))
+                cached = json.loads(_run(WORKER, str(c), search, *how, env=run_env))
             results[c]["loop"].append(loop)
             results[c]["first"].append(first["total"])
             results[c]["cached"].append(cached["total"])
@@ -109,7 +114,7 @@ def measure(corrections, repeat: int, stored: bool = False) -> dict:
     return results
 
 
-def paired(other: Path, corrections, repeat: int) -> dict:
+def paired(other: Path, corrections, repeat: int, search: str = "auto") -> dict:
     """``{correction: [(this, other), ...]}``: first calls of this checkout and of ``other``
     started together, each in a fresh process on its own empty cache."""
     results = {c: [] for c in corrections}
@@ -118,7 +123,7 @@ def paired(other: Path, corrections, repeat: int) -> dict:
             with tempfile.TemporaryDirectory(prefix="sm-compile-") as a, \
                     tempfile.TemporaryDirectory(prefix="sm-compile-") as b:
                 runs = [subprocess.Popen(
-                    [sys.executable, "-c", WORKER, str(c)], cwd=root, text=True,
+                    [sys.executable, "-c", WORKER, str(c), search], cwd=root, text=True,
                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                     env=dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(root),
                              NUMBA_CACHE_DIR=cache))
@@ -171,6 +176,9 @@ def main(argv=None) -> int:
     ap.add_argument("--stored", action="store_true",
                     help="the first call assembles from a stored pattern (the search's own "
                          "fill pass first) instead of filling it in the row pass")
+    ap.add_argument("--search", default="auto", choices=["auto", "cells", "lattice", "kdtree"],
+                    help="the first call's neighbour search (auto: the k-d tree on this "
+                         "small cloud; cells: the compiled search, as a large problem)")
     ap.add_argument("--against", type=Path,
                     help="root of another checkout: first calls side by side with it")
     args = ap.parse_args(argv)
@@ -179,13 +187,13 @@ def main(argv=None) -> int:
         if not (args.against / "sparse_meshfree" / "__init__.py").is_file():
             ap.error(f"--against: {args.against} is not the root of a checkout of this "
                      "repository (no sparse_meshfree/__init__.py)")
-        results = paired(args.against.resolve(), args.corrections, args.repeat)
+        results = paired(args.against.resolve(), args.corrections, args.repeat, args.search)
         print(paired_table(results, args.against))
         print(f"\n({time.perf_counter() - t0:.0f} s)")
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=1))
         return 0
-    results = measure(args.corrections, args.repeat, args.stored)
+    results = measure(args.corrections, args.repeat, args.stored, args.search)
     print(table(results, args.top))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     if args.json:

@@ -20,8 +20,13 @@ The lattice and cell searches are compiled (:mod:`sparse_meshfree._compiled.sear
 a count pass and a fill pass over chunks of rows on every core, writing the
 final CSR arrays directly.
 
-``"auto"`` takes the lattice search when the points are on the grid of the
-given spacing and the cell list otherwise.
+``"auto"`` takes scipy's k-d tree for a small problem (at most :data:`KDTREE_PAIRS`
+pairs, estimated from the bounding box's density: :func:`search_method`), and otherwise
+the lattice search when the points are on the grid of the given spacing and the cell
+list elsewhere. Below that size the tree is the faster search in a fresh process: the
+compiled search's machine code takes 0.24-0.34 s to load from the compile cache (and
+about 2-4 s to compile on an empty one), against 3 ms for the tree at 10k pairs and
+85 ms at 230k (``python benchmarks/bench_small_search.py``).
 """
 
 from __future__ import annotations
@@ -40,9 +45,10 @@ from ._compiled.pairs import column_bounds, pack
 from ._compiled.search import SearchPlan, lattice_counts, plan_search
 from ._stencil import detect_lattice
 
-__all__ = ["CELL_COUNT_NEIGHBOURS", "EDGE_TOLERANCE", "SEARCH_METHODS", "NeighbourPattern",
-           "estimate_pair_count", "find_neighbours", "index_dtype", "mean_neighbours",
-           "pattern_of_plan", "plan_neighbours", "search_workspace_bytes"]
+__all__ = ["CELL_COUNT_NEIGHBOURS", "EDGE_TOLERANCE", "KDTREE_PAIRS", "SEARCH_METHODS",
+           "NeighbourPattern", "estimate_pair_count", "find_neighbours", "index_dtype",
+           "mean_neighbours", "pattern_of_plan", "plan_neighbours", "search_method",
+           "search_workspace_bytes"]
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +56,9 @@ EDGE_TOLERANCE = 1e-12
 
 #: Names accepted by ``find_neighbours(method=...)``.
 SEARCH_METHODS = ("auto", "lattice", "cells", "kdtree")
+
+#: ``"auto"`` takes the k-d tree up to this many pairs (:func:`search_method`).
+KDTREE_PAIRS = 1 << 18
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,7 +208,9 @@ def find_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     >>> x = (np.arange(5.0) + 0.5)[:, None]
     >>> pat = find_neighbours(x, np.arange(5), 2.0, spacing=1.0)
     >>> pat.method, pat.counts.tolist(), pat.indices[:5].tolist()
-    ('lattice', [2, 3, 3, 3, 2], [0, 1, 0, 1, 2])
+    ('kdtree', [2, 3, 3, 3, 2], [0, 1, 0, 1, 2])
+    >>> find_neighbours(x, np.arange(5), 2.0, method="lattice", spacing=1.0).method
+    'lattice'
     """
     if max_candidates is not None:
         warnings.warn("find_neighbours(max_candidates=) is ignored since 0.2 (the compiled "
@@ -240,13 +251,12 @@ def plan_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     SearchPlan or None
         ``None`` for ``method="kdtree"`` (no compiled passes).
     """
-    if method not in SEARCH_METHODS:
-        raise ValueError(f"method must be one of {list(SEARCH_METHODS)}, got {method!r}")
-    if method == "kdtree":
-        return None
     points = np.asarray(points, dtype=np.float64)
     targets = np.asarray(targets)
     radius = _radius(radius, len(targets))
+    method = search_method(points, len(targets), radius, method)
+    if method == "kdtree":
+        return None
     per_row = np.ndim(radius) > 0
     if per_row and method == "lattice":
         raise ValueError("method='lattice' needs one radius for every row; per-row radii "
@@ -264,6 +274,40 @@ def plan_neighbours(points: np.ndarray, targets: np.ndarray, radius: float, *,
     plan = plan_search(xb, points.shape[1], targets, cut2, grid=grid, spacing=spacing)
     plan.has_volumes = volumes is not None
     return plan
+
+
+def search_method(points: np.ndarray, n_targets: int, radius, method: str = "auto") -> str:
+    """The search ``method`` stands for: ``"kdtree"`` for ``"auto"`` on a small problem.
+
+    ``"auto"`` is the k-d tree when ``n_targets`` times the neighbours a row at the
+    bounding box's density (:func:`mean_neighbours` of the largest radius) is at most
+    :data:`KDTREE_PAIRS`: below that the tree is faster than loading the compiled
+    search's machine code from the cache, and a first call on an empty cache compiles
+    no search. Otherwise (and every other method) ``method`` itself; ``"auto"`` then
+    picks the lattice or the cell list in :func:`plan_neighbours`.
+
+    Parameters
+    ----------
+    points : (N, d) float array
+    n_targets : int
+        Rows ``M``.
+    radius : float or (M,) float array
+    method : {"auto", "lattice", "cells", "kdtree"}, optional
+
+    Returns
+    -------
+    str
+        One of :data:`SEARCH_METHODS`.
+    """
+    if not isinstance(method, str) or method not in SEARCH_METHODS:
+        raise ValueError(f"method must be one of {list(SEARCH_METHODS)}, got {method!r}")
+    if method != "auto":
+        return method
+    points = np.asarray(points, dtype=np.float64)
+    if n_targets == 0 or len(points) == 0:
+        return "kdtree"
+    pairs = n_targets * mean_neighbours(points, float(np.max(radius)))
+    return "kdtree" if pairs <= KDTREE_PAIRS else method
 
 
 def pattern_of_plan(plan: SearchPlan, radius: float) -> NeighbourPattern:

@@ -33,6 +33,7 @@ from .neighbours import (
     mean_neighbours,
     pattern_of_plan,
     plan_neighbours,
+    search_method,
     search_workspace_bytes,
 )
 from .particles import Particles
@@ -117,8 +118,11 @@ class Operators:
     max_block_pairs : int, optional
         Pairs per assembly block; bounds the temporary memory.
     search : {"auto", "lattice", "cells", "kdtree"}, optional
-        Neighbour search (all give the same pattern): ``"auto"`` uses the lattice
-        stencil when the points lie on the grid of spacing ``h``, else the cell list.
+        Neighbour search (all give the same pattern): ``"auto"`` uses scipy's k-d tree
+        for a small problem (up to
+        :data:`~sparse_meshfree.neighbours.KDTREE_PAIRS` pairs, where it is the faster
+        one), else the lattice stencil when the points lie on the grid of spacing
+        ``h``, else the cell list.
     memory_budget : int or str, optional
         Bytes this object may hold (pattern, cached matrices and the temporaries
         of the next step), e.g. ``"4 GiB"``. Each neighbour search, assembly and
@@ -336,13 +340,20 @@ class Operators:
         return self.h if np.ndim(self.h) == 0 else None
 
     @property
+    def _search_method(self) -> str:
+        """The search ``search`` stands for (:func:`~sparse_meshfree.neighbours.search_method`:
+        ``"auto"`` is the k-d tree on a small problem)."""
+        return search_method(self.particles.points, self.n_targets, self._row_radius,
+                             self.search)
+
+    @property
     def pattern(self) -> NeighbourPattern:
         """The target-neighbour pattern, found on first use and shared by every operator."""
         if self._pattern is None:
             plan = self._search_plan((), "the neighbour search")
             if plan is None:
                 self._pattern = find_neighbours(self.particles.points, self.targets,
-                                                self._row_radius, method=self.search,
+                                                self._row_radius, method=self._search_method,
                                                 spacing=self._lattice_spacing)
             else:
                 plan.fill()
@@ -364,19 +375,20 @@ class Operators:
         operators to be assembled with the pattern.
         """
         if self._plan is None:
-            first = self.memory_budget is not None or self.search == "kdtree" or \
+            first = self.memory_budget is not None or self._search_method == "kdtree" or \
                 mean_neighbours(self.particles.points, float(np.max(self._row_radius))) \
                 > CELL_COUNT_NEIGHBOURS
             if first and not self._fits_anyway(names):
                 self._check_budget(self.estimate_memory(*names), what)
-            if self.search == "kdtree":
+            if self._search_method == "kdtree":
                 return None
             if not first:  # the count pass's own arrays, O(N), against the machine
                 check_available(search_workspace_bytes("cells", self.n_particles,
                                                        self.n_targets, 0), what,
                                 "coarsen h or use fewer particles")
             self._plan = plan_neighbours(self.particles.points, self.targets, self._row_radius,
-                                         method=self.search, spacing=self._lattice_spacing,
+                                         method=self._search_method,
+                                         spacing=self._lattice_spacing,
                                          volumes=self.particles.volumes)
         if not self._fits_anyway(names):
             self._check_budget(self.estimate_memory(*names), what)
@@ -443,7 +455,8 @@ class Operators:
                     self.particles.points, self.targets, self._row_radius,
                     spacing=self._lattice_spacing)
             n_pairs, exact = self._pair_estimate
-            method = "lattice" if exact and self.search in ("auto", "lattice") else self.search
+            method = self._search_method
+            method = "lattice" if exact and method in ("auto", "lattice") else method
             search_bytes = search_workspace_bytes(method, n, m, n_pairs)
         max_count = None if self._pattern is None else int(self._pattern.counts.max(initial=1))
         return estimate_memory(n_pairs=n_pairs, n_targets=m, n_columns=n, dim=self.dim,

@@ -16,6 +16,16 @@ def filled_cache(tmp_path_factory):
     return base, run_job(base), before
 
 
+@pytest.fixture
+def compiled_search(monkeypatch):
+    """``search="auto"`` without its small-problem k-d tree (``KDTREE_PAIRS = 0``): the
+    lattice or cell search, and the assembly that fills the pattern in its first pass,
+    on the small clouds of a test."""
+    import sparse_meshfree.neighbours
+
+    monkeypatch.setattr(sparse_meshfree.neighbours, "KDTREE_PAIRS", 0)
+
+
 @pytest.fixture(params=sorted(CASES))
 def case(request) -> Case:
     """Every small particle set."""

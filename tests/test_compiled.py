@@ -14,6 +14,7 @@ from sparse_meshfree._compiled import linalg as _linalg
 from sparse_meshfree._compiled.cache import compiled
 from sparse_meshfree._compiled.search import sort_pairs as _sort_pairs
 from sparse_meshfree.assembly import run_pass
+from sparse_meshfree.correction import get_correction
 from sparse_meshfree.neighbours import find_neighbours
 
 NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
@@ -155,8 +156,8 @@ def test_search_independent_of_threads(monkeypatch, threads):
 
 
 @pytest.mark.parametrize("cloud", ["lattice", "permuted lattice", "jittered", "random"])
-@pytest.mark.parametrize("correction", [0, 1])
-def test_first_assembly_fills_the_pattern(cloud, correction):
+@pytest.mark.parametrize("correction", [0, 1, 3])
+def test_first_assembly_fills_the_pattern(cloud, correction, compiled_search):
     """The fused fill (pattern found by the first assembly) equals search-then-assemble."""
     h = 1 / 10
     p = sm.lattice([0.0] * 3, [1.0] * 3, h, ghost_layers=3)
@@ -169,9 +170,10 @@ def test_first_assembly_fills_the_pattern(cloud, correction):
     elif cloud == "random":
         pts = rng.uniform(-0.3, 1.3, pts.shape)
     targets = np.flatnonzero(np.all((pts > 0) & (pts < 1), axis=1))
-    fused = sm.Operators(pts, vol, h=h, delta=1.5, targets=targets, correction=correction)
+    delta = 1.5 if correction < 2 else get_correction(correction).recommended_delta(3)
+    fused = sm.Operators(pts, vol, h=h, delta=delta, targets=targets, correction=correction)
     mats = fused.assemble(*NAMES)  # no pattern yet: the pass fills it
-    split = sm.Operators(pts, vol, h=h, delta=1.5, targets=targets, correction=correction)
+    split = sm.Operators(pts, vol, h=h, delta=delta, targets=targets, correction=correction)
     assert _same_pattern(fused.pattern, split.pattern)
     assert fused.pattern.method == ("lattice" if "lattice" in cloud else "cells")
     for name, mat in split.assemble(*NAMES).items():

@@ -11,9 +11,11 @@ import sparse_meshfree as sm
 from sparse_meshfree._stencil import detect_lattice
 from sparse_meshfree.neighbours import (
     EDGE_TOLERANCE,
+    KDTREE_PAIRS,
     _cut_squared,
     estimate_pair_count,
     find_neighbours,
+    search_method,
     search_workspace_bytes,
 )
 
@@ -41,7 +43,7 @@ LATTICES = [(1, 50, 1.0), (2, 20, 1.5), (2, 16, 1.23), (3, 10, 1.5), (3, 8, 2.0)
 
 @pytest.mark.parametrize("dim, cells, delta", LATTICES)
 @pytest.mark.parametrize("targets", ["interior", "all", "subset"])
-def test_lattice_and_cells_match_kdtree(dim, cells, delta, targets):
+def test_lattice_and_cells_match_kdtree(dim, cells, delta, targets, compiled_search):
     pts, interior, h, radius = _lattice(dim, cells, delta)
     tg = _target_sets(len(pts), interior, np.random.default_rng(dim * 100 + cells))[targets]
     ref = find_neighbours(pts, tg, radius, method="kdtree")
@@ -51,8 +53,41 @@ def test_lattice_and_cells_match_kdtree(dim, cells, delta, targets):
     assert _same(ref, lat) and _same(ref, cel)
 
 
+def test_auto_takes_the_tree_for_a_small_problem(monkeypatch):
+    """``"auto"`` is the k-d tree up to ``KDTREE_PAIRS`` pairs (at the bounding box's
+    density), the lattice or cell search above; the pattern and the operators are the same
+    either way, and an explicit method is kept whatever the size."""
+    pts, interior, h, radius = _lattice(2, 20, 1.5)
+    tg = np.flatnonzero(interior)
+    small = find_neighbours(pts, tg, radius, spacing=h)
+    assert small.method == "kdtree" and small.nnz <= KDTREE_PAIRS
+    assert find_neighbours(pts, tg, radius, method="lattice", spacing=h).method == "lattice"
+    assert search_method(pts, len(tg), radius, "cells") == "cells"
+    ops = sm.Operators(pts, h**2, h=h, delta=1.5, targets=tg)
+    lap = ops.laplacian()
+    assert ops.pattern.method == "kdtree"
+    import sparse_meshfree.neighbours as nb
+
+    monkeypatch.setattr(nb, "KDTREE_PAIRS", small.nnz // 2)  # the same problem is large now
+    big = find_neighbours(pts, tg, radius, spacing=h)
+    assert big.method == "lattice" and _same(small, big)
+    fused = sm.Operators(pts, h**2, h=h, delta=1.5, targets=tg)
+    assert (abs(fused.laplacian() - lap)).nnz == 0 and fused.pattern.method == "lattice"
+    rng = np.random.default_rng(3)
+    cloud = rng.uniform(size=(3000, 3))  # about 180 neighbours a row: 540k pairs
+    r = 3.5 * 3000 ** (-1 / 3)
+    monkeypatch.setattr(nb, "KDTREE_PAIRS", KDTREE_PAIRS)
+    assert search_method(cloud, 3000, r) == "auto"  # the lattice or cell search
+    monkeypatch.setattr(nb, "KDTREE_PAIRS", 1 << 20)
+    assert search_method(cloud, 3000, r) == "kdtree"
+    assert search_method(cloud, 3000, np.full(3000, r)) == "kdtree"  # per-row radii
+    assert search_method(cloud[:0], 0, r) == "kdtree"
+    with pytest.raises(ValueError, match="method must be one of"):
+        search_method(cloud, 3000, r, "octree")
+
+
 @pytest.mark.parametrize("change", ["permuted", "holes", "jitter", "far", "big jitter"])
-def test_lattice_variants_match_kdtree(change):
+def test_lattice_variants_match_kdtree(change, compiled_search):
     """Permuted numbering (rows need sorting), missing points, jitter, far from the origin."""
     rng = np.random.default_rng(7)
     pts, _, h, radius = _lattice(3, 8, 1.5)
@@ -95,7 +130,7 @@ def test_near_edge_offsets_decided_by_distance():
 
 
 @pytest.mark.parametrize("dim, n", [(1, 400), (2, 2000), (3, 4000)])
-def test_cells_match_kdtree_on_clouds(dim, n):
+def test_cells_match_kdtree_on_clouds(dim, n, compiled_search):
     rng = np.random.default_rng(dim)
     pts = rng.uniform(size=(n, dim))
     radius = 3.0 * n ** (-1.0 / dim)

@@ -68,7 +68,7 @@ def run(preset: str = "small", *, delta: float = 1.5, memory_budget="5 GiB", pro
                          "bytes": pat.nbytes})
             # the general searches on the same points, for comparison (k-d tree: small N)
             for method in ("cells", "kdtree"):
-                if method == "kdtree" and pat.nnz > KDTREE_MAX_PAIRS:
+                if method == pat.method or (method == "kdtree" and pat.nnz > KDTREE_MAX_PAIRS):
                     continue
                 t = time.perf_counter()
                 find_neighbours(p.points, ops.targets, ops.support_radius, method=method)
