@@ -236,30 +236,6 @@ def _count_block(i, b, kmin, kmax, targets, xb, a, cut2s, lanes, nn, counts):
         counts[i + j] = nn[j]
 
 
-@compiled(python=False)
-def _cell_fill(t, xb, a, cut2, out):
-    """The neighbours of particle ``t`` by the cell list ``a`` (:data:`CellArrays`):
-    their positions in cell order stored in ``out``, and their count returned.
-
-    The cells scanned are the runs of ``t``'s class (where it lies in its cell:
-    :attr:`CellList.runs`). Every candidate is stored and kept by advancing the count
-    (no unpredictable branch); ``out`` needs one spare slot.
-    """
-    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
-    runs, c, kt = a.runs, a.klass[t], a.key[t]
-    xs, dense = a.xs, a.dense[0]
-    n = 0
-    for j in range(runs.shape[1]):
-        klo, khi = runs[c, j, 0], runs[c, j, 1]
-        if klo > khi:  # the class's runs end
-            break
-        lo, hi = _span(dense, a.start, a.cell_keys, kt + klo, kt + khi)
-        for q in range(lo, hi):
-            out[n] = q
-            n += _keep(t0, t1, t2, xs, q, cut2)
-    return n
-
-
 # -- both -----------------------------------------------------------------------------
 @compiled
 def _count_cell_rows(r0, r1, targets, xb, arrays, cut2s, counts):
@@ -306,15 +282,29 @@ def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols
     """Row ``r`` of the pattern by the cell list: its sorted columns (``indices``, and
     ``cols``) and self position.
 
-    ``cut2s`` is the squared cut of each row (``(M,)``), or of all (``(1,)``).
-    ``where`` receives, for each neighbour in column order, its position in the
-    columns of the packed particles in cell order (``(4, N)``), so that the assembly
-    can read it again from the cache. Returns the neighbour count.
+    The cells scanned are the runs of the target's class (where it lies in its cell:
+    :attr:`CellList.runs`). Every candidate is stored and kept by advancing the count
+    (no unpredictable branch), so ``where`` needs one spare slot. ``cut2s`` is the
+    squared cut of each row (``(M,)``), or of all (``(1,)``). ``where`` receives, for
+    each neighbour in column order, its position in the columns of the packed particles
+    in cell order (``(4, N)``), so that the assembly can read it again from the cache.
+    Returns the neighbour count.
     """
     a = arrays
     t = targets[r]
     cut2 = cut2s[r if cut2s.shape[0] > 1 else 0]
-    n = _cell_fill(t, xb, a, cut2, where)
+    t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    runs, c, kt = a.runs, a.klass[t], a.key[t]
+    xs, dense = a.xs, a.dense[0]
+    n = 0
+    for j in range(runs.shape[1]):
+        klo, khi = runs[c, j, 0], runs[c, j, 1]
+        if klo > khi:  # the class's runs end
+            break
+        lo, hi = _span(dense, a.start, a.cell_keys, kt + klo, kt + khi)
+        for q in range(lo, hi):
+            where[n] = q
+            n += _keep(t0, t1, t2, xs, q, cut2)
     for p in range(n):
         cols[p] = a.order[where[p]]
     sort_pairs(cols, where, n)

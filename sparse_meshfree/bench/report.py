@@ -360,7 +360,9 @@ Reading notes:
   compile time in the issue-13 table); later processes load the code from the cache.
 * **Searches.** `lattice` (a stencil look-up, used when the points lie on the grid of
   spacing h), `cells` (a cell list for any cloud) and `kdtree` (scipy, the reference)
-  give identical patterns (`tests/test_neighbours.py`).
+  give identical patterns (`tests/test_neighbours.py`). `search="auto"` takes `kdtree`
+  up to 2^18 pairs (`neighbours.KDTREE_PAIRS`), where it is the faster one in a fresh
+  process, and the compiled searches above.
 * **The 1e6 target** runs in a fresh process (`python -m sparse_meshfree.bench.target`)
   so that its peak resident memory is its own.
 * **SpMV.** scipy's CSR product is single-threaded; the compiled one
