@@ -275,8 +275,12 @@ def run_level(problem: Problem, h: float, delta: float, *, coords: str = "cartes
         tp = points[rows]
         cols = _columns_near(points, sorted_first, tp.min(axis=0) - pad, tp.max(axis=0) + pad)
         local = np.searchsorted(cols, rows)
+        # the lattice search for every block, however small: a study searches many
+        # times in one process, where the compiled search, once loaded, is the faster
+        # one ("auto" would take the k-d tree below KDTREE_PAIRS, and load two row passes)
         ops = Operators(points[cols], np.asarray(p.volumes)[cols], h=h, delta=delta,
-                        coords=coords, kernel=kern, correction=correction, targets=local)
+                        coords=coords, kernel=kern, correction=correction, targets=local,
+                        search="lattice")
         ops.assemble(*needed)  # one pass for every matrix
         sub = {k: v[cols] for k, v in fields.items()}
         for name in names:
