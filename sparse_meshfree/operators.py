@@ -122,7 +122,9 @@ class Operators:
         for a small problem (up to
         :data:`~sparse_meshfree.neighbours.KDTREE_PAIRS` pairs, where it is the faster
         one), else the lattice stencil when the points lie on the grid of spacing
-        ``h``, else the cell list.
+        ``h``, else the cell list. A program that builds many small operators in one
+        process is faster with ``"lattice"`` or ``"cells"``: the compiled search is
+        loaded once, and one row pass serves every size.
     memory_budget : int or str, optional
         Bytes this object may hold (pattern, cached matrices and the temporaries
         of the next step), e.g. ``"4 GiB"``. Each neighbour search, assembly and
