@@ -397,8 +397,9 @@ class Operators:
         return self._plan
 
     def _log_pattern(self) -> None:
-        log.info("neighbour pattern: %d targets, %d pairs (%.1f per row)", self.n_targets,
-                 self._pattern.nnz, self._pattern.nnz / self.n_targets)
+        log.info("neighbour pattern (%s search): %d targets, %d pairs (%.1f per row)",
+                 self._pattern.method, self.n_targets, self._pattern.nnz,
+                 self._pattern.nnz / max(self.n_targets, 1))
 
     def _check_pattern(self, pattern) -> NeighbourPattern:
         if not isinstance(pattern, NeighbourPattern):
