@@ -113,6 +113,25 @@ def test_readme_is_a_front_door():
     assert (ROOT / "CHANGELOG.md").exists()
 
 
+def test_readme_python_blocks_run(tmp_path):
+    """Every ```python block of the README runs, in order, in a fresh interpreter (as a
+    newcomer pastes them), and the last solve takes the iterations its comment states.
+    The quick start's dissipation took ``sin(x + y)``, negative at the ghosts, for a
+    conductivity: refused since negative lambdas are errors, and nothing ran the block."""
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+    assert len(blocks) >= 3, "the README's quick start has lost its python blocks"
+    stated = re.findall(r"# (\d+) iterations", blocks[-1])
+    code = "\n".join(blocks) + "\nprint('ITERATIONS', report.iterations, report.converged)\n"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    last = out.stdout.strip().splitlines()[-1].split()
+    assert last[2] == "True", out.stdout
+    if stated:
+        assert last[1] == stated[-1], (last, stated)
+
+
 def test_readme_and_gitignore_cover_the_outputs():
     ignored = (ROOT / ".gitignore").read_text().splitlines()
     assert "/sparse-meshfree-output/" in ignored
