@@ -24,11 +24,12 @@ final CSR arrays directly.
 pairs, estimated from the bounding box's density: :func:`search_method`), and otherwise
 the lattice search when the points are on the grid of the given spacing and the cell
 list elsewhere. Below that size the tree is the faster search in a fresh process: the
-compiled search's machine code takes 0.24-0.34 s to load from the compile cache (and
-about 2-4 s to compile on an empty one), against 3 ms for the tree at 10k pairs and
-85 ms at 230k (``python benchmarks/bench_small_search.py``). A program that searches
-many times in one process (a convergence study over many levels) loads the compiled
-search once, and is faster with ``method="lattice"`` or ``"cells"`` for every size.
+compiled search's first call in a process took 0.3-0.4 s, mostly loading its machine
+code from the compile cache (compiling it on an empty one took 3-5 s), against 4 ms for
+the tree at 10k pairs and 97 ms at 230k (``python benchmarks/bench_small_search.py``).
+A program that searches many times in one process (a convergence study over many
+levels) loads the compiled search once, and is faster with ``method="lattice"`` or
+``"cells"`` for every size.
 """
 
 from __future__ import annotations
