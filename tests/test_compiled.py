@@ -16,6 +16,7 @@ from sparse_meshfree._compiled.search import sort_pairs as _sort_pairs
 from sparse_meshfree.assembly import run_pass
 from sparse_meshfree.correction import get_correction
 from sparse_meshfree.neighbours import find_neighbours
+from sparse_meshfree.registry import get_operator
 
 NAMES = ("interpolation", "gradient", "curl", "divergence", "laplacian")
 
@@ -142,6 +143,32 @@ def test_pass_reports_its_groups_in_row_order(monkeypatch, threads):
 def _same_pattern(a, b):
     return all(np.array_equal(getattr(a, k), getattr(b, k))
                for k in ("indptr", "indices", "self_positions", "targets"))
+
+
+@pytest.mark.parametrize("correction", [0, 1, 3])
+def test_filled_in_pass_equals_stored_in_every_coordinate_system(case, correction,
+                                                                  compiled_search):
+    """Every small particle set (1D-3D, Cartesian, cylindrical and spherical, lattices and
+    clouds, targets on the axis), whose ``"auto"`` search is the k-d tree with the row
+    pass on the stored pattern: the pass that fills the pattern (the lattice or cell
+    search, as for a large problem) gives the same pattern and every matrix bit for bit,
+    the dissipation's pieces included."""
+    names = [n for n in (*NAMES, "dissipation") if case.points.shape[1] in get_operator(n).dims]
+    delta = case.delta if correction < 2 else \
+        get_correction(correction).recommended_delta(case.points.shape[1])
+    stored = sm.Operators(case.points, case.volumes, h=case.h, delta=delta,
+                          coords=case.coords, targets=case.targets, correction=correction,
+                          search="kdtree")
+    stored.pattern  # noqa: B018 - found first: the row pass reads it
+    fused = sm.Operators(case.points, case.volumes, h=case.h, delta=delta,
+                         coords=case.coords, targets=case.targets, correction=correction)
+    mats = fused.assemble(*names)  # no pattern yet: the pass fills it
+    assert fused.pattern.method in ("lattice", "cells")
+    assert _same_pattern(fused.pattern, stored.pattern)
+    for name, mat in stored.assemble(*names).items():
+        assert np.array_equal(mat.indptr, mats[name].indptr), name
+        assert np.array_equal(mat.indices, mats[name].indices), name
+        assert np.array_equal(mat.data, mats[name].data, equal_nan=True), name
 
 
 @pytest.mark.parametrize("threads", ["1", "2", "3"])
