@@ -26,9 +26,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def readme_blocks(readme: Path = ROOT / "README.md") -> list[str]:
+    """The README's ```python blocks, in order (``tests/test_first_hour.py`` runs them)."""
+    return re.findall(r"^```python\n(.*?)^```", readme.read_text(), flags=re.S | re.M)
+
+
 def readme_code(readme: Path = ROOT / "README.md") -> str:
     """The README's ```python blocks, joined in order."""
-    blocks = re.findall(r"^```python\n(.*?)^```", readme.read_text(), flags=re.S | re.M)
+    blocks = readme_blocks(readme)
     if not blocks:
         raise SystemExit(f"{readme} has no ```python block")
     return "\n".join(blocks)

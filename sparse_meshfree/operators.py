@@ -377,20 +377,20 @@ class Operators:
         operators to be assembled with the pattern.
         """
         if self._plan is None:
-            first = self.memory_budget is not None or self._search_method == "kdtree" or \
+            method = self._search_method
+            first = self.memory_budget is not None or method == "kdtree" or \
                 mean_neighbours(self.particles.points, float(np.max(self._row_radius))) \
                 > CELL_COUNT_NEIGHBOURS
             if first and not self._fits_anyway(names):
                 self._check_budget(self.estimate_memory(*names), what)
-            if self._search_method == "kdtree":
+            if method == "kdtree":
                 return None
             if not first:  # the count pass's own arrays, O(N), against the machine
                 check_available(search_workspace_bytes("cells", self.n_particles,
                                                        self.n_targets, 0), what,
                                 "coarsen h or use fewer particles")
             self._plan = plan_neighbours(self.particles.points, self.targets, self._row_radius,
-                                         method=self._search_method,
-                                         spacing=self._lattice_spacing,
+                                         method=method, spacing=self._lattice_spacing,
                                          volumes=self.particles.volumes)
         if not self._fits_anyway(names):
             self._check_budget(self.estimate_memory(*names), what)

@@ -37,6 +37,7 @@ SCENES = ROOT / "examples" / "scenes"
 sys.path.insert(0, str(ROOT / "benchmarks"))
 try:
     import bench_first_run  # the README's main job, and a fresh environment to run it in
+    import bench_quick_start  # the README's python blocks
 finally:
     sys.path.pop(0)
 
@@ -118,8 +119,7 @@ def test_readme_python_blocks_run(tmp_path):
     newcomer pastes them), and the last solve takes the iterations its comment states.
     The quick start's dissipation took ``sin(x + y)``, negative at the ghosts, for a
     conductivity: refused since negative lambdas are errors, and nothing ran the block."""
-    text = (ROOT / "README.md").read_text()
-    blocks = re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+    blocks = bench_quick_start.readme_blocks(ROOT / "README.md")
     assert len(blocks) >= 3, "the README's quick start has lost its python blocks"
     stated = re.findall(r"# (\d+) iterations", blocks[-1])
     code = "\n".join(blocks) + "\nprint('ITERATIONS', report.iterations, report.converged)\n"
