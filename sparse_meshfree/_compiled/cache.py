@@ -304,11 +304,8 @@ def compiled_with(fn, constants: dict, qualname: str, **options):
 
     Parameters
     ----------
-    fn : function
-    constants : dict
-        Global names of ``fn`` and their values in the copy.
-    qualname : str
-        The copy's qualified name (its cache entries carry it).
+    fn, constants, qualname
+        As :func:`with_constants`.
     **options
         Options of :func:`compiled`.
 
