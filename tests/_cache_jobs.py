@@ -22,13 +22,14 @@ import numpy as np, sparse_meshfree as sm
 p = sm.jittered_lattice([0.0, 0.0], [1.0, 1.0], 1 / 12, 0.3, seed=1, ghost_layers=3)
 x, y = p.points.T
 for corr, delta in ((0, 1.5), (3, 1.75)):
-    ops = sm.Operators.from_particles(p, delta=delta, correction=corr)
+    # the compiled search named: "auto" takes the k-d tree on a cloud this small
+    ops = sm.Operators.from_particles(p, delta=delta, correction=corr, search="cells")
     lap = ops.laplacian() @ (x**2 + y**2)
     print(corr, float(np.abs(lap - 4.0).max()))
 # a pattern found on its own (the fill pass outside an assembly), by each search
-sm.find_neighbours(p.points, np.arange(p.n), 0.25)
+sm.find_neighbours(p.points, np.arange(p.n), 0.25, method="cells")
 q = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 12)
-sm.find_neighbours(q.points, np.arange(q.n), 0.25, spacing=1 / 12)
+sm.find_neighbours(q.points, np.arange(q.n), 0.25, method="lattice", spacing=1 / 12)
 """
 
 

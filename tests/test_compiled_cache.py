@@ -55,7 +55,7 @@ def test_every_compiled_function_uses_the_package_cache():
                     f"{path}: numba.{node.attr}"
 
 
-def test_no_compiled_function_takes_a_dispatcher():
+def test_no_compiled_function_takes_a_dispatcher(compiled_search):
     """No compiled function of the package takes a compiled function as an argument: numba
     types such an argument by the dispatcher itself and cannot cache the function, which
     then compiles again in every process, silently (the fill pass did, 0.6 s a process,
@@ -63,7 +63,7 @@ def test_no_compiled_function_takes_a_dispatcher():
     (``cache.with_constants``). A kernel's row callback, a C callback of a fixed signature,
     is a first-class function type, which numba caches. Checked on the signatures of
     every dispatcher of the package compiled or loaded in this process after a small
-    workload."""
+    workload (with the compiled searches: ``compiled_search``)."""
     import gc
 
     import numpy as np
