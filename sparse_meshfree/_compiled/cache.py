@@ -19,6 +19,17 @@ While a function of the package compiles (a cache miss), one line goes to
 stderr, once per process (:data:`ANNOUNCEMENT`), and the seconds spent are
 counted (:func:`compile_seconds`), so that callers can keep them out of the
 timings of the work.
+
+Two rules keep the short loops over a row's pairs vectorised (measured by
+``benchmarks/bench_row_steps.py``):
+
+* the error model is numpy's (:data:`ERROR_MODEL`), so that no divisor is tested
+  for zero;
+* a loop over a row of a long array indexes a view of the row (``row =
+  out[start:start + cnt]``, then ``row[p]``), not ``out[start + p]``: numba wraps
+  a negative index around, and it tests every index whose offset it cannot prove
+  non-negative, which kept such a loop scalar (a row's store into the CSR data
+  took 5x as long).
 """
 
 from __future__ import annotations
@@ -40,8 +51,8 @@ from numba.core.caching import FunctionCache, _CacheLocator
 from numba.core.ccallback import CFunc
 from numba.core.registry import CPUDispatcher
 
-__all__ = ["ANNOUNCEMENT", "CacheWarning", "cache_directory", "compile_seconds", "compiled",
-           "compiled_callback"]
+__all__ = ["ANNOUNCEMENT", "ERROR_MODEL", "CacheWarning", "cache_directory", "compile_seconds",
+           "compiled", "compiled_callback"]
 
 #: The package's root folder (every ``.py`` below it enters the cache hash).
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent
@@ -231,6 +242,15 @@ class _CompiledOnly(CPUDispatcher):
                         "compiled code only (compiled(..., python=False))")
 
 
+#: numba's error model of every compiled function: ``"numpy"``, IEEE arithmetic (a float
+#: division by zero gives inf or NaN, which the passes' checks of every stored entry
+#: report). numba's default, ``"python"``, tests every divisor for zero to raise
+#: ``ZeroDivisionError``; in a loop whose divisor changes per pair that test kept the loop
+#: from vectorising: the Brookshaw weights of a row took 2.6-3.4x as long
+#: (``benchmarks/bench_row_steps.py``). The quotients themselves are the same.
+ERROR_MODEL = "numpy"
+
+
 def compiled(fn=None, *, python: bool = True, refcounts: bool | None = None, **options):
     """``numba.njit(nogil=True, **options)``, cached in :func:`cache_directory`.
 
@@ -250,7 +270,8 @@ def compiled(fn=None, *, python: bool = True, refcounts: bool | None = None, **o
         and their helpers run once per row on every thread, where those increments of
         shared arrays took 11 % of a Laplacian's time (``perf``, issue 21).
     **options
-        More options of ``numba.njit`` (``inline``, ``fastmath``).
+        More options of ``numba.njit`` (``inline``, ``fastmath``). ``error_model`` is
+        ``"numpy"`` unless given (:data:`ERROR_MODEL`).
 
     Returns
     -------
@@ -258,6 +279,7 @@ def compiled(fn=None, *, python: bool = True, refcounts: bool | None = None, **o
     """
     if fn is None:
         return lambda f: compiled(f, python=python, refcounts=refcounts, **options)
+    options.setdefault("error_model", ERROR_MODEL)
     if refcounts is None:
         refcounts = python
     if not refcounts:
@@ -335,7 +357,9 @@ def compiled_callback(fn, signature, *, refcounts: bool = True):
     """
     from numba.core import sigutils
 
-    options = {"nogil": True} if refcounts else {"nogil": True, "_nrt": False}
+    options = {"nogil": True, "error_model": ERROR_MODEL}
+    if not refcounts:
+        options["_nrt"] = False
     res = _Callback(fn, sigutils.normalize_signature(signature), locals={}, options=options)
     _attach(res, fn, _CALLBACK_CACHES[bool(refcounts)])
     res.compile()

@@ -58,25 +58,31 @@ def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
     raw kernel and ``b_j (F'_ij - W^R_ij (r_ij . grad S_i) / max(r_ij^2, cut^2)) / S_i``
     for Shepard's, with ``F' = F r^2 / max(r^2, cut^2)`` (``F`` except at
     near-coincident pairs, 0 at coincident ones; see
-    :data:`~sparse_meshfree.pairs.COINCIDENCE_TOLERANCE`). ``out`` also serves as
-    scratch for ``r_ij . grad S_i``.
+    :data:`~sparse_meshfree.pairs.COINCIDENCE_TOLERANCE`). ``sep`` is ``(3, >= cnt)``, its
+    rows beyond ``d`` zero (the row scratch, :func:`~sparse_meshfree._compiled.pairs.gather`).
     """
     if corr < 0:
         for p in range(cnt):
             s = r2[p]
             out[p] = bv[p] * (f[p] * (s / cut2) if s < cut2 else f[p])
         return
+    # one loop over the pairs, the three axes written out with no branch in it: it
+    # vectorises (benchmarks/bench_row_steps.py: 4-5x faster than a pass per axis over
+    # ``out``, or a test of ``d`` inside). The padded axes add exact zeros (``sep``'s
+    # rows beyond ``d`` are zero, their ``g`` is 0), so the sum is the axis-by-axis one,
+    # 0 + r_0 g_0 + ..., bit for bit.
+    g0 = grad_s[0]
+    g1 = grad_s[1] if d > 1 else 0.0
+    g2 = grad_s[2] if d > 2 else 0.0
     for p in range(cnt):
-        out[p] = 0.0
-    for a in range(d):
-        gs = grad_s[a]
-        for p in range(cnt):
-            out[p] += sep[a, p] * gs
-    for p in range(cnt):
+        rd = 0.0
+        rd += sep[0, p] * g0
+        rd += sep[1, p] * g1
+        rd += sep[2, p] * g2
         s = r2[p]
         near = s < cut2
         fp = f[p] * (s / cut2) if near else f[p]
-        rdot = (out[p] / (cut2 if near else s)) * (w[p] * inv_s)
+        rdot = (rd / (cut2 if near else s)) * (w[p] * inv_s)
         out[p] = ((fp - rdot) * inv_s) * bv[p]
 
 

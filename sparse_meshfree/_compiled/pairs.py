@@ -107,20 +107,21 @@ def gather(off, cnt, idx, t, xb, xs, k, sep, r2, bv, rj):
         Out: ``|r_ij|^2`` (summed axis by axis), ``b_j`` and (radial) ``xi_1j``.
     """
     t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
+    row = idx[off:off + cnt]  # a view (see _compiled.cache)
     if xs.shape[1] > 0:
         for p in range(cnt):
-            j = idx[off + p]
+            j = row[p]
             _pair(p, t0 - xs[0, j], t1 - xs[1, j], t2 - xs[2, j], xs[3, j], sep, r2, bv)
         if k > 0:
             for p in range(cnt):
-                rj[p] = xs[0, idx[off + p]]
+                rj[p] = xs[0, row[p]]
         return
     for p in range(cnt):
-        j = idx[off + p]
+        j = row[p]
         _pair(p, t0 - xb[j, 0], t1 - xb[j, 1], t2 - xb[j, 2], xb[j, 3], sep, r2, bv)
     if k > 0:
         for p in range(cnt):
-            rj[p] = xb[idx[off + p], 0]
+            rj[p] = xb[row[p], 0]
 
 
 @compiled(inline="always")

@@ -271,9 +271,11 @@ _COUNT_ROWS = {CELLS: _count_cell_rows, LATTICE: _count_lattice_rows}
 def _store_row(r, t, n, cols, indptr, indices, self_pos):
     """Row ``r``'s sorted columns ``cols[:n]`` into ``indices``, and its self position."""
     p0 = indptr[r]
+    row = indices[p0:p0 + n]  # a view (see _compiled.cache)
     for p in range(n):
-        indices[p0 + p] = cols[p]
-        if cols[p] == t:
+        c = cols[p]
+        row[p] = c
+        if c == t:
             self_pos[r] = p0 + p
 
 

@@ -25,11 +25,14 @@ __all__ = ["put", "write_curl", "write_divergence", "write_gradient", "write_int
 
 @compiled(inline="always")
 def put(out, start, values, cnt, sp, self_add, scale):
-    """``out[start + p] = scale * values[p]`` (plus ``self_add`` at ``p = sp``); sum of stored."""
+    """``out[start + p] = scale * values[p]`` (plus ``self_add`` at ``p = sp``); sum of stored.
+
+    The row is written through a view of it (see :mod:`~sparse_meshfree._compiled.cache`)."""
+    row = out[start:start + cnt]
     for p in range(cnt):
-        out[start + p] = scale * values[p]
-    out[start + sp] = scale * values[sp] + self_add
-    return total(out[start:start + cnt], cnt)
+        row[p] = scale * values[p]
+    row[sp] = scale * values[sp] + self_add
+    return total(row, cnt)
 
 
 @compiled(inline="always")
