@@ -366,7 +366,7 @@ Reading notes:
 * **The 1e6 target** runs in a fresh process (`python -m sparse_meshfree.bench.target`)
   so that its peak resident memory is its own.
 * **SpMV.** scipy's CSR product is single-threaded; the compiled one
-  (`sparse_meshfree.jit.matvec`, what `Operators.apply` uses) runs rows on every core.
+  (`sparse_meshfree.jit.matvec`; `Operators.apply` keeps scipy's) runs rows on every core.
   float32 halves the bytes of the entries, but the loop is bound by the indirect gathers
   as much as by bandwidth, so it is not twice as fast per nonzero.
 * **Accuracy against cost.** On a lattice the finite-difference matrices of findiff are

@@ -1,8 +1,8 @@
 """SpMV time per nonzero against the memory bandwidth of a STREAM-like triad.
 
 Two products of each matrix: scipy's (one thread) and the compiled one of
-:func:`sparse_meshfree.jit.matvec` (rows over every core), which
-:meth:`~sparse_meshfree.Operators.apply` uses.
+:func:`sparse_meshfree.jit.matvec` (rows over every core;
+:meth:`~sparse_meshfree.Operators.apply` keeps scipy's).
 
 The triad ``a = b + s c`` on arrays far larger than the last-level cache is
 measured in the same run as the products (numpy in cache-sized chunks, so that
