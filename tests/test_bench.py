@@ -321,3 +321,37 @@ def test_cell_runs_benchmark_compares_the_same_pattern():
     whole = bench.whole_columns(search._cell_arrays(cells)).runs
     span = lambda r: np.where(r[..., 1] >= r[..., 0], r[..., 1] - r[..., 0] + 1, 0).sum()  # noqa: E731
     assert span(trimmed) < span(whole)
+
+
+def test_row_steps_benchmark_checks_the_same_bits(capsys):
+    """bench_row_steps.py times each step of a Laplacian row and checks that the package's
+    Brookshaw loop and CSR product give the bits of their references (numba's default
+    error model, the indexed loops of before): exit status 0 only if they do."""
+    bench, _ = _load_benchmark("bench_row_steps")
+    assert bench.main(["--rows", "200", "--repeat", "1", "--cells", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "the three Brookshaw loops give the same bits: True" in out
+    assert "the two CSR products: True" in out
+    assert re.search(r"\| brookshaw \| \d+\.\d{3} \| \d+\.\d\d \|", out)
+
+
+@pytest.mark.slow
+def test_side_by_side_benchmark_against_this_checkout():
+    """bench_side_by_side.py imports another checkout under its own name (here this one):
+    both packages assemble the same matrix, and each round prints both."""
+    import subprocess
+    import sys
+
+    _, path = _load_benchmark("bench_side_by_side")
+    root = path.parents[1]
+    out = subprocess.run([sys.executable, str(path), "--checkout", str(root), "--cells", "10",
+                          "--rounds", "2"], capture_output=True, text=True, check=True).stdout
+    assert "round 2: other stored" in out and "the same matrix: True" in out
+    assert re.search(r"Laplacian with the search, this / .*: median \d+\.\d\d", out)
+
+
+def test_side_by_side_benchmark_refuses_a_non_checkout(tmp_path):
+    """--checkout must hold sparse_meshfree/__init__.py; the message names the directory."""
+    bench, _ = _load_benchmark("bench_side_by_side")
+    with pytest.raises(SystemExit, match=str(tmp_path)):
+        bench.import_other(tmp_path, tmp_path / "copy")

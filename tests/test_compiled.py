@@ -405,3 +405,31 @@ def test_solve_decides_as_the_exact_rule(exact):
                 assert ok == (want <= 1e8), (want, cond)
             if ok:
                 np.testing.assert_allclose(g @ x[:n, 0], b[:, 0], atol=1e-6 * np.abs(b).max())
+
+
+def test_every_compiled_function_uses_numpys_error_model():
+    """Every dispatcher of the package's compiled modules is compiled with
+    ``cache.ERROR_MODEL`` ("numpy": no zero test per divisor, which kept row loops from
+    vectorising), and such a function divides by zero as IEEE arithmetic does."""
+    import importlib
+    import math
+    import pkgutil
+
+    from numba.core.registry import CPUDispatcher
+
+    import sparse_meshfree._compiled as package
+    from sparse_meshfree._compiled.cache import ERROR_MODEL
+
+    assert ERROR_MODEL == "numpy"
+    seen = 0
+    for info in pkgutil.iter_modules(package.__path__):
+        module = importlib.import_module(f"{package.__name__}.{info.name}")
+        for value in vars(module).values():
+            if isinstance(value, CPUDispatcher) and \
+                    value.py_func.__module__.startswith("sparse_meshfree"):
+                assert value.targetoptions.get("error_model") == ERROR_MODEL, value
+                seen += 1
+    assert seen > 40, seen
+
+    divide = compiled(lambda a, b: a / b)
+    assert divide(1.0, 0.0) == math.inf and math.isnan(divide(0.0, 0.0))

@@ -102,6 +102,7 @@ def _fill(r0, r1, indptr, indices, n, present, base, out):
     for i in range(r0, r1):
         p0 = indptr[i]
         cnt = indptr[i + 1] - p0
+        cols = indices[p0:p0 + cnt]  # views of the row (see _compiled.cache)
         for br in range(present.shape[0]):
             nb = 0
             for bc in range(present.shape[1]):
@@ -110,8 +111,9 @@ def _fill(r0, r1, indptr, indices, n, present, base, out):
             for bc in range(present.shape[1]):
                 if present[br, bc]:
                     shift = bc * n
+                    block = out[start:start + cnt]
                     for p in range(cnt):
-                        out[start + p] = indices[p0 + p] + shift
+                        block[p] = cols[p] + shift
                     start += cnt
 
 
