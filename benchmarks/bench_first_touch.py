@@ -11,7 +11,15 @@ rounds (``docs/compiled-layer.md``).
 
 ``--no-huge-pages`` turns off numpy's ``madvise`` of huge pages for its large arrays first.
 
+``--idle S`` times the first touch alone instead: a fresh array of the 512k Laplacian's
+660 MB, written once (one store a 4 KiB page, one thread), then freed, ``--repeat`` times
+with ``S`` seconds of sleep between, and ``--repeat`` times without. On this virtual
+machine memory freed and touched again at once is cheap, and memory left idle for a few
+seconds costs the first touch again, as if the host had taken it back. That is why the
+``speed`` section's rounds, which free and allocate a CSR each, vary so much.
+
 Run:  python benchmarks/bench_first_touch.py [--cells 80] [--repeat 4] [--no-huge-pages]
+      python benchmarks/bench_first_touch.py --idle 4 [--repeat 4]
 """
 
 from __future__ import annotations
@@ -40,12 +48,46 @@ def _vmstat() -> dict:
         return {}
 
 
+def idle_touch(idle: float, repeat: int, nbytes: int = 660_000_000) -> None:
+    """Print wall and system seconds of touching a fresh ``nbytes`` array, with ``idle``
+    seconds of sleep before each, then with none."""
+    import numba
+
+    @numba.njit(nogil=True)
+    def touch(a):
+        for i in range(0, a.shape[0], 512):
+            a[i] = 1.0
+
+    touch(np.empty(1024))
+    n = nbytes // 8
+    print(f"first touch of {nbytes / 1e6:.0f} MB, one thread, each array freed before the next")
+    for pause in (idle, 0.0):
+        for _ in range(repeat):
+            time.sleep(pause)
+            a = np.empty(n)
+            r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+            touch(a)
+            wall = time.perf_counter() - t0
+            r1 = resource.getrusage(resource.RUSAGE_SELF)
+            print(f"after {pause:g} s idle: wall {wall:.3f} s, system "
+                  f"{r1.ru_stime - r0.ru_stime:.3f} s", flush=True)
+            del a
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, default=80)
     parser.add_argument("--repeat", type=int, default=4)
     parser.add_argument("--no-huge-pages", action="store_true")
+    parser.add_argument("--idle", type=float, default=None,
+                        help="time the first touch alone, with this many seconds idle first")
     args = parser.parse_args(argv)
+    if args.idle is not None:
+        if args.idle < 0 or args.repeat < 1:
+            parser.error(f"--idle must be >= 0 and --repeat >= 1, got {args.idle} and "
+                         f"{args.repeat}")
+        idle_touch(args.idle, args.repeat)
+        return 0
     if args.no_huge_pages:
         core = getattr(np, "_core", None) or np.core  # numpy 2, numpy 1
         core.multiarray._set_madvise_hugepage(False)

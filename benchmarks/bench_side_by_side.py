@@ -4,7 +4,8 @@ Timings of two processes minutes apart differ by 2-3x on this shared machine (ot
 virtual machines take its cores: ``vmstat``'s ``st`` column). This benchmark takes both
 packages into one process instead: it copies the other checkout's ``sparse_meshfree/``
 into a temporary folder under the name ``sm_other`` (every ``sparse_meshfree`` in its
-sources renamed, so that the two do not share modules or compile caches), and times the
+sources renamed, so that the two do not share modules or compile caches: the copy's
+compiled code is cached in ``sm_other/`` beside this package's cache), and times the
 Laplacian of the 3D jittered cloud with each in turn, in ``--rounds`` rounds whose order
 alternates: on a stored pattern (the row pass alone) and with the search (what
 ``Operators(...).laplacian()`` does, the search fused into the pass). The process keeps
