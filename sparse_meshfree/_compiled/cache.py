@@ -29,7 +29,7 @@ Two rules keep the short loops over a row's pairs vectorised (measured by
   out[start:start + cnt]``, then ``row[p]``), not ``out[start + p]``: numba wraps
   a negative index around, and it tests every index whose offset it cannot prove
   non-negative, which kept such a loop scalar (a row's store into the CSR data
-  took 5x as long).
+  took 2-8x as long).
 """
 
 from __future__ import annotations
@@ -246,7 +246,7 @@ class _CompiledOnly(CPUDispatcher):
 #: division by zero gives inf or NaN, which the passes' checks of every stored entry
 #: report). numba's default, ``"python"``, tests every divisor for zero to raise
 #: ``ZeroDivisionError``; in a loop whose divisor changes per pair that test kept the loop
-#: from vectorising: the Brookshaw weights of a row took 2.6-3.4x as long
+#: from vectorising: the Brookshaw weights of a row took 3.5-3.7x as long
 #: (``benchmarks/bench_row_steps.py``). The quotients themselves are the same.
 ERROR_MODEL = "numpy"
 

@@ -66,11 +66,11 @@ def brookshaw_weights(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
             s = r2[p]
             out[p] = bv[p] * (f[p] * (s / cut2) if s < cut2 else f[p])
         return
-    # one loop over the pairs, the three axes written out with no branch in it: it
-    # vectorises (benchmarks/bench_row_steps.py: 4-5x faster than a pass per axis over
-    # ``out``, or a test of ``d`` inside). The padded axes add exact zeros (``sep``'s
-    # rows beyond ``d`` are zero, their ``g`` is 0), so the sum is the axis-by-axis one,
-    # 0 + r_0 g_0 + ..., bit for bit.
+    # one loop over the pairs, the three axes written out with no branch in it, so that
+    # it vectorises (with numpy's error model, cache.ERROR_MODEL; benchmarks/
+    # bench_row_steps.py against the pass per axis over ``out`` it replaced). The padded
+    # axes add exact zeros (``sep``'s rows beyond ``d`` are zero, their ``g`` is 0), so
+    # the sum is the axis-by-axis one, 0 + r_0 g_0 + ..., bit for bit.
     g0 = grad_s[0]
     g1 = grad_s[1] if d > 1 else 0.0
     g2 = grad_s[2] if d > 2 else 0.0

@@ -4,7 +4,7 @@ Each is a function of a range of rows (elements, for the triad) that releases
 the GIL, run on every thread by :func:`~sparse_meshfree._compiled._threads.run_rows`;
 each row is summed by one thread in a fixed order, so the results do not depend
 on the number of threads. A row's loop reads views of the row's entries (see
-:mod:`~sparse_meshfree._compiled.cache`: the CSR product 1.3x faster).
+:mod:`~sparse_meshfree._compiled.cache`: the CSR product 1.4-1.6x faster on one thread).
 """
 
 from __future__ import annotations
