@@ -355,3 +355,15 @@ def test_side_by_side_benchmark_refuses_a_non_checkout(tmp_path):
     bench, _ = _load_benchmark("bench_side_by_side")
     with pytest.raises(SystemExit, match=str(tmp_path)):
         bench.import_other(tmp_path, tmp_path / "copy")
+
+
+def test_first_touch_idle_mode(capsys):
+    """bench_first_touch.py --idle: the first touch after the pause and after none, one
+    line each; a negative pause is refused by name."""
+    bench, _ = _load_benchmark("bench_first_touch")
+    bench.idle_touch(0.0, 1, nbytes=8 << 20)
+    out = capsys.readouterr().out
+    assert out.count("after 0 s idle: wall") == 2 and "first touch of 8 MB" in out
+    with pytest.raises(SystemExit):
+        bench.main(["--idle", "-1"])
+    assert "--idle must be >= 0" in capsys.readouterr().err
