@@ -53,8 +53,9 @@ brookshaw_python_errors = numba.njit(inline="always", error_model="python")(
 
 
 @numba.njit(inline="always", error_model="python")
-def brookshaw_in_passes(cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
-    """The Shepard branch of ``brookshaw_weights`` before 2026-12-21 (reference)."""
+def brookshaw_in_passes(corr, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
+    """The Shepard branch (``corr`` is not read) of ``brookshaw_weights`` before 2026-12-21
+    (reference)."""
     for p in range(cnt):
         out[p] = 0.0
     for a in range(d):
@@ -83,22 +84,16 @@ def _shepard(rows, cnt, d, sep, bv, w, f, grad_s, tmp):
     return s
 
 
-@numba.njit(nogil=True)
-def _brookshaw(rows, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
-    for _ in range(rows):
-        brookshaw_weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
+def _repeated_brookshaw(weights):
+    """A compiled loop calling the Brookshaw function ``weights`` (the package's, or a
+    reference of the same signature) ``rows`` times on the Shepard branch."""
 
+    @numba.njit(nogil=True)
+    def repeated(rows, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
+        for _ in range(rows):
+            weights(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
 
-@numba.njit(nogil=True)
-def _brookshaw_python_errors(rows, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
-    for _ in range(rows):
-        brookshaw_python_errors(0, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
-
-
-@numba.njit(nogil=True)
-def _brookshaw_in_passes(rows, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out):
-    for _ in range(rows):
-        brookshaw_in_passes(cnt, d, sep, r2, bv, w, f, inv_s, grad_s, cut2, out)
+    return repeated
 
 
 @numba.njit(nogil=True)
@@ -116,20 +111,28 @@ def put_indexed(out, start, values, cnt, sp, self_add, scale):
     return total(out[start:start + cnt], cnt)
 
 
-@numba.njit(nogil=True)
-def _store(rows, indptr, cnt, sp, lap, data):
-    s = 0.0
-    for i in range(rows):
-        s += put(data, indptr[i], lap, cnt, sp, -total(lap, cnt), 1.0)
-    return s
+def _repeated_store(write):
+    """A compiled loop storing a row with ``write`` (``put``, or the reference of its
+    signature) into each of ``rows`` rows in turn, starts read from ``indptr``."""
+
+    @numba.njit(nogil=True)
+    def repeated(rows, indptr, cnt, sp, lap, data):
+        s = 0.0
+        for i in range(rows):
+            s += write(data, indptr[i], lap, cnt, sp, -total(lap, cnt), 1.0)
+        return s
+
+    return repeated
 
 
-@numba.njit(nogil=True)
-def _store_indexed(rows, indptr, cnt, sp, lap, data):
-    s = 0.0
-    for i in range(rows):
-        s += put_indexed(data, indptr[i], lap, cnt, sp, -total(lap, cnt), 1.0)
-    return s
+def _best(fn, repeat: int) -> float:
+    """The least of ``repeat`` wall times of ``fn()`` [s]."""
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
 
 
 @numba.njit(nogil=True)
@@ -158,14 +161,11 @@ def products(cells: int, repeat: int) -> tuple[str, bool]:
                      ("the same, indexed data[k] (before 2026-12-21)", csr_matvec_indexed)):
         y = np.empty(lap.shape[0])
         fn(0, lap.shape[0], lap.indptr, lap.indices, lap.data, x, y)
-        times = []
-        for _ in range(repeat):
-            t = time.perf_counter()
-            fn(0, lap.shape[0], lap.indptr, lap.indices, lap.data, x, y)
-            times.append(time.perf_counter() - t)
+        best = _best(lambda fn=fn, y=y: fn(0, lap.shape[0], lap.indptr, lap.indices,
+                                            lap.data, x, y), repeat)
         ys[name] = y
-        lines.append(f"| {name}, {cells}^3 cloud, {lap.nnz:,} nonzeros | {min(times):.3f} | "
-                     f"{min(times) / lap.nnz * 1e9:.2f} |")
+        lines.append(f"| {name}, {cells}^3 cloud, {lap.nnz:,} nonzeros | {best:.3f} | "
+                     f"{best / lap.nnz * 1e9:.2f} |")
     a, b = ys.values()
     return "\n".join(lines), bool(np.array_equal(a, b))
 
@@ -212,21 +212,24 @@ def main(argv=None) -> int:
     kernel_values_args = (cnt, r2, z["l"], z["s0"], z["s1"], w, f)
     _kernel(1, z["kern"], *kernel_values_args)
     inv_s = 1.0 / _shepard(1, cnt, d, sep, bv, w, f, grad_s, tmp)
+    loops = {fn: _repeated_brookshaw(fn) for fn in (brookshaw_weights,
+                                                    brookshaw_python_errors,
+                                                    brookshaw_in_passes)}
+    loops.update({fn: _repeated_store(fn) for fn in (put, put_indexed)})
+    brookshaw_args = (cnt, d, sep, r2, bv, w, f, inv_s, grad_s, z["cut2"])
     steps = {
         "kernel values": lambda k: _kernel(k, z["kern"], *kernel_values_args),
         "Shepard sums": lambda k: _shepard(k, cnt, d, sep, bv, w, f, grad_s, tmp),
-        "brookshaw": lambda k: _brookshaw(k, cnt, d, sep, r2, bv, w, f, inv_s, grad_s,
-                                          z["cut2"], brook),
-        "brookshaw, numba's default error model": lambda k: _brookshaw_python_errors(
-            k, cnt, d, sep, r2, bv, w, f, inv_s, grad_s, z["cut2"], ref_errors),
+        "brookshaw": lambda k: loops[brookshaw_weights](k, *brookshaw_args, brook),
+        "brookshaw, numba's default error model":
+            lambda k: loops[brookshaw_python_errors](k, *brookshaw_args, ref_errors),
         "brookshaw before 2026-12-21 (axes in passes, default error model)":
-            lambda k: _brookshaw_in_passes(k, cnt, d, sep, r2, bv, w, f, inv_s, grad_s,
-                                           z["cut2"], ref),
+            lambda k: loops[brookshaw_in_passes](k, *brookshaw_args, ref),
         "Eq. 8 weights": lambda k: _paper(k, cnt, d, sep, r2, rj, brook, lap),
         "diagonal and store (each row in turn, into CSR-sized data)":
-            lambda k: _store(k, indptr, cnt, z["sp"], lap, data),
+            lambda k: loops[put](k, indptr, cnt, z["sp"], lap, data),
         "the same, the row indexed out[start + p] (before 2026-12-21)":
-            lambda k: _store_indexed(k, indptr, cnt, z["sp"], lap, data),
+            lambda k: loops[put_indexed](k, indptr, cnt, z["sp"], lap, data),
     }
     for fn in steps.values():  # compile, and fill the outputs
         fn(1)
@@ -235,12 +238,7 @@ def main(argv=None) -> int:
           f"min of {args.repeat}; numba threads not used")
     print("| step | s per row pass (or product) | ns/pair (or per nonzero) |\n|---|---|---|")
     for name, fn in steps.items():
-        times = []
-        for _ in range(args.repeat):
-            t = time.perf_counter()
-            fn(n)
-            times.append(time.perf_counter() - t)
-        best = min(times)
+        best = _best(lambda fn=fn: fn(n), args.repeat)
         print(f"| {name} | {best:.3f} | {best / n / cnt * 1e9:.2f} |")
     table, same_y = products(args.cells, args.repeat)
     print(table)
