@@ -26,10 +26,10 @@ from scipy import sparse
 from . import coordinates, pairs
 from ._compiled._threads import run_rows, threads
 from ._compiled.kernels import kernel_scales
-from ._compiled.layout import block_index_arrays, even_chunks, row_chunks
+from ._compiled.layout import block_index_arrays, even_chunks, read_only, row_chunks
 from ._compiled.pairs import pack
 from ._compiled.rows import SCRATCH_ROWS
-from ._compiled.search import STORED, SearchPlan, no_fill, read_only
+from ._compiled.search import STORED, SearchPlan, no_fill
 from ._compiled.structures import OPERATOR_SLOTS, SYSTEMS, Outputs, Pass, Pattern
 from .neighbours import index_dtype
 from .polynomials import basis_size

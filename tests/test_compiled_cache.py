@@ -55,19 +55,14 @@ def test_every_compiled_function_uses_the_package_cache():
                     f"{path}: numba.{node.attr}"
 
 
-def test_no_compiled_function_takes_a_dispatcher(compiled_search):
-    """No compiled function of the package takes a compiled function as an argument: numba
-    types such an argument by the dispatcher itself and cannot cache the function, which
-    then compiles again in every process, silently (the fill pass did, 0.6 s a process,
-    until the eighth session of issue 21). It is bound as a global instead
-    (``cache.with_constants``). A kernel's row callback, a C callback of a fixed signature,
-    is a first-class function type, which numba caches. Checked on the signatures of
-    every dispatcher of the package compiled or loaded in this process after a small
-    workload (with the compiled searches: ``compiled_search``)."""
+def _signatures_after_a_workload() -> dict:
+    """``{qualname: [signature, ...]}`` of every dispatcher of the package compiled or
+    loaded in this process after a small workload (run with the compiled searches: the
+    ``compiled_search`` fixture): both searches, a fill pass on its own, the row passes
+    that fill the pattern and those that read it."""
     import gc
 
     import numpy as np
-    from numba.core import types
 
     import sparse_meshfree as sm
 
@@ -79,18 +74,46 @@ def test_no_compiled_function_takes_a_dispatcher(compiled_search):
         ops.pattern  # noqa: B018 - the fill pass on its own, then a stored-pattern pass
         ops.laplacian()
         sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
-    seen, wrong = set(), []
+    signatures = {}
     for obj in gc.get_objects():  # by type: isinstance fails on a dead weak proxy
         if issubclass(type(obj), numba.core.dispatcher.Dispatcher) and \
                 getattr(obj.py_func, "__module__", "").startswith("sparse_meshfree"):
-            for sig in obj.signatures:
-                seen.add(obj.py_func.__qualname__)
-                wrong += [f"{obj.py_func.__qualname__}{sig}" for t in sig
-                          if isinstance(t, types.Dispatcher)]
+            signatures.setdefault(obj.py_func.__qualname__, []).extend(obj.signatures)
+    return signatures
+
+
+def test_no_compiled_function_takes_a_dispatcher(compiled_search):
+    """No compiled function of the package takes a compiled function as an argument: numba
+    types such an argument by the dispatcher itself and cannot cache the function, which
+    then compiles again in every process, silently (the fill pass did, 0.6 s a process,
+    until the eighth session of issue 21). It is bound as a global instead
+    (``cache.with_constants``). A kernel's row callback, a C callback of a fixed signature,
+    is a first-class function type, which numba caches."""
+    from numba.core import types
+
+    signatures = _signatures_after_a_workload()
+    wrong = [f"{name}{sig}" for name, sigs in signatures.items() for sig in sigs
+             for t in sig if isinstance(t, types.Dispatcher)]
     assert not wrong, wrong
     # the functions called from Python have their signatures whether compiled or loaded
     # (a compiled-only helper loaded inside its caller's code has none of its own)
-    assert {"_fill_rows_cells", "_fill_rows_lattice", "_count_cell_rows"} <= seen, seen
+    assert {"_fill_rows_cells", "_fill_rows_lattice", "_count_cell_rows"} <= set(signatures)
+
+
+def test_no_compiled_function_is_compiled_for_a_literal(compiled_search):
+    """No compiled function has a signature with a literal argument type. Numba types a
+    call while the types of its caller are still provisional: a count that starts as
+    ``n = 0`` is ``Literal[int](0)`` at first, and a compiled function called with it
+    was compiled for that type and again for ``int64`` (the row sort and its Shell sort,
+    0.6-0.8 s of a first call with the cell search, until the eleventh session of
+    issue 21). Such a variable starts as ``np.int64(0)``."""
+    from numba.core import types
+
+    signatures = _signatures_after_a_workload()
+    wrong = [f"{name}{sig}" for name, sigs in signatures.items() for sig in sigs
+             if any(isinstance(t, types.Literal) for t in sig)]
+    assert not wrong, wrong
+    assert "sort_pairs" in signatures or "fill_cell_row" in signatures, sorted(signatures)
 
 
 def test_empty_cache_fills_the_directory_not_the_package(filled_cache):

@@ -314,6 +314,38 @@ def test_no_parameter_array_read_by_magic_index():
     assert not magic, ", ".join(magic)
 
 
+def _is_inlined(fn: ast.FunctionDef) -> bool:
+    """Decorated ``compiled(inline="always")``: numba copies it into its callers."""
+    return any(isinstance(dec, ast.Call) and any(
+        k.arg == "inline" and isinstance(k.value, ast.Constant) and k.value.value == "always"
+        for k in dec.keywords) for dec in fn.decorator_list)
+
+
+def _literal(node: ast.AST) -> bool:
+    """An int or bool constant (``-1`` too): numba types it as a literal."""
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        node = node.operand
+    return isinstance(node, ast.Constant) and isinstance(node.value, (bool, int))
+
+
+def test_no_compiled_call_passes_a_literal():
+    """Compiled code calls a compiled function (one numba compiles on its own, not
+    inlined) with variables, never an int or bool constant: numba compiles the callee
+    once for each literal it is called with (``f(x, True)`` and ``f(x, False)`` are two
+    compiles, and a third for a variable). Write ``np.int64(0)``, ``np.True_``. The
+    provisional literal of a count that starts as ``n = 0`` is checked at run time
+    (``tests/test_compiled_cache.py``)."""
+    called = {fn.name for _, fn in COMPILED if not _is_inlined(fn)}
+    assert {"gather", "sort_pairs", "shepard_gradients", "brookshaw_weights"} <= called
+    found = []
+    for path, fn in COMPILED:
+        for node in ast.walk(fn):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
+                    node.func.id in called and any(_literal(a) for a in node.args):
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
+    assert not found, "\n".join(found)
+
+
 def _operator_name_comparisons(path: pathlib.Path):
     names = set(sm.OPERATOR_NAMES)
     for node in ast.walk(ast.parse(path.read_text())):

@@ -101,7 +101,7 @@ def _values(row, prm, tables, work, degree):
         if q == degree:
             first = cond
         if good:
-            _combine(cnt, 0, n, wb, coef, 0, 1.0, row.vals)
+            _combine(cnt, np.int64(0), n, wb, coef, np.int64(0), 1.0, row.vals)
             return first, q
     return first, 0
 
@@ -150,7 +150,7 @@ def _gradients(row, prm, tables, work, degree):
             first = cond
         if good:
             for a in range(d):
-                _combine(cnt, 1, n, wb, coef, a, 1.0 / l, grads[a])
+                _combine(cnt, np.int64(1), n, wb, coef, a, 1.0 / l, grads[a])
                 grads[a, sp] = 0.0
                 grads[a, sp] = -total(grads[a], cnt)
             return first, q
@@ -181,7 +181,7 @@ def _laplacian(row, prm, tables, work, degree, hoop_l, axis_f):
         if q == degree:
             first = cond
         if good:
-            _combine(cnt, 1, n, wb, coef, 0, 1.0 / (l * l), lap)
+            _combine(cnt, np.int64(1), n, wb, coef, np.int64(0), 1.0 / (l * l), lap)
             lap[sp] = 0.0
             return first, q
     return first, 0
@@ -237,7 +237,8 @@ def high_order_step(r, row, prm, tables, work):
                 return False
             if inv_s == 0.0:
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
-            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
+            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, np.True_,
+                              row.grads)
     if LAPLACIAN:
         if row.axis:  # the gradients above used the full basis: sub is theirs no more
             _even_in_r(work.nb, tables.table, work.sub)

@@ -204,7 +204,7 @@ def shepard_laplacian(row, prm, inv_s):
     cnt, d, k = row.cnt, prm.dim, prm.metric_exponent
     if inv_s == 0.0:
         inv_s = 1.0 / shepard_sums(cnt, d, row.sep, row.bv, row.w, row.f, row.grad_s, row.tmp)
-    brookshaw_weights(0, cnt, d, row.sep, row.r2, row.bv, row.w, row.f, inv_s, row.grad_s,
+    brookshaw_weights(np.int64(0), cnt, d, row.sep, row.r2, row.bv, row.w, row.f, inv_s, row.grad_s,
                       row.cut2, row.tmp)
     paper_weights(cnt, k, d, row.ri, row.axis, row.sep, row.r2, row.rj, row.tmp, row.lap)
     return inv_s

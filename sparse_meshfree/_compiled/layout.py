@@ -14,7 +14,29 @@ from ._threads import run_rows
 from .cache import compiled
 
 __all__ = ["allocate_pattern", "block_index_arrays", "even_chunks", "index_dtype",
-           "pattern_indptr", "row_chunks"]
+           "pattern_indptr", "read_only", "row_chunks"]
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a``.
+
+    The compiled passes take the pattern's arrays so, whoever owns them: numba types an
+    array by its dtype, layout and writability, and compiles a function once for each
+    combination it meets (a fill pass and a row pass, or a caller's writable copy,
+    would otherwise compile the same loop twice).
+
+    Parameters
+    ----------
+    a : ndarray
+
+    Returns
+    -------
+    ndarray
+        ``a``'s memory, not writeable.
+    """
+    v = a.view()
+    v.flags.writeable = False
+    return v
 
 
 def index_dtype(*maxima: int) -> type:
@@ -145,7 +167,8 @@ def block_index_arrays(indptr, indices, n: int, present, itype, pairs: int = 1 <
     base = np.concatenate([[0], np.cumsum(per_row)[:-1]]).astype(np.int64)
     nnz = int(indptr[-1])
     out = np.empty(int(per_row.sum()) * nnz, dtype=itype)
-    run_rows(_fill, row_chunks(indptr, pairs), indptr, indices, itype(n), present, base, out)
+    run_rows(_fill, row_chunks(indptr, pairs), read_only(indptr), read_only(indices), itype(n),
+             present, base, out)
     starts = [base[br] * nnz + per_row[br] * indptr[:-1].astype(np.int64)
               for br in range(present.shape[0])]
     ptr = np.concatenate([*starts, [len(out)]]).astype(itype)

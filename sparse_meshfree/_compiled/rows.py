@@ -28,6 +28,7 @@ import numpy as np
 from ..registry import OPERATORS
 from .cache import compiled, compiled_with, with_constants
 from .kernels import kernel_values
+from .layout import read_only
 from .metric import on_axis
 from .pairs import gather
 from .search import CELLS, FILL_ROW, LATTICE, STORED
@@ -45,12 +46,15 @@ def row_scratch(maxc, d, indices):
     """One thread's :data:`~sparse_meshfree._compiled.structures.Scratch` of a row of at
     most ``maxc`` pairs: ``sep`` ``(3, maxc)``, ``r2, bv, w, f, vals, lap, tmp, rj``
     ``(maxc,)`` each, ``grads`` ``(d, maxc)``, ``grad_s`` ``(d,)`` and the fill's
-    buffers ``cols, where`` ``(maxc + 1,)`` of the indices' dtype."""
+    buffers ``cols, where`` ``(maxc + 1,)`` of the indices' dtype, with ``placed``, a
+    read-only view of ``where`` (what :func:`row_pairs` gathers from, so that ``gather``
+    has the types of the stored pattern's read-only ``indices``: one compile for both
+    sources)."""
+    where = np.empty(maxc + 1, dtype=indices.dtype)
     return Scratch(np.zeros((3, maxc)), np.empty(maxc), np.empty(maxc), np.empty(maxc),
                    np.empty(maxc), np.empty(maxc), np.empty(maxc), np.empty(maxc),
                    np.empty(maxc), np.empty((d, maxc)), np.zeros(d),
-                   np.empty(maxc + 1, dtype=indices.dtype),
-                   np.empty(maxc + 1, dtype=indices.dtype))
+                   np.empty(maxc + 1, dtype=indices.dtype), where, read_only(where))
 
 
 #: The pattern's source, bound into each pass by :func:`row_pass` as a compile-time
@@ -76,13 +80,16 @@ def row_pairs(r, pattern, xb, prm, fill, sc):
     k = prm.metric_exponent
     p0 = pattern.indptr[r]
     t = pattern.targets[r]
+    # both sources call gather with the same types (an int64 offset, a read-only index
+    # array), so that a program that assembles from both compiles it once
     if SOURCE == STORED:
         cnt = pattern.indptr[r + 1] - p0
-        gather(p0, cnt, pattern.indices, t, xb, xs, k, sc.sep, sc.r2, sc.bv, sc.rj)
+        gather(np.int64(p0), cnt, pattern.indices, t, xb, xs, k, sc.sep, sc.r2, sc.bv,
+               sc.rj)
     else:
         cnt = FILL(r, pattern.targets, xb, arrays, cut2s, pattern.indptr, fill_indices,
                    fill_self, sc.cols, sc.where)
-        gather(0, cnt, sc.where, t, xb, xs, k, sc.sep, sc.r2, sc.bv, sc.rj)
+        gather(np.int64(0), cnt, sc.placed, t, xb, xs, k, sc.sep, sc.r2, sc.bv, sc.rj)
     ri = xb[t, 0]
     u = t if prm.lengths.shape[0] > 1 else 0
     l = prm.lengths[u]

@@ -35,11 +35,11 @@ import numpy as np
 
 from ._threads import run_rows
 from .cache import compiled, compiled_with
-from .layout import even_chunks, pattern_indptr, row_chunks
+from .layout import even_chunks, pattern_indptr, read_only, row_chunks
 from .pairs import column_bounds
 
 __all__ = ["FILL_ROW", "CellArrays", "CellList", "LatticeArrays", "NoSearch", "SearchPlan",
-           "lattice_counts", "no_fill", "plan_search", "read_only", "sort_pairs"]
+           "lattice_counts", "no_fill", "plan_search", "sort_pairs"]
 
 #: Rows per chunk of the count passes.
 COUNT_ROWS = 4096
@@ -298,7 +298,10 @@ def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols
     t0, t1, t2 = xb[t, 0], xb[t, 1], xb[t, 2]
     runs, c, kt = a.runs, a.klass[t], a.key[t]
     xs, dense = a.xs, a.dense[0]
-    n = 0
+    # int64 from the start: a literal 0 would have numba compile sort_pairs (and its
+    # Shell sort) a second time during typing, for ``n: Literal[int](0)`` (0.6-0.8 s of
+    # a first call, issue 21)
+    n = np.int64(0)
     for j in range(runs.shape[1]):
         klo, khi = runs[c, j, 0], runs[c, j, 1]
         if klo > khi:  # the class's runs end
@@ -320,7 +323,8 @@ def fill_lattice_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, c
     particles, which are the columns)."""
     a = arrays
     t = targets[r]
-    n = _lattice_row(t, xb, a.gid, a.lookup, a.offsets, a.ambiguous, cut2s[0], cols)
+    # the target as int64, as the count pass reads it: one compile of _lattice_row
+    n = _lattice_row(np.int64(t), xb, a.gid, a.lookup, a.offsets, a.ambiguous, cut2s[0], cols)
     for p in range(n):
         where[p] = cols[p]
     if not a.monotone[0]:
@@ -600,11 +604,14 @@ class SearchPlan:
         return (self.arrays, self.cut_squared, self.indices, self.self_positions)
 
     def fill(self, pairs: int = 1 << 16) -> None:
-        """Write the pattern's columns and self positions (the fill pass, every core)."""
+        """Write the pattern's columns and self positions (the fill pass, every core).
+
+        ``targets`` and ``indptr`` go in read-only, as the row passes take them, so that
+        the row fill compiles once for both."""
         if not self.filled:
-            run_rows(_FILL_ROWS[self.source], row_chunks(self.indptr, pairs), self.targets,
-                     self.xb, self.arrays, self.cut_squared, self.indptr, self.indices,
-                     self.self_positions)
+            run_rows(_FILL_ROWS[self.source], row_chunks(self.indptr, pairs),
+                     read_only(self.targets), self.xb, self.arrays, self.cut_squared,
+                     read_only(self.indptr), self.indices, self.self_positions)
             self.filled = True
 
 
@@ -656,13 +663,6 @@ def _cuts(cut_squared) -> np.ndarray:
     return np.ascontiguousarray(np.atleast_1d(np.asarray(cut_squared, dtype=np.float64)))
 
 
-def read_only(a: np.ndarray) -> np.ndarray:
-    """A read-only view of ``a`` (the row passes take the pattern so, whoever owns it)."""
-    v = a.view()
-    v.flags.writeable = False
-    return v
-
-
 def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: float, *,
                 grid=None, spacing=None) -> SearchPlan:
     """Count the neighbours of every target: a :class:`SearchPlan` ready to fill.
@@ -685,7 +685,7 @@ def plan_search(xb: np.ndarray, dim: int, targets: np.ndarray, cut_squared: floa
     -------
     SearchPlan
     """
-    targets = np.asarray(targets, dtype=np.int64)
+    targets = read_only(np.asarray(targets, dtype=np.int64))  # one type, whoever owns them
     cuts = _cuts(cut_squared)
     if grid is not None:
         if len(cuts) > 1:
@@ -711,7 +711,7 @@ def lattice_counts(grid, xb: np.ndarray, targets: np.ndarray, cut_squared: float
     targets : (M,) int array
     cut_squared : float
     """
-    targets = np.asarray(targets, dtype=np.int64)
+    targets = read_only(np.asarray(targets, dtype=np.int64))  # as plan_search's
     counts = np.empty(len(targets), dtype=np.int64)
     run_rows(_count_lattice_rows, even_chunks(len(targets), COUNT_ROWS), targets, xb,
              _lattice_arrays(xb, grid), _cuts(cut_squared), counts)

@@ -92,7 +92,7 @@ def paper_step(r, row, prm, tables, work):
             raw_values(cnt, bv, w, row.vals)
     if GRADIENTS:
         if shepard:
-            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, True, row.grads)
+            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, grad_s, np.True_, row.grads)
         else:
             raw_gradients(cnt, d, sep, bv, f, row.grads)
     if LAPLACIAN:
@@ -144,8 +144,8 @@ def first_order_step(r, row, prm, tables, work):
                 return False
             if inv_s == 0.0:
                 inv_s = 1.0 / shepard_sums(cnt, d, sep, bv, w, f, row.grad_s, row.tmp)
-            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, True, row.grads)
-            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, False, work.gt)
+            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, np.True_, row.grads)
+            shepard_gradients(cnt, d, sep, bv, w, f, inv_s, row.grad_s, np.False_, work.gt)
     if LAPLACIAN:
         if not RENORMALISED:
             cl, good = least_squares(row, prm, tables, work,

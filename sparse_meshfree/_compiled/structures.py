@@ -41,7 +41,7 @@ Pattern = namedtuple("Pattern", ["indptr", "indices", "self_positions", "targets
 #: One thread's scratch of a row of at most ``max_count`` pairs (see
 #: :func:`~sparse_meshfree._compiled.rows.row_scratch`).
 Scratch = namedtuple("Scratch", ["sep", "r2", "bv", "w", "f", "vals", "lap", "tmp", "rj",
-                                 "grads", "grad_s", "cols", "where"])
+                                 "grads", "grad_s", "cols", "where", "placed"])
 
 #: One target row: ``p0`` (its first entry), ``cnt`` (pairs), ``sp`` (the self pair's
 #: local index), ``t`` (the target particle), ``ri`` (its ``xi_1``), ``axis`` (on the
