@@ -7,7 +7,9 @@ that imports the package and assembles its first Laplacian on a small 2D cloud
 (compiling everything that call needs), then the same with the filled cache (loading).
 Loop and compiles alternate, so both see the same load; the table gives medians over
 ``--repeat`` rounds and the ratio, and the functions whose compile dominates (exclusive
-seconds, from numba's compile events).
+seconds, from numba's compile events), with the package's functions that the first call
+compiled for more than one signature (a literal constant or an array's writability
+makes a signature of its own: ``CONTRIBUTING.md``, "Compiled code").
 
 The cloud is small (400 points, about 11k pairs), so ``search="auto"`` finds its pairs
 with scipy's k-d tree (:data:`~sparse_meshfree.neighbours.KDTREE_PAIRS`) and compiles no
@@ -53,9 +55,13 @@ from numba.core import event
 
 class Exclusive(event.Listener):
     def __init__(self):
-        self.stack, self.seconds = [], {}
+        self.stack, self.seconds, self.count = [], {}, {}
     def on_start(self, ev):
-        self.stack.append([ev.data["dispatcher"].py_func.__qualname__, time.perf_counter(), 0.0])
+        fn = ev.data["dispatcher"].py_func
+        name = fn.__qualname__
+        if fn.__module__.startswith("sparse_meshfree"):  # one event per signature compiled
+            self.count[name] = self.count.get(name, 0) + 1
+        self.stack.append([name, time.perf_counter(), 0.0])
     def on_end(self, ev):
         name, t0, child = self.stack.pop()
         d = time.perf_counter() - t0
@@ -82,7 +88,8 @@ ops.laplacian()
 t2 = time.perf_counter()
 top = sorted(rec.seconds.items(), key=lambda kv: -kv[1])
 print(json.dumps({"import": t1 - t0, "first laplacian": t2 - t1, "total": t2 - t0,
-                  "compile seconds": compile_seconds(), "top": top}))
+                  "compile seconds": compile_seconds(), "top": top,
+                  "again": {k: n for k, n in rec.count.items() if n > 1}}))
 '''
 
 
@@ -94,7 +101,8 @@ def _run(code: str, *args: str, env: dict | None = None) -> str:
 
 def measure(corrections, repeat: int, stored: bool = False, search: str = "auto") -> dict:
     """``{correction: {"loop": [...], "first": [...], "cached": [...], "top": [...]}}``."""
-    results = {c: {"loop": [], "first": [], "cached": [], "top": None} for c in corrections}
+    results = {c: {"loop": [], "first": [], "cached": [], "top": None, "again": None}
+               for c in corrections}
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(ROOT))
     for k in range(repeat):
         for c in corrections:
@@ -108,6 +116,7 @@ def measure(corrections, repeat: int, stored: bool = False, search: str = "auto"
             results[c]["first"].append(first["total"])
             results[c]["cached"].append(cached["total"])
             results[c]["top"] = first["top"]
+            results[c]["again"] = first["again"]
             print(f"round {k + 1}/{repeat} correction={c}: loop {loop:.2f} s, first call "
                   f"{first['total']:.1f} s ({first['total'] / loop:.1f}x), cached "
                   f"{cached['total']:.2f} s", file=sys.stderr, flush=True)
@@ -161,8 +170,10 @@ def table(results: dict, top: int = 5) -> str:
     for c, r in results.items():
         shown = r["top"][:top] if top else r["top"]
         listed = ", ".join(f"{name} {sec:.2f}" for name, sec in shown)
+        again = ", ".join(f"{name} {n}x" for name, n in sorted(r["again"].items())) or "none"
         lines.append(f"- correction {c}: {listed} (sum of these {sum(s for _, s in shown):.1f} "
-                     f"s, of all {len(r['top'])} compiles {sum(s for _, s in r['top']):.1f} s)")
+                     f"s, of all {len(r['top'])} functions {sum(s for _, s in r['top']):.1f} s; "
+                     f"the package's compiled for more than one signature: {again})")
     return "\n".join(lines)
 
 

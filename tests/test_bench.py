@@ -247,6 +247,18 @@ def test_compile_benchmark_pairs_and_refuses_a_non_checkout(tmp_path):
         bench.main(["--against", str(tmp_path)])
 
 
+def test_compile_benchmark_names_functions_compiled_twice():
+    """bench_compile.py's table: the ratio to the loop, and the functions a first call
+    compiled for more than one signature (none, or each with its count)."""
+    bench, _ = _load_benchmark("bench_compile")
+    one = {"loop": [2.0], "first": [6.0], "cached": [0.5], "top": [("a", 1.0), ("b", 0.5)]}
+    text = bench.table({0: dict(one, again={}), 3: dict(one, again={"sort_pairs": 2})}, top=1)
+    assert "| 0 | 2.00 | 6.0 | 3.0 | 0.50 |" in text
+    assert "correction 0: a 1.00 (sum of these 1.0 s, of all 2 functions 1.5 s; the " \
+           "package's compiled for more than one signature: none)" in text
+    assert "compiled for more than one signature: sort_pairs 2x)" in text
+
+
 def test_compile_arguments_benchmark_sees_the_row_pass_arguments():
     """bench_compile_arguments.py: a compile per count of arrays, and the arrays a row pass
     is handed, captured from the pass's real entry (so the script follows ``rows._entry``)."""
