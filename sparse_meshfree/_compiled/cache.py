@@ -29,7 +29,8 @@ Two rules keep the short loops over a row's pairs vectorised (measured by
   out[start:start + cnt]``, then ``row[p]``), not ``out[start + p]``: numba wraps
   a negative index around, and it tests every index whose offset it cannot prove
   non-negative, which kept such a loop scalar (a row's store into the CSR data
-  took 2-8x as long).
+  took 2-8x as long). An index that no view can cover (a running count, as in
+  ``where[n] = q``) is cast to ``np.uint64``, which numba does not test.
 """
 
 from __future__ import annotations

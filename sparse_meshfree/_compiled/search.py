@@ -308,7 +308,10 @@ def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols
             break
         lo, hi = _span(dense, a.start, a.cell_keys, kt + klo, kt + khi)
         for q in range(lo, hi):
-            where[n] = q
+            # an unsigned index, which numba does not test for wrapping around (the count,
+            # a sum, is not provably >= 0): the fused 512k Laplacian took 0.89 of the
+            # time (benchmarks/bench_side_by_side.py, 10 rounds; same matrix)
+            where[np.uint64(n)] = q
             n += _keep(t0, t1, t2, xs, q, cut2)
     for p in range(n):
         cols[p] = a.order[where[p]]
