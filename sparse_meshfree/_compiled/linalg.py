@@ -377,11 +377,12 @@ def solve_general(a, n, b, x, max_condition, exact, lu, w, piv):
     As :func:`solve_symmetric`, with vectors ``b`` and ``x``.
 
     ``lu`` and ``w`` are ``(>= n, >= n)`` scratch, ``piv`` an ``(>= n,)`` int scratch;
-    ``w[0]`` and ``w[1]`` also serve as vectors.
+    ``w[:, 0]`` and ``w[:, 1]`` also serve as vectors (columns, strided like the caller's
+    ``b`` and ``x``, so that :func:`lu_solve` is compiled for one layout).
     """
     factored = lu_factor(a, n, lu, piv)
     if factored and not exact:
-        if _lu_bound(a, n, lu, piv, w[0], w[1]) <= max_condition:
+        if _lu_bound(a, n, lu, piv, w[:, 0], w[:, 1]) <= max_condition:
             lu_solve(lu, piv, n, b, x)
             return np.nan, True
     cond = general_condition(a, n, w)
