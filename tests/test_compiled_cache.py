@@ -65,6 +65,7 @@ def _signatures_after_a_workload() -> dict:
     import numpy as np
 
     import sparse_meshfree as sm
+    from sparse_meshfree.correction import FirstOrder
 
     p = sm.jittered_lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, 0.3, seed=1, ghost_layers=3)
     q = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, ghost_layers=3)
@@ -74,6 +75,11 @@ def _signatures_after_a_workload() -> dict:
         ops.pattern  # noqa: B018 - the fill pass on its own, then a stored-pattern pass
         ops.laplacian()
         sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
+    # every system of a higher order, and correction 1's other Laplacian, on the cloud
+    sm.Operators.from_particles(p, delta=1.75, correction=3).assemble(
+        "interpolation", "gradient", "laplacian")
+    sm.Operators.from_particles(p, delta=1.5,
+                                correction=FirstOrder(laplacian="renormalised")).laplacian()
     signatures = {}
     for obj in gc.get_objects():  # by type: isinstance fails on a dead weak proxy
         if issubclass(type(obj), numba.core.dispatcher.Dispatcher) and \
@@ -114,6 +120,19 @@ def test_no_compiled_function_is_compiled_for_a_literal(compiled_search):
              if any(isinstance(t, types.Literal) for t in sig)]
     assert not wrong, wrong
     assert "sort_pairs" in signatures or "fill_cell_row" in signatures, sorted(signatures)
+
+
+def test_each_compiled_function_has_one_signature_in_a_workload(compiled_search):
+    """In a workload of float64 arrays every compiled function of the package has one
+    signature: an array's writability or layout is part of numba's type, and a caller
+    that passed a writable pattern where another passed a read-only one, or a strided
+    vector where another passed a contiguous one, compiled the function twice (the fill
+    pass on its own and the fused pass, ``gather``, ``lu_solve``, until the eleventh
+    session of issue 21). The passes take the pattern through ``layout.read_only``."""
+    signatures = _signatures_after_a_workload()
+    twice = {name: [str(s) for s in sigs] for name, sigs in signatures.items()
+             if len(set(sigs)) > 1}
+    assert not twice, twice
 
 
 def test_empty_cache_fills_the_directory_not_the_package(filled_cache):
