@@ -59,7 +59,8 @@ def _signatures_after_a_workload() -> dict:
     """``{qualname: [signature, ...]}`` of every dispatcher of the package compiled or
     loaded in this process after a small workload (run with the compiled searches: the
     ``compiled_search`` fixture): both searches, a fill pass on its own, the row passes
-    that fill the pattern and those that read it."""
+    that fill the pattern and those that read it, every system of correction 3 and
+    correction 1's renormalised Laplacian."""
     import gc
 
     import numpy as np
