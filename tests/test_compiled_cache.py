@@ -13,6 +13,7 @@ import pathlib
 import shutil
 
 import numba
+import pytest
 from _cache_jobs import compiled_files, run_job
 
 import sparse_meshfree
@@ -55,84 +56,104 @@ def test_every_compiled_function_uses_the_package_cache():
                     f"{path}: numba.{node.attr}"
 
 
-def _signatures_after_a_workload() -> dict:
-    """``{qualname: [signature, ...]}`` of every dispatcher of the package compiled or
-    loaded in this process after a small workload (run with the compiled searches: the
-    ``compiled_search`` fixture): both searches, a fill pass on its own, the row passes
-    that fill the pattern and those that read it, every system of correction 3 and
-    correction 1's renormalised Laplacian."""
-    import gc
+#: A small workload, run in a fresh process (the signatures of a test process also hold
+#: whatever the other tests compiled): both compiled searches (the k-d tree of small
+#: problems switched off), a fill pass on its own, the row passes that fill the pattern
+#: and those that read it, every system of correction 3 and correction 1's renormalised
+#: Laplacian. It prints, for every dispatcher of the package, its signatures and whether
+#: one takes a literal or a dispatcher.
+_WORKLOAD = r"""
+import gc, json
+import numba
+import numpy as np
+from numba.core import types
+import sparse_meshfree as sm
+import sparse_meshfree.neighbours
+from sparse_meshfree.correction import FirstOrder
 
-    import numpy as np
+sparse_meshfree.neighbours.KDTREE_PAIRS = 0
+p = sm.jittered_lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, 0.3, seed=1, ghost_layers=3)
+q = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, ghost_layers=3)
+for parts in (p, q):
+    sm.find_neighbours(parts.points, np.arange(parts.n), 0.25)
+    ops = sm.Operators.from_particles(parts, delta=1.5, correction=1)
+    ops.pattern  # the fill pass on its own, then a stored-pattern pass
+    ops.laplacian()
+    sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
+sm.Operators.from_particles(p, delta=1.75, correction=3).assemble(
+    "interpolation", "gradient", "laplacian")
+sm.Operators.from_particles(p, delta=1.5,
+                            correction=FirstOrder(laplacian="renormalised")).laplacian()
+out = {}
+for obj in gc.get_objects():  # by type: isinstance fails on a dead weak proxy
+    if issubclass(type(obj), numba.core.dispatcher.Dispatcher) and \
+            getattr(obj.py_func, "__module__", "").startswith("sparse_meshfree"):
+        out.setdefault(obj.py_func.__qualname__, []).extend(
+            {"signature": str(sig),
+             "literal": any(isinstance(t, types.Literal) for t in sig),
+             "dispatcher": any(isinstance(t, types.Dispatcher) for t in sig)}
+            for sig in obj.signatures)
+print(json.dumps(out))
+"""
 
-    import sparse_meshfree as sm
-    from sparse_meshfree.correction import FirstOrder
 
-    p = sm.jittered_lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, 0.3, seed=1, ghost_layers=3)
-    q = sm.lattice([0.0, 0.0], [1.0, 1.0], 1 / 10, ghost_layers=3)
-    for parts in (p, q):
-        sm.find_neighbours(parts.points, np.arange(parts.n), 0.25)
-        ops = sm.Operators.from_particles(parts, delta=1.5, correction=1)
-        ops.pattern  # noqa: B018 - the fill pass on its own, then a stored-pattern pass
-        ops.laplacian()
-        sm.Operators.from_particles(parts, delta=1.5).assemble("gradient", "laplacian")
-    # every system of a higher order, and correction 1's other Laplacian, on the cloud
-    sm.Operators.from_particles(p, delta=1.75, correction=3).assemble(
-        "interpolation", "gradient", "laplacian")
-    sm.Operators.from_particles(p, delta=1.5,
-                                correction=FirstOrder(laplacian="renormalised")).laplacian()
-    signatures = {}
-    for obj in gc.get_objects():  # by type: isinstance fails on a dead weak proxy
-        if issubclass(type(obj), numba.core.dispatcher.Dispatcher) and \
-                getattr(obj.py_func, "__module__", "").startswith("sparse_meshfree"):
-            signatures.setdefault(obj.py_func.__qualname__, []).extend(obj.signatures)
-    return signatures
+@pytest.fixture(scope="module")
+def workload_signatures(tmp_path_factory) -> dict:
+    """``{qualname: [{"signature", "literal", "dispatcher"}, ...]}`` of every dispatcher of
+    the package compiled by :data:`_WORKLOAD` in a fresh process on an empty cache (a
+    compiled-only helper loaded from the cache inside its caller's code lists no
+    signature of its own, so only a compile shows them all)."""
+    import json
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT),
+               NUMBA_CACHE_DIR=str(tmp_path_factory.mktemp("signatures")))
+    env.pop("XDG_CACHE_HOME", None)
+    out = subprocess.run([sys.executable, "-c", _WORKLOAD], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_no_compiled_function_takes_a_dispatcher(compiled_search):
+def test_no_compiled_function_takes_a_dispatcher(workload_signatures):
     """No compiled function of the package takes a compiled function as an argument: numba
     types such an argument by the dispatcher itself and cannot cache the function, which
     then compiles again in every process, silently (the fill pass did, 0.6 s a process,
     until the eighth session of issue 21). It is bound as a global instead
     (``cache.with_constants``). A kernel's row callback, a C callback of a fixed signature,
     is a first-class function type, which numba caches."""
-    from numba.core import types
-
-    signatures = _signatures_after_a_workload()
-    wrong = [f"{name}{sig}" for name, sigs in signatures.items() for sig in sigs
-             for t in sig if isinstance(t, types.Dispatcher)]
+    wrong = [f"{name}{s['signature']}" for name, sigs in workload_signatures.items()
+             for s in sigs if s["dispatcher"]]
     assert not wrong, wrong
     # the functions called from Python have their signatures whether compiled or loaded
     # (a compiled-only helper loaded inside its caller's code has none of its own)
-    assert {"_fill_rows_cells", "_fill_rows_lattice", "_count_cell_rows"} <= set(signatures)
+    assert {"_fill_rows_cells", "_fill_rows_lattice", "_count_cell_rows"} <= \
+        set(workload_signatures)
 
 
-def test_no_compiled_function_is_compiled_for_a_literal(compiled_search):
+def test_no_compiled_function_is_compiled_for_a_literal(workload_signatures):
     """No compiled function has a signature with a literal argument type. Numba types a
     call while the types of its caller are still provisional: a count that starts as
     ``n = 0`` is ``Literal[int](0)`` at first, and a compiled function called with it
     was compiled for that type and again for ``int64`` (the row sort and its Shell sort,
     0.6-0.8 s of a first call with the cell search, until the eleventh session of
     issue 21). Such a variable starts as ``np.int64(0)``."""
-    from numba.core import types
-
-    signatures = _signatures_after_a_workload()
-    wrong = [f"{name}{sig}" for name, sigs in signatures.items() for sig in sigs
-             if any(isinstance(t, types.Literal) for t in sig)]
+    wrong = [f"{name}{s['signature']}" for name, sigs in workload_signatures.items()
+             for s in sigs if s["literal"]]
     assert not wrong, wrong
-    assert "sort_pairs" in signatures or "fill_cell_row" in signatures, sorted(signatures)
+    assert "fill_cell_row" in workload_signatures, sorted(workload_signatures)
 
 
-def test_each_compiled_function_has_one_signature_in_a_workload(compiled_search):
+def test_each_compiled_function_has_one_signature_in_a_workload(workload_signatures):
     """In a workload of float64 arrays every compiled function of the package has one
     signature: an array's writability or layout is part of numba's type, and a caller
     that passed a writable pattern where another passed a read-only one, or a strided
     vector where another passed a contiguous one, compiled the function twice (the fill
     pass on its own and the fused pass, ``gather``, ``lu_solve``, until the eleventh
     session of issue 21). The passes take the pattern through ``layout.read_only``."""
-    signatures = _signatures_after_a_workload()
-    twice = {name: [str(s) for s in sigs] for name, sigs in signatures.items()
-             if len(set(sigs)) > 1}
+    twice = {name: [s["signature"] for s in sigs] for name, sigs in workload_signatures.items()
+             if len({s["signature"] for s in sigs}) > 1}
     assert not twice, twice
 
 
