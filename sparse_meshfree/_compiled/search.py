@@ -161,11 +161,15 @@ def _counting_sort(keys, n_cells, order, start):
         fill[k] += 1
 
 
-@compiled(inline="always")
+@compiled(python=False)
 def _first_at_least(keys, k):
     """The first index of the sorted integer ``keys`` whose key is ``>= k`` (``len(keys)``
     if none): ``np.searchsorted(keys, k)``, without compiling numba's generic version,
-    whose comparisons cover floats, NaN and complex numbers."""
+    whose comparisons cover floats, NaN and complex numbers.
+
+    A function of its own, not inlined: :func:`_span` calls it twice, in the count pass
+    and in the fill, and each inlined copy was typed and optimised again, though a dense
+    cell table (the usual case) never takes that branch."""
     lo, hi = 0, keys.shape[0]
     while lo < hi:
         mid = (lo + hi) >> 1
