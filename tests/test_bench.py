@@ -178,6 +178,11 @@ def test_bench_command_end_to_end(tiny, tmp_path, capsys):
                      r"\d+\.\d\d", text)
     # the speed rounds carry the seconds spent in the operating system (page faults)
     assert re.search(r"2 threads \d+\.\d\d \(\d+\.\d\d\)( / \d+\.\d\d \(\d+\.\d\d\))* s", text)
+    # and the first ratio again, the first touch of fresh memory left out
+    assert re.search(r"keeps freed memory \(the first touch of fresh memory left out: a "
+                     r"diagnostic\) \| \d+\.\d\d \|", text)
+    assert re.search(r"keeps freed memory \(rounds after a first, fresh one\): query_pairs "
+                     r"\d+\.\d\d \(\d+\.\d\d\)", text)
     assert "Pareto front in time" in text and "findiff" in text
     for img in ("scaling.png", "accuracy_time.png", "accuracy_memory.png",
                 "irregular_pareto.png"):
@@ -314,6 +319,22 @@ def test_speed_section_flags_a_ceiling_the_machine_cannot_give():
     assert "a ceiling above 2" in above and "3.20 and 3.30 s" in above
     drift = speed.markdown(_speed_result([2.0, 2.6], [2.4, 2.5]))
     assert "not a measurement" in drift and "a ceiling above 2" not in drift
+
+
+def test_speed_section_shows_the_ratio_without_the_first_touch():
+    """The worker's ``reused`` rounds give a row beside the first target, without a
+    threshold of its own (a diagnostic), and a sentence with each round."""
+    from sparse_meshfree.bench import speed
+
+    res = _speed_result([2.0, 2.02], [2.2, 2.1])
+    assert "keeps freed memory" not in speed.markdown(res)
+    res["reused"] = {"kdtree rounds": [[2.0, 0.01], [2.2, 0.0]],
+                     "laplacian rounds": [[0.9, 0.02], [1.0, 0.0]], "ratio": 0.45}
+    text = speed.markdown(res)
+    assert "| the same in a process that keeps freed memory (the first touch of fresh memory " \
+           "left out: a diagnostic) | 0.45 |  |  |" in text
+    assert "query_pairs 2.00 (0.01) / 2.20 (0.00) s, 2 threads 0.90 (0.02) / 1.00 (0.00) s." \
+        in text
 
 
 def test_cell_runs_benchmark_compares_the_same_pattern():

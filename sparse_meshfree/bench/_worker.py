@@ -13,7 +13,11 @@ public API that 0.1.0 (commit 65871b2) and this version share (``Operators``,
   place) against a full dissipation assembly and one ``numpy.add`` of nnz length;
 * ``peak``: the Laplacian alone; peak resident memory against the CSR's bytes;
 * ``compile``: the first calls (the caller points ``NUMBA_CACHE_DIR`` at an empty
-  or a filled cache).
+  or a filled cache);
+* ``reused``: ``query_pairs`` and the 2-thread Laplacian in rounds after a first, fresh
+  one, for a process whose allocator keeps freed memory (the caller sets
+  ``bench._util.KEEP_FREED_MEMORY``): the same ratio with the first touch of fresh
+  memory left out.
 """
 
 from __future__ import annotations
@@ -212,6 +216,42 @@ def floor(spec):
     return {"rss": _rss()}
 
 
+def reused(spec):
+    """``query_pairs`` and the Laplacian (search included, 2 threads) in ``spec["rounds"]``
+    rounds after a first one, each call's ``(wall, system)`` seconds, and the median of
+    the rounds' ratios. Run with glibc keeping freed memory, every call after the first
+    round writes pages the process has touched before."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    import sparse_meshfree as sm
+
+    pts, vol, h = _cloud(spec["cells"], spec["jitter"])
+    delta = 1.5
+    w_pts, w_vol, w_h = _cloud(8, spec["jitter"])
+    sm.Operators(w_pts, w_vol, h=w_h, delta=delta).laplacian()  # compile or load
+    holder = {}
+
+    def kd():
+        holder["x"] = cKDTree(pts).query_pairs(2 * delta * h, output_type="ndarray")
+
+    def lap():
+        holder["x"] = sm.Operators(pts, vol, h=h, delta=delta).laplacian()
+
+    _set_threads(2)
+    out = {"kdtree rounds": [], "laplacian rounds": []}
+    for k in range(spec["rounds"] + 1):
+        for key, fn in (("kdtree rounds", kd), ("laplacian rounds", lap)):
+            timed = _timed(fn, setup=lambda: _release(holder))
+            if k:  # the first round touches fresh memory
+                out[key].append(timed)
+    _set_threads(None)
+    out["ratio"] = float(np.median([a[0] / b[0] for a, b in
+                                    zip(out["laplacian rounds"], out["kdtree rounds"],
+                                        strict=True)]))
+    return out
+
+
 def compile_task(spec):
     """Seconds of the first calls of a process (compiled now or loaded from the cache)."""
     t0 = time.perf_counter()
@@ -231,7 +271,8 @@ def compile_task(spec):
             "dissipation": t4 - t3, "total": t4 - t0}
 
 
-TASKS = {"cloud": cloud, "peak": peak, "compile": compile_task, "floor": floor}
+TASKS = {"cloud": cloud, "peak": peak, "compile": compile_task, "floor": floor,
+         "reused": reused}
 
 
 def main(argv=None) -> int:

@@ -1,7 +1,9 @@
 """Issue 21's speed targets on the 512k-particle 3D jittered cloud, side by side in one run.
 
 * the Laplacian (search included, 2 threads) over scipy's ``cKDTree.query_pairs`` of the
-  same support (target <= 0.5);
+  same support (target <= 0.5), and the same ratio in a process whose allocator keeps
+  freed memory, rounds after a first one (the worker's ``reused`` task: the first touch
+  of fresh memory left out, a diagnostic: ``benchmarks/bench_first_touch.py``);
 * 2 threads over 1, against the machine's two-process ceiling measured now: two
   single-thread processes assembling the same Laplacian at once, against one alone just
   before and one just after (target >= 0.9x the ceiling);
@@ -22,6 +24,7 @@ from __future__ import annotations
 import tempfile
 import threading
 
+from ._util import KEEP_FREED_MEMORY
 from .compiled import _ROOT, _worker, before_checkout
 
 __all__ = ["BEFORE_COMMIT", "floor", "markdown", "peak", "peak_table", "run"]
@@ -78,8 +81,12 @@ def run(cells: int = 80, repeat: int = 3, before: str | None = None, progress=No
     say("speed: peak memory")
     peak_ = peak(cells)
     peaks = [peak(c) for c in peak_cells]
+    say("speed: the first ratio with the first touch of fresh memory left out")
+    reused = _worker({"task": "reused", "cells": cells, "jitter": 0.3, "rounds": repeat},
+                     _ROOT, **KEEP_FREED_MEMORY)
     res = {"after": after, "alone": alone, "both": both, "peak": peak_, "peaks": peaks,
-           "floor": floor(), "before": None, "before_peak": None, "before_path": None}
+           "floor": floor(), "reused": reused, "before": None, "before_peak": None,
+           "before_path": None}
     path = before_checkout(before, BEFORE_COMMIT) if compare else None
     if path:
         say(f"speed: before ({path})")
@@ -129,6 +136,19 @@ def peak_table(peaks) -> str:
     return "\n".join(lines)
 
 
+def _reused_text(reused) -> str:
+    """The sentence on the worker's ``reused`` rounds (empty without them)."""
+    if not reused:
+        return ""
+
+    def rounds(key):
+        return " / ".join(f"{t:.2f} ({k:.2f})" for t, k in reused[key])
+
+    return (" In a process whose allocator keeps freed memory (rounds after a first, fresh "
+            f"one): query_pairs {rounds('kdtree rounds')} s, 2 threads "
+            f"{rounds('laplacian rounds')} s.")
+
+
 def markdown(res: dict) -> str:
     """The targets table and the before/after table of :func:`run`'s result."""
     after, both, peak = res["after"], res["both"], res["peak"]
@@ -139,14 +159,17 @@ def markdown(res: dict) -> str:
     speedup = 1.0 / after["laplacian c0 t2 / laplacian c0 t1"]
     alone = sum(a["laplacian c0 t1"] for a in res["alone"]) / len(res["alone"])
     ceiling = 2 * alone / max(b["laplacian c0 t1"] for b in both)
-    rows = [("Laplacian (search incl.), 2 threads / cKDTree.query_pairs", over_kd, "<= 0.5"),
-            ("2 threads / 1 thread (speed-up)", speedup, ""),
-            ("two processes at once / one alone (the ceiling)", ceiling, ""),
-            ("speed-up / ceiling", speedup / ceiling, ">= 0.9"),
-            ("peak RSS / returned CSR (whole process)", peak["peak_over_csr"], "<= 1.3"),
-            ("memory the assembly adds / returned CSR", peak["added_over_csr"], ""),
-            ("process before the assembly (interpreter, packages, loaded code, the "
-             "cloud) / CSR", peak["rss_with_points"] / peak["csr_bytes"], "")]
+    rows = [("Laplacian (search incl.), 2 threads / cKDTree.query_pairs", over_kd, "<= 0.5")]
+    if res.get("reused"):
+        rows.append(("the same in a process that keeps freed memory (the first touch of "
+                     "fresh memory left out: a diagnostic)", res["reused"]["ratio"], ""))
+    rows += [("2 threads / 1 thread (speed-up)", speedup, ""),
+             ("two processes at once / one alone (the ceiling)", ceiling, ""),
+             ("speed-up / ceiling", speedup / ceiling, ">= 0.9"),
+             ("peak RSS / returned CSR (whole process)", peak["peak_over_csr"], "<= 1.3"),
+             ("memory the assembly adds / returned CSR", peak["added_over_csr"], ""),
+             ("process before the assembly (interpreter, packages, loaded code, the "
+              "cloud) / CSR", peak["rss_with_points"] / peak["csr_bytes"], "")]
     if res.get("floor"):
         rows.append(("a process with numpy, scipy and numba only (one cached numba "
                      "function called) / CSR", res["floor"] / peak["csr_bytes"], ""))
@@ -165,7 +188,8 @@ def markdown(res: dict) -> str:
              f"page faults of the first touch of fresh memory, which vary from round to "
              f"round with the state of the machine's memory; see "
              f"benchmarks/bench_first_touch.py): query_pairs {rounds('kdtree')} s, 2 threads "
-             f"{rounds('laplacian c0 t2')} s, 1 thread {rounds('laplacian c0 t1')} s.", "",
+             f"{rounds('laplacian c0 t2')} s, 1 thread {rounds('laplacian c0 t1')} s."
+             + _reused_text(res.get("reused")), "",
              "| target | value | threshold | met |", "|---|---|---|---|"]
     for name, value, threshold in rows:
         met = ""
