@@ -137,8 +137,8 @@ def test_no_compiled_function_is_compiled_for_a_literal(workload_signatures):
     call while the types of its caller are still provisional: a count that starts as
     ``n = 0`` is ``Literal[int](0)`` at first, and a compiled function called with it
     was compiled for that type and again for ``int64`` (the row sort and its Shell sort,
-    0.6-0.8 s of a first call with the cell search, until the eleventh session of
-    issue 21). Such a variable starts as ``np.int64(0)``."""
+    in every first call with the cell search, until the eleventh session of issue 21).
+    Such a variable starts as ``np.int64(0)``."""
     wrong = [f"{name}{s['signature']}" for name, sigs in workload_signatures.items()
              for s in sigs if s["literal"]]
     assert not wrong, wrong

@@ -303,8 +303,8 @@ def fill_cell_row(r, targets, xb, arrays, cut2s, indptr, indices, self_pos, cols
     runs, c, kt = a.runs, a.klass[t], a.key[t]
     xs, dense = a.xs, a.dense[0]
     # int64 from the start: a literal 0 would have numba compile sort_pairs (and its
-    # Shell sort) a second time during typing, for ``n: Literal[int](0)`` (0.6-0.8 s of
-    # a first call, issue 21)
+    # Shell sort) a second time during typing, for ``n: Literal[int](0)`` (issue 21;
+    # benchmarks/bench_compile.py names any function a first call compiles twice)
     n = np.int64(0)
     for j in range(runs.shape[1]):
         klo, khi = runs[c, j, 0], runs[c, j, 1]
