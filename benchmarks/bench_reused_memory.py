@@ -31,50 +31,21 @@ from sparse_meshfree.bench._util import rerun_keeping_freed_memory
 
 
 def measure(cells: int, rounds: int) -> dict:
-    """``{"query_pairs": [...], "2 threads": [...], "1 thread": [...]}``: ``(wall, system)``
-    seconds per round (the worker's :func:`~sparse_meshfree.bench._worker._timed`), the
-    first (fresh) round left out."""
-    from scipy.spatial import cKDTree
+    """The worker's ``reused`` task (:func:`~sparse_meshfree.bench._worker.reused`) on 2
+    and 1 threads, printing each round: ``(wall, system)`` seconds per round, the first
+    (fresh) round left out."""
+    from sparse_meshfree.bench._worker import reused
 
-    import sparse_meshfree as sm
-    from sparse_meshfree.bench._worker import _cloud, _set_threads, _timed
-
-    delta = 1.5
-    pts, vol, h = _cloud(cells, 0.3)
-    warm_pts, warm_vol, warm_h = _cloud(8, 0.3)
-    sm.Operators(warm_pts, warm_vol, h=warm_h, delta=delta).laplacian()  # compile or load
-
-    def query_pairs():
-        return cKDTree(pts).query_pairs(2 * delta * h, output_type="ndarray")
-
-    def laplacian():
-        return sm.Operators(pts, vol, h=h, delta=delta).laplacian()
-
-    calls = (("query_pairs", None, query_pairs), ("2 threads", 2, laplacian),
-             ("1 thread", 1, laplacian))
-    out = {key: [] for key, _, _ in calls}
-    print(f"{len(pts):,} particles, rounds after a first fresh one; wall (system) s:")
-    for k in range(rounds + 1):
-        row = []
-        for key, threads, fn in calls:
-            _set_threads(threads)
-            wall, system = _timed(fn)
-            row.append(f"{key} {wall:.2f} ({system:.2f})")
-            if k:
-                out[key].append((wall, system))
-        _set_threads(None)
-        print(("fresh: " if k == 0 else f"round {k}: ") + ", ".join(row), flush=True)
-    return out
+    return reused({"cells": cells, "jitter": 0.3, "rounds": rounds, "threads": [2, 1]},
+                  say=lambda line: print(line, flush=True))
 
 
 def summary(out: dict) -> str:
     """The medians of the per-round ratios."""
-    kd = [w for w, _ in out["query_pairs"]]
-    two = [w for w, _ in out["2 threads"]]
-    one = [w for w, _ in out["1 thread"]]
-    lap_kd = statistics.median(a / b for a, b in zip(two, kd, strict=True))
+    two = [w for w, _ in out["laplacian rounds"]]
+    one = [w for w, _ in out["laplacian t1 rounds"]]
     speedup = statistics.median(b / a for a, b in zip(two, one, strict=True))
-    return (f"Laplacian (2 threads) / query_pairs: {lap_kd:.2f} (target <= 0.5); "
+    return (f"Laplacian (2 threads) / query_pairs: {out['ratio']:.2f} (target <= 0.5); "
             f"2 threads / 1 thread: {speedup:.2f} (compare with the ceiling of the speed "
             f"section, two processes at once / one alone)")
 

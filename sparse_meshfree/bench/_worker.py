@@ -216,11 +216,18 @@ def floor(spec):
     return {"rss": _rss()}
 
 
-def reused(spec):
-    """``query_pairs`` and the Laplacian (search included, 2 threads) in ``spec["rounds"]``
-    rounds after a first one, each call's ``(wall, system)`` seconds, and the median of
-    the rounds' ratios. Run with glibc keeping freed memory, every call after the first
-    round writes pages the process has touched before."""
+def reused(spec, say=None):
+    """``query_pairs`` and the Laplacian (search included) in ``spec["rounds"]`` rounds
+    after a first one, each call's ``(wall, system)`` seconds, and the median of the
+    rounds' ratios. Run with glibc keeping freed memory, every call after the first
+    round writes pages the process has touched before.
+
+    The Laplacian runs on each of ``spec["threads"]`` (default ``[2]``): the first's
+    rounds are ``"laplacian rounds"`` (and ``"ratio"`` theirs over ``query_pairs``'),
+    another count ``n``'s ``"laplacian t<n> rounds"``. ``say`` (optional) receives a
+    line per round, the first, fresh one included (``benchmarks/bench_reused_memory.py``
+    prints them).
+    """
     import numpy as np
     from scipy.spatial import cKDTree
 
@@ -238,13 +245,24 @@ def reused(spec):
     def lap():
         holder["x"] = sm.Operators(pts, vol, h=h, delta=delta).laplacian()
 
-    _set_threads(2)
-    out = {"kdtree rounds": [], "laplacian rounds": []}
+    threads = spec.get("threads", [2])
+    calls = [("query_pairs", "kdtree rounds", None, kd)] + [
+        (f"{n} thread{'s' if n > 1 else ''}",
+         "laplacian rounds" if i == 0 else f"laplacian t{n} rounds", n, lap)
+        for i, n in enumerate(threads)]
+    out = {key: [] for _, key, _, _ in calls}
+    if say:
+        say(f"{len(pts):,} particles, rounds after a first fresh one; wall (system) s:")
     for k in range(spec["rounds"] + 1):
-        for key, fn in (("kdtree rounds", kd), ("laplacian rounds", lap)):
+        line = []
+        for label, key, n, fn in calls:
+            _set_threads(n)
             timed = _timed(fn, setup=lambda: _release(holder))
+            line.append(f"{label} {timed[0]:.2f} ({timed[1]:.2f})")
             if k:  # the first round touches fresh memory
                 out[key].append(timed)
+        if say:
+            say(("fresh: " if k == 0 else f"round {k}: ") + ", ".join(line))
     _set_threads(None)
     out["ratio"] = float(np.median([a[0] / b[0] for a, b in
                                     zip(out["laplacian rounds"], out["kdtree rounds"],

@@ -136,17 +136,18 @@ def peak_table(peaks) -> str:
     return "\n".join(lines)
 
 
+def _rounds_text(timings) -> str:
+    """``wall (system) / ...`` of ``(wall, system)`` seconds per round."""
+    return " / ".join(f"{t:.2f} ({k:.2f})" for t, k in timings)
+
+
 def _reused_text(reused) -> str:
     """The sentence on the worker's ``reused`` rounds (empty without them)."""
     if not reused:
         return ""
-
-    def rounds(key):
-        return " / ".join(f"{t:.2f} ({k:.2f})" for t, k in reused[key])
-
     return (" In a process whose allocator keeps freed memory (rounds after a first, fresh "
-            f"one): query_pairs {rounds('kdtree rounds')} s, 2 threads "
-            f"{rounds('laplacian rounds')} s.")
+            f"one): query_pairs {_rounds_text(reused['kdtree rounds'])} s, 2 threads "
+            f"{_rounds_text(reused['laplacian rounds'])} s.")
 
 
 def markdown(res: dict) -> str:
@@ -176,8 +177,8 @@ def markdown(res: dict) -> str:
     pair = ", ".join(format(b["laplacian c0 t1"], ".2f") for b in both)
 
     def rounds(key):
-        return " / ".join(f"{t:.2f} ({k:.2f})" for t, k in
-                          zip(after[f"{key} rounds"], after[f"{key} kernel rounds"], strict=True))
+        return _rounds_text(zip(after[f"{key} rounds"], after[f"{key} kernel rounds"],
+                                strict=True))
 
     lines = [f"3D jittered cloud (30 %), {after['N']:,} particles, delta = 1.5, "
              f"{after['nnz']:,} Laplacian nonzeros; Laplacian 2 threads {t2:.2f} s, 1 thread "
