@@ -21,8 +21,9 @@ one pass per axis, then a second loop) under that default. All three give the sa
 :mod:`sparse_meshfree._compiled.cache` for both rules).
 
 The last two lines time the CSR product (``products.csr_matvec``, what
-``Operators.apply`` runs on every thread) on one thread against its loop as it was
-before 2026-12-21, on the Laplacian of a ``--cells``^3 jittered cloud.
+:func:`sparse_meshfree.jit.matvec` runs on every thread; ``Operators.apply`` uses
+scipy's) on one thread against its loop as it was before 2026-12-21, on the Laplacian of
+a ``--cells``^3 jittered cloud.
 
 Run:  python benchmarks/bench_row_steps.py [--rows 512000] [--repeat 5] [--cells 64]
 """
